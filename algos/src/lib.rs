@@ -1,0 +1,8 @@
+//! zoo's algorithms, each registered as a plugin:
+//!
+//! - [`ppo`]: single-agent PPO with rl_games' refinements.
+//! - [`pieces`]: the PPO pieces every on-policy algorithm here shares (clipped surrogate, clipped
+//!   value loss, bounds loss, KL-adaptive learning rate).
+
+pub mod pieces;
+pub mod ppo;

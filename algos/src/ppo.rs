@@ -1,0 +1,545 @@
+//! Proximal Policy Optimization (Schulman et al., 2017) for one agent, with rl_games' refinements:
+//! clipped value loss, value and observation normalisation, bounds loss on the Gaussian mean,
+//! global gradient-norm clipping, advantage normalisation, time-limit bootstrapping, and the
+//! adaptive-KL learning rate. The whole update reads top to bottom in [`Ppo::iterate`]:
+//! rollout -> GAE -> minibatch epochs -> schedule.
+//!
+//! Defaults are the reference settings of the catch task (MISSION.md §11, from the reference
+//! code's rl_games config): they are the paper's numbers, not tuned for small problems; presets in
+//! `assets/presets/` adapt them per env (e.g. CartPole takes rl-baselines3-zoo's settings).
+
+use crate::pieces::{LrSchedule, adaptive_lr, approx_kl, bounds_loss, clip_fraction, clipped_surrogate, explained_variance, value_loss};
+use burn::module::Module;
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::seq::SliceRandom;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use toml::Table;
+use zoo_core::algo::{AlgoContext, Algorithm, IterStats, Scalar};
+use zoo_core::buffer::{all_finite, gae, normalize_in_place};
+use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
+use zoo_core::config::{from_table, table_of};
+use zoo_core::nn::{Activation, Actor, ActorConfig, Adam, AdamState, Critic, CriticConfig, Init, RunningMeanStd, grads_of, load_params, params_of};
+use zoo_core::rng::{Rng, rng_for};
+use zoo_core::{AlgoPlugin, ConfigError, Space, VecEnv, ZooError, burn};
+
+/// PPO hyperparameters (the `[ppo]` section). Defaults: MISSION.md §11 (rl_games, catch task).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PpoConfig {
+    /// Rollout length per env per iteration (rl_games `horizon_length` 32).
+    pub horizon: usize,
+    /// Minibatch size in samples (rl_games `minibatch_size` 16384; capped at the batch size).
+    pub minibatch_size: usize,
+    /// Passes over each batch (rl_games `mini_epochs` 5).
+    pub epochs: usize,
+    /// Initial learning rate (5e-4).
+    pub lr: f64,
+    /// `adaptive` (rl_games KL rule), `linear` (to 0 over the budget) or `constant`.
+    pub lr_schedule: LrSchedule,
+    /// KL target of the adaptive schedule (0.008).
+    pub kl_threshold: f64,
+    /// Lower clamp of the adaptive schedule (1e-6).
+    pub lr_min: f64,
+    /// Upper clamp of the adaptive schedule (1e-2).
+    pub lr_max: f64,
+    /// Discount (0.99).
+    pub gamma: f64,
+    /// GAE lambda (0.95).
+    pub gae_lambda: f64,
+    /// Ratio clip epsilon (0.2), also the value clip.
+    pub clip: f64,
+    /// Clip the value update like the ratio (rl_games `clip_value`: true).
+    pub clip_value: bool,
+    /// Value loss weight (rl_games `critic_coef` 2.0; the loss is `0.5·coef·(v-R)²`).
+    pub value_coef: f64,
+    /// Entropy bonus weight (0).
+    pub entropy_coef: f64,
+    /// Bounds-loss weight on the Gaussian mean beyond ±`bound` (1e-4).
+    pub bounds_loss_coef: f64,
+    /// Bound of the bounds loss (1.1).
+    pub bound: f64,
+    /// Global gradient-norm clip (1.0; 0 disables).
+    pub max_grad_norm: f64,
+    /// Adam epsilon (PyTorch's 1e-8).
+    pub adam_eps: f64,
+    /// Running mean/std normalisation of observations (true).
+    pub normalize_obs: bool,
+    /// Clamp of normalised observations (±5).
+    pub obs_clip: f64,
+    /// Running mean/std normalisation of values (true).
+    pub normalize_value: bool,
+    /// Normalise advantages over the batch (true).
+    pub normalize_advantage: bool,
+    /// Hidden sizes of the actor and the critic ([1024, 512, 256]).
+    pub hidden: Vec<usize>,
+    /// Hidden activation (`elu`).
+    pub activation: Activation,
+    /// D2RL input concatenation (true).
+    pub d2rl: bool,
+    /// Weight initialisation (`torch_default`, as rl_games).
+    pub init: Init,
+    /// Initial log-std of the Gaussian policy (0).
+    pub log_std_init: f64,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        Self {
+            horizon: 32,
+            minibatch_size: 16384,
+            epochs: 5,
+            lr: 5e-4,
+            lr_schedule: LrSchedule::Adaptive,
+            kl_threshold: 0.008,
+            lr_min: 1e-6,
+            lr_max: 1e-2,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            clip: 0.2,
+            clip_value: true,
+            value_coef: 2.0,
+            entropy_coef: 0.0,
+            bounds_loss_coef: 1e-4,
+            bound: 1.1,
+            max_grad_norm: 1.0,
+            adam_eps: 1e-8,
+            normalize_obs: true,
+            obs_clip: 5.0,
+            normalize_value: true,
+            normalize_advantage: true,
+            hidden: vec![1024, 512, 256],
+            activation: Activation::Elu,
+            d2rl: true,
+            init: Init::TorchDefault,
+            log_std_init: 0.0,
+        }
+    }
+}
+
+impl PpoConfig {
+    /// Checks ranges, naming the key at fault.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |key: &str, reason: &str| Err(ConfigError::Invalid { key: format!("ppo.{key}"), reason: reason.into() });
+        if self.horizon == 0 {
+            return bad("horizon", "must be at least 1");
+        }
+        if self.minibatch_size == 0 {
+            return bad("minibatch_size", "must be at least 1");
+        }
+        if self.epochs == 0 {
+            return bad("epochs", "must be at least 1");
+        }
+        if !(self.lr.is_finite() && self.lr >= 0.0) {
+            return bad("lr", "must be a finite number >= 0");
+        }
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return bad("gamma", "must lie in [0, 1]");
+        }
+        if !(0.0..=1.0).contains(&self.gae_lambda) {
+            return bad("gae_lambda", "must lie in [0, 1]");
+        }
+        if !(self.clip > 0.0) {
+            return bad("clip", "must be > 0");
+        }
+        if self.hidden.iter().any(|h| *h == 0) {
+            return bad("hidden", "layer sizes must be at least 1");
+        }
+        Ok(())
+    }
+}
+
+/// The trained networks: a policy and a separate value network.
+#[derive(Module, Debug)]
+pub struct PpoModel {
+    /// Policy.
+    pub actor: Actor,
+    /// Value function on the observation.
+    pub critic: Critic,
+}
+
+#[derive(Serialize, Deserialize)]
+struct PpoState {
+    format: u32,
+    lr: f64,
+    env_steps: u64,
+    adam_step: u64,
+    rng: Rng,
+    obs_count: f64,
+    value_count: f64,
+}
+
+/// Single-agent PPO.
+pub struct Ppo {
+    cfg: PpoConfig,
+    device: Device,
+    model: PpoModel,
+    infer: PpoModel,
+    adam: Adam,
+    adam_state: AdamState,
+    lr: f64,
+    rng: Rng,
+    obs_rms: RunningMeanStd,
+    value_rms: RunningMeanStd,
+    env_steps: u64,
+    total_steps: u64,
+    obs_dim: usize,
+    act_dim: usize,
+    discrete: bool,
+}
+
+fn non_finite(quantity: &str, iteration: u64) -> ZooError {
+    ZooError::NonFinite { quantity: quantity.into(), iteration }
+}
+
+fn tensor1(v: Vec<f32>, device: &Device) -> Tensor<1> {
+    let n = v.len();
+    Tensor::from_data(TensorData::new(v, [n]), device)
+}
+
+fn tensor2(v: Vec<f32>, cols: usize, device: &Device) -> Tensor<2> {
+    let rows = v.len() / cols.max(1);
+    Tensor::from_data(TensorData::new(v, [rows, cols]), device)
+}
+
+fn host1(t: Tensor<1>) -> Vec<f32> {
+    t.into_data().try_to_vec::<f32>().expect("f32 tensor")
+}
+
+fn scalar(t: Tensor<1>) -> f64 {
+    f64::from(host1(t)[0])
+}
+
+impl Ppo {
+    /// Builds PPO for the single agent of `ctx.spec`.
+    pub fn new(ctx: AlgoContext) -> Result<Self, ZooError> {
+        let cfg: PpoConfig = from_table(&ctx.config, "ppo")?;
+        cfg.validate()?;
+        if ctx.spec.num_agents() != 1 {
+            let names: Vec<&str> = ctx.spec.agents.iter().map(|a| a.name.as_str()).collect();
+            return Err(ZooError::Incompatible(format!(
+                "ppo trains a single agent, but env `{}` has {} agents ({}); use a multi-agent algorithm, or the single-agent variant of the env (`{}-sa`) if it is registered (see `zoo list`)",
+                ctx.spec.name,
+                names.len(),
+                names.join(", "),
+                ctx.spec.name
+            )));
+        }
+        let agent = &ctx.spec.agents[0];
+        let obs_dim = agent.observation.flat_dim();
+        let mut init_rng = rng_for(ctx.seed, "init", 0);
+        let model = PpoModel {
+            actor: ActorConfig {
+                obs_dim,
+                action: agent.action.clone(),
+                hidden: cfg.hidden.clone(),
+                activation: cfg.activation,
+                d2rl: cfg.d2rl,
+                init: cfg.init,
+                log_std_init: cfg.log_std_init as f32,
+            }
+            .init(&ctx.device, &mut init_rng),
+            critic: CriticConfig { input_dim: obs_dim, hidden: cfg.hidden.clone(), activation: cfg.activation, d2rl: cfg.d2rl, init: cfg.init }
+                .init(&ctx.device, &mut init_rng),
+        };
+        let adam = Adam { eps: cfg.adam_eps as f32, max_grad_norm: cfg.max_grad_norm as f32, ..Adam::default() };
+        Ok(Self {
+            infer: model.valid(),
+            model,
+            adam,
+            adam_state: AdamState::default(),
+            lr: cfg.lr,
+            rng: rng_for(ctx.seed, "ppo", 0),
+            obs_rms: RunningMeanStd::new(obs_dim),
+            value_rms: RunningMeanStd::new(1),
+            env_steps: 0,
+            total_steps: ctx.total_steps,
+            obs_dim,
+            act_dim: agent.action.flat_dim(),
+            discrete: matches!(agent.action, Space::Discrete(_)),
+            device: ctx.device,
+            cfg,
+        })
+    }
+
+    fn norm_obs(&self, raw: &[f32]) -> Vec<f32> {
+        let mut x = raw.to_vec();
+        if self.cfg.normalize_obs {
+            self.obs_rms.normalize(&mut x, self.cfg.obs_clip as f32);
+        }
+        x
+    }
+
+    fn denorm_values(&self, v: &mut [f32]) {
+        if self.cfg.normalize_value {
+            v.iter_mut().for_each(|x| *x = self.value_rms.denormalize_scalar(*x));
+        }
+    }
+}
+
+impl Algorithm for Ppo {
+    #[allow(clippy::too_many_lines, reason = "the whole update reads top to bottom, as in CleanRL")]
+    fn iterate(&mut self, envs: &mut VecEnv, iteration: u64) -> zoo_core::error::Result<IterStats> {
+        let cfg = self.cfg.clone();
+        let (n, t_len, od, ad) = (envs.len(), cfg.horizon, self.obs_dim, self.act_dim);
+        let batch = n * t_len;
+
+        // ---- Rollout: act with the current policy, [t][env] buffers. ----
+        let mut obs_buf = vec![0.0f32; batch * od];
+        let mut raw_obs = vec![0.0f32; batch * od];
+        let mut act_buf = vec![0.0f32; batch * ad];
+        let mut logp_buf = vec![0.0f32; batch];
+        let mut val_buf = vec![0.0f32; batch];
+        let mut rew_buf = vec![0.0f32; batch];
+        let mut term_buf = vec![false; batch];
+        let mut trunc_buf = vec![false; batch];
+        let mut final_val = vec![0.0f32; batch];
+        let mut episodes = Vec::new();
+        for t in 0..t_len {
+            let raw = envs.obs(0);
+            if !all_finite(raw) {
+                return Err(non_finite("observation of agent 0", iteration));
+            }
+            raw_obs[t * n * od..(t + 1) * n * od].copy_from_slice(raw);
+            let x = self.norm_obs(raw);
+            let acts = &mut act_buf[t * n * ad..(t + 1) * n * ad];
+            self.infer.actor.act_host(&x, n, false, &mut self.rng, acts, &mut logp_buf[t * n..(t + 1) * n]);
+            self.infer.critic.values_host(&x, n, &mut val_buf[t * n..(t + 1) * n]);
+            obs_buf[t * n * od..(t + 1) * n * od].copy_from_slice(&x);
+            envs.step(&[&act_buf[t * n * ad..(t + 1) * n * ad]]);
+            let r = envs.rewards(0);
+            if !all_finite(r) {
+                return Err(non_finite("reward of agent 0", iteration));
+            }
+            rew_buf[t * n..(t + 1) * n].copy_from_slice(r);
+            term_buf[t * n..(t + 1) * n].copy_from_slice(envs.terminated());
+            trunc_buf[t * n..(t + 1) * n].copy_from_slice(envs.truncated());
+            // Truncated episodes bootstrap from the value of the observation they were cut on.
+            let cut: Vec<usize> = (0..n).filter(|&e| envs.truncated()[e]).collect();
+            if !cut.is_empty() {
+                let mut fo = Vec::with_capacity(cut.len() * od);
+                for &e in &cut {
+                    fo.extend_from_slice(&envs.final_obs(0)[e * od..(e + 1) * od]);
+                }
+                if !all_finite(&fo) {
+                    return Err(non_finite("final observation of agent 0", iteration));
+                }
+                let fo = self.norm_obs(&fo);
+                let mut v = vec![0.0; cut.len()];
+                self.infer.critic.values_host(&fo, cut.len(), &mut v);
+                for (k, &e) in cut.iter().enumerate() {
+                    final_val[t * n + e] = v[k];
+                }
+            }
+            episodes.extend(envs.drain_finished());
+        }
+        let mut last_val = vec![0.0f32; n];
+        let x = self.norm_obs(envs.obs(0));
+        self.infer.critic.values_host(&x, n, &mut last_val);
+
+        // ---- Advantages: GAE on denormalised values. ----
+        let old_values_norm = val_buf.clone();
+        self.denorm_values(&mut val_buf);
+        self.denorm_values(&mut final_val);
+        self.denorm_values(&mut last_val);
+        let mut adv = vec![0.0f32; batch];
+        let mut ret = vec![0.0f32; batch];
+        gae(n, &rew_buf, &val_buf, &term_buf, &trunc_buf, &final_val, &last_val, cfg.gamma as f32, cfg.gae_lambda as f32, &mut adv, &mut ret);
+        let explained_var = explained_variance(&val_buf, &ret);
+        if cfg.normalize_value {
+            self.value_rms.update(&ret);
+            ret.iter_mut().for_each(|r| *r = self.value_rms.normalize_scalar(*r));
+        }
+        if cfg.normalize_advantage {
+            normalize_in_place(&mut adv);
+        }
+        if cfg.normalize_obs {
+            self.obs_rms.update(&raw_obs);
+        }
+
+        // ---- Update: epochs of shuffled minibatches. ----
+        let mb = cfg.minibatch_size.min(batch);
+        let mut idx: Vec<usize> = (0..batch).collect();
+        let (mut pg_sum, mut v_sum, mut ent_sum, mut b_sum, mut kl_sum, mut cf_sum, mut gn_sum) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let mut updates = 0usize;
+        let mut params = params_of(&self.model);
+        let clip = cfg.clip as f32;
+        let mut kl_epoch = 0.0;
+        for _epoch in 0..cfg.epochs {
+            idx.shuffle(&mut self.rng);
+            let (mut kl_e, mut nb) = (0.0, 0usize);
+            for chunk in idx.chunks(mb) {
+                let gather = |src: &[f32], d: usize| -> Vec<f32> {
+                    let mut out = Vec::with_capacity(chunk.len() * d);
+                    for &i in chunk {
+                        out.extend_from_slice(&src[i * d..(i + 1) * d]);
+                    }
+                    out
+                };
+                let dev = &self.device;
+                let obs = tensor2(gather(&obs_buf, od), od, dev);
+                let acts = tensor2(gather(&act_buf, ad), ad, dev);
+                let old_logp = tensor1(gather(&logp_buf, 1), dev);
+                let advantages = tensor1(gather(&adv, 1), dev);
+                let returns = tensor1(gather(&ret, 1), dev);
+                let old_v = tensor1(gather(&old_values_norm, 1), dev);
+
+                let dist = self.model.actor.dist(obs.clone());
+                let logp = dist.log_prob(acts);
+                let log_ratio = logp - old_logp;
+                let ratio = log_ratio.clone().exp();
+                let pg_loss = clipped_surrogate(ratio, advantages, clip).mean();
+                let values = self.model.critic.forward(obs);
+                let v_loss = value_loss(values, old_v, returns, cfg.clip_value.then_some(clip)).mean();
+                let entropy = dist.entropy().mean();
+                let b_loss = match (dist.mean(), self.discrete) {
+                    (Some(m), false) => bounds_loss(m.clone(), cfg.bound as f32).mean(),
+                    _ => Tensor::<1>::zeros([1], dev),
+                };
+                let loss = pg_loss.clone()
+                    + v_loss.clone().mul_scalar(0.5 * cfg.value_coef)
+                    - entropy.clone().mul_scalar(cfg.entropy_coef)
+                    + b_loss.clone().mul_scalar(cfg.bounds_loss_coef);
+                let loss_value = scalar(loss.clone().detach());
+                if !loss_value.is_finite() {
+                    return Err(non_finite("loss/total", iteration));
+                }
+                let grads = loss.backward();
+                let g = grads_of(&self.model, &grads);
+                if !g.iter().all(|v| all_finite(v)) {
+                    return Err(non_finite("gradient", iteration));
+                }
+                let gn = self.adam.step(&mut self.adam_state, &mut params, &g, self.lr as f32);
+                let model = std::mem::replace(&mut self.model, self.infer.clone());
+                self.model = load_params(model, &params).map_err(ZooError::Other)?;
+
+                let lr_host = host1(log_ratio.detach().inner());
+                let kl = approx_kl(&lr_host);
+                kl_e += kl;
+                nb += 1;
+                pg_sum += scalar(pg_loss.detach());
+                v_sum += scalar(v_loss.detach());
+                ent_sum += scalar(entropy.detach());
+                b_sum += scalar(b_loss.detach());
+                kl_sum += kl;
+                cf_sum += clip_fraction(&lr_host, clip);
+                gn_sum += f64::from(gn);
+                updates += 1;
+            }
+            kl_epoch = kl_e / nb.max(1) as f64;
+            if cfg.lr_schedule == LrSchedule::Adaptive {
+                self.lr = adaptive_lr(self.lr, kl_epoch, cfg.kl_threshold, cfg.lr_min, cfg.lr_max);
+            }
+        }
+        self.env_steps += batch as u64;
+        if cfg.lr_schedule == LrSchedule::Linear {
+            let frac = 1.0 - (self.env_steps as f64 / self.total_steps.max(1) as f64).min(1.0);
+            self.lr = cfg.lr * frac;
+        }
+        self.infer = self.model.valid();
+
+        let u = updates.max(1) as f64;
+        let mut scalars = vec![
+            Scalar::new("losses/policy_loss", "1", pg_sum / u),
+            Scalar::new("losses/value_loss", "1", v_sum / u),
+            Scalar::new("losses/entropy", "nats", ent_sum / u),
+            Scalar::new("losses/bounds_loss", "1", b_sum / u),
+            Scalar::new("losses/approx_kl", "nats", kl_sum / u),
+            Scalar::new("losses/approx_kl_last_epoch", "nats", kl_epoch),
+            Scalar::new("losses/clipfrac", "1", cf_sum / u),
+            Scalar::new("losses/explained_variance", "1", explained_var),
+            Scalar::new("losses/grad_norm", "1", gn_sum / u),
+            Scalar::new("charts/learning_rate", "1", self.lr),
+        ];
+        if let Some(ls) = &self.model.actor.log_std {
+            let v = host1(ls.val().inner());
+            scalars.push(Scalar::new("charts/action_std", "1", v.iter().map(|x| f64::from(x.exp())).sum::<f64>() / v.len() as f64));
+        }
+        Ok(IterStats { env_steps: batch as u64, scalars, episodes })
+    }
+
+    fn act(&mut self, agent: usize, obs: &[f32], n: usize, deterministic: bool, actions: &mut [f32]) {
+        debug_assert_eq!(agent, 0);
+        let x = self.norm_obs(obs);
+        let mut lp = vec![0.0; n];
+        self.infer.actor.act_host(&x, n, deterministic, &mut self.rng, actions, &mut lp);
+    }
+
+    fn save(&self, dir: &Path) -> zoo_core::error::Result<()> {
+        std::fs::create_dir_all(dir).map_err(|e| ZooError::io(dir, e))?;
+        let params = params_of(&self.model);
+        let mut arrays: Vec<(String, &[f32])> = Vec::new();
+        for (i, p) in params.iter().enumerate() {
+            arrays.push((format!("param{i}"), p));
+        }
+        for (i, m) in self.adam_state.m.iter().enumerate() {
+            arrays.push((format!("adam_m{i}"), m));
+        }
+        for (i, v) in self.adam_state.v.iter().enumerate() {
+            arrays.push((format!("adam_v{i}"), v));
+        }
+        // Normaliser statistics stay f64, in a JSON side file, so a resume is exact.
+        write_arrays(&dir.join("weights.bin"), &arrays)?;
+        write_json(&dir.join("normalizers.json"), &(&self.obs_rms, &self.value_rms))?;
+        write_json(
+            &dir.join("state.json"),
+            &PpoState {
+                format: 1,
+                lr: self.lr,
+                env_steps: self.env_steps,
+                adam_step: self.adam_state.step,
+                rng: self.rng.clone(),
+                obs_count: self.obs_rms.count,
+                value_count: self.value_rms.count,
+            },
+        )
+    }
+
+    fn load(&mut self, dir: &Path) -> zoo_core::error::Result<()> {
+        let wpath = dir.join("weights.bin");
+        let arrays = read_arrays(&wpath)?;
+        let n_params = params_of(&self.model).len();
+        let take = |prefix: &str| -> Vec<Vec<f32>> {
+            let mut v: Vec<(usize, Vec<f32>)> = arrays
+                .iter()
+                .filter_map(|(name, a)| name.strip_prefix(prefix).and_then(|i| i.parse().ok()).map(|i: usize| (i, a.clone())))
+                .collect();
+            v.sort_by_key(|(i, _)| *i);
+            v.into_iter().map(|(_, a)| a).collect()
+        };
+        let params = take("param");
+        if params.len() != n_params {
+            return Err(ZooError::Checkpoint {
+                path: wpath,
+                reason: format!("holds {} parameter tensors, this network has {n_params} (different [ppo] network config?)", params.len()),
+            });
+        }
+        let model = std::mem::replace(&mut self.model, self.infer.clone());
+        self.model = load_params(model, &params).map_err(|reason| ZooError::Checkpoint { path: wpath.clone(), reason })?;
+        let state: PpoState = read_json(&dir.join("state.json"))?;
+        let (obs_rms, value_rms): (RunningMeanStd, RunningMeanStd) = read_json(&dir.join("normalizers.json"))?;
+        if obs_rms.dim() != self.obs_dim {
+            return Err(ZooError::Checkpoint { path: dir.join("normalizers.json"), reason: "observation size differs from the env's".into() });
+        }
+        self.adam_state = AdamState { m: take("adam_m"), v: take("adam_v"), step: state.adam_step };
+        self.obs_rms = obs_rms;
+        self.value_rms = value_rms;
+        self.lr = state.lr;
+        self.env_steps = state.env_steps;
+        self.rng = state.rng;
+        self.infer = self.model.valid();
+        Ok(())
+    }
+}
+
+fn default_config() -> Table {
+    table_of(&PpoConfig::default())
+}
+
+fn build(ctx: AlgoContext) -> zoo_core::error::Result<Box<dyn Algorithm>> {
+    Ok(Box::new(Ppo::new(ctx)?))
+}
+
+inventory::submit! {
+    AlgoPlugin { name: "ppo", about: "PPO (rl_games-style: value clip, KL-adaptive lr, bounds loss, normalisers) for single-agent envs", default_config, build }
+}

@@ -1,0 +1,71 @@
+//! The algorithm trait the trainer drives, and what it reports.
+
+use crate::env::EnvSpec;
+use crate::error::Result;
+use crate::vec_env::VecEnv;
+use burn::tensor::Device;
+use std::path::Path;
+use toml::Table;
+
+/// Everything an algorithm plugin gets to build itself.
+#[derive(Clone, Debug)]
+pub struct AlgoContext {
+    /// The env it will drive.
+    pub spec: EnvSpec,
+    /// Its own resolved config section (e.g. `[ppo]`).
+    pub config: Table,
+    /// The training device (autodiff enabled), chosen by the binary.
+    pub device: Device,
+    /// The run's root seed.
+    pub seed: u64,
+    /// Number of parallel envs.
+    pub num_envs: usize,
+    /// Total env-step budget of the run (for schedules).
+    pub total_steps: u64,
+}
+
+/// A named scalar with its unit, as it appears in `metrics.csv` and TensorBoard.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scalar {
+    /// Tag, e.g. `losses/policy` (CleanRL / SB3 tag names where one exists).
+    pub name: String,
+    /// Unit, e.g. `1`, `nats`, `steps/s`.
+    pub unit: &'static str,
+    /// Value (NaN where nothing was measured this iteration, written as an empty cell).
+    pub value: f64,
+}
+
+impl Scalar {
+    /// A scalar.
+    pub fn new(name: impl Into<String>, unit: &'static str, value: f64) -> Self {
+        Self { name: name.into(), unit, value }
+    }
+}
+
+/// What one training iteration did.
+#[derive(Clone, Debug, Default)]
+pub struct IterStats {
+    /// Env steps taken this iteration (summed over envs).
+    pub env_steps: u64,
+    /// Every scalar worth logging, in a stable order.
+    pub scalars: Vec<Scalar>,
+    /// Episodes finished this iteration.
+    pub episodes: Vec<crate::vec_env::EpisodeStats>,
+}
+
+/// A training algorithm: collects experience from a [`VecEnv`] and updates its policies.
+pub trait Algorithm: Send {
+    /// Runs one iteration (a rollout and an update). Must return [`crate::ZooError::NonFinite`]
+    /// instead of applying an update with a NaN or infinity in it.
+    fn iterate(&mut self, envs: &mut VecEnv, iteration: u64) -> Result<IterStats>;
+
+    /// Acts for agent `agent` on `n` observations (`[n][obs_dim]`, raw as the env wrote them),
+    /// writing `[n][act_dim]` actions. Used for evaluation and replay.
+    fn act(&mut self, agent: usize, obs: &[f32], n: usize, deterministic: bool, actions: &mut [f32]);
+
+    /// Writes the whole training state (weights, optimiser, normalisers, RNG, counters) into `dir`.
+    fn save(&self, dir: &Path) -> Result<()>;
+
+    /// Restores a state written by [`Algorithm::save`].
+    fn load(&mut self, dir: &Path) -> Result<()>;
+}

@@ -1,0 +1,303 @@
+//! Policy heads (diagonal Gaussian with state-independent log-std, categorical) and the value head.
+
+use super::init::Init;
+use super::mlp::{Activation, Mlp, MlpConfig};
+use crate::rng::Rng;
+use crate::space::Space;
+use burn::module::{Module, Param};
+use burn::tensor::{Device, Tensor, TensorData, activation};
+use rand::Rng as _;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+const HALF_LN_2PI: f32 = 0.918_938_5;
+
+/// Configuration of an [`Actor`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ActorConfig {
+    /// Observation features.
+    pub obs_dim: usize,
+    /// Action space (Box -> Gaussian, Discrete -> categorical).
+    pub action: Space,
+    /// Hidden layer sizes.
+    pub hidden: Vec<usize>,
+    /// Hidden activation.
+    pub activation: Activation,
+    /// D2RL input concatenation.
+    pub d2rl: bool,
+    /// Weight initialisation.
+    pub init: Init,
+    /// Initial log standard deviation of the Gaussian (state-independent).
+    pub log_std_init: f32,
+}
+
+impl ActorConfig {
+    /// Builds the actor on `device`.
+    #[must_use]
+    pub fn init(&self, device: &Device, rng: &mut Rng) -> Actor {
+        let net = MlpConfig {
+            d_input: self.obs_dim,
+            hidden: self.hidden.clone(),
+            d_output: self.action.param_dim(),
+            activation: self.activation,
+            d2rl: self.d2rl,
+            init: self.init,
+            output_gain: 0.01,
+        }
+        .init(device, rng);
+        let log_std = match &self.action {
+            Space::Box { low, .. } => Some(Param::from_tensor(Tensor::from_data(
+                TensorData::new(vec![self.log_std_init; low.len()], [low.len()]),
+                device,
+            ))),
+            Space::Discrete(_) => None,
+        };
+        Actor { net, log_std }
+    }
+}
+
+/// A stochastic policy network.
+#[derive(Module, Debug)]
+pub struct Actor {
+    /// Mean (or logits) network.
+    pub net: Mlp,
+    /// State-independent log-std of a Gaussian policy; `None` for a categorical policy.
+    pub log_std: Option<Param<Tensor<1>>>,
+}
+
+/// The action distribution for a batch of observations.
+#[derive(Clone, Debug)]
+pub enum ActionDist {
+    /// Diagonal Gaussian.
+    Gaussian {
+        /// `[batch, act_dim]`.
+        mean: Tensor<2>,
+        /// `[act_dim]`.
+        log_std: Tensor<1>,
+    },
+    /// Categorical over `n` choices.
+    Categorical {
+        /// Normalised log-probabilities `[batch, n]`.
+        log_probs: Tensor<2>,
+    },
+}
+
+impl ActionDist {
+    /// Log-probability of each action, `[batch]`. Gaussian actions are `[batch, act_dim]`,
+    /// categorical actions `[batch, 1]` holding indices.
+    #[must_use]
+    pub fn log_prob(&self, actions: Tensor<2>) -> Tensor<1> {
+        match self {
+            ActionDist::Gaussian { mean, log_std } => {
+                let inv_std = log_std.clone().neg().exp().unsqueeze_dim::<2>(0);
+                let z = (actions - mean.clone()) * inv_std;
+                let d = mean.dims()[1] as f32;
+                let quad = z.square().sum_dim(1).squeeze_dim::<1>(1).mul_scalar(-0.5);
+                quad - log_std.clone().sum() - d * HALF_LN_2PI
+            }
+            ActionDist::Categorical { log_probs } => {
+                log_probs.clone().gather(1, actions.int()).squeeze_dim::<1>(1)
+            }
+        }
+    }
+
+    /// Entropy per sample, `[batch]`.
+    #[must_use]
+    pub fn entropy(&self) -> Tensor<1> {
+        match self {
+            ActionDist::Gaussian { mean, log_std } => {
+                let b = mean.dims()[0];
+                let d = mean.dims()[1] as f32;
+                let h = log_std.clone().sum() + d * (0.5 + HALF_LN_2PI);
+                h.expand([b])
+            }
+            ActionDist::Categorical { log_probs } => {
+                (log_probs.clone().exp() * log_probs.clone()).sum_dim(1).squeeze_dim::<1>(1).neg()
+            }
+        }
+    }
+
+    /// The Gaussian mean (for the bounds loss); `None` for categorical.
+    #[must_use]
+    pub fn mean(&self) -> Option<&Tensor<2>> {
+        match self {
+            ActionDist::Gaussian { mean, .. } => Some(mean),
+            ActionDist::Categorical { .. } => None,
+        }
+    }
+}
+
+impl Actor {
+    /// The action distribution for `obs` `[batch, obs_dim]`.
+    #[must_use]
+    pub fn dist(&self, obs: Tensor<2>) -> ActionDist {
+        let out = self.net.forward(obs);
+        match &self.log_std {
+            Some(ls) => ActionDist::Gaussian { mean: out, log_std: ls.val() },
+            None => ActionDist::Categorical { log_probs: activation::log_softmax(out, 1) },
+        }
+    }
+
+    /// Acts on a host batch: `obs` is `[n][obs_dim]`; writes `actions` `[n][act_flat_dim]` and
+    /// their log-probabilities. Deterministic mode takes the mean (or the arg-max). Sampling uses
+    /// `rng`, on the host, so it is reproducible on every backend.
+    pub fn act_host(
+        &self,
+        obs: &[f32],
+        n: usize,
+        deterministic: bool,
+        rng: &mut Rng,
+        actions: &mut [f32],
+        log_probs: &mut [f32],
+    ) {
+        let device = self.net.head.weight.val().device();
+        let obs_dim = obs.len() / n.max(1);
+        let x = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [n, obs_dim]), &device);
+        let out = self.net.forward(x).into_data();
+        let out = out.as_slice::<f32>().expect("f32 network output");
+        match &self.log_std {
+            Some(ls) => {
+                let ls = ls.val().into_data();
+                let ls = ls.as_slice::<f32>().expect("f32 log-std");
+                let d = ls.len();
+                let norm: f32 = ls.iter().sum::<f32>() + d as f32 * HALF_LN_2PI;
+                for e in 0..n {
+                    let mut quad = 0.0f32;
+                    for j in 0..d {
+                        let eps: f32 = if deterministic { 0.0 } else { StandardNormal.sample(rng) };
+                        actions[e * d + j] = out[e * d + j] + ls[j].exp() * eps;
+                        quad += eps * eps;
+                    }
+                    log_probs[e] = -0.5 * quad - norm;
+                }
+            }
+            None => {
+                let k = out.len() / n.max(1);
+                for e in 0..n {
+                    let logits = &out[e * k..(e + 1) * k];
+                    let m = logits.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+                    let lse = m + logits.iter().map(|l| (l - m).exp()).sum::<f32>().ln();
+                    let choice = if deterministic {
+                        logits.iter().enumerate().fold(0, |best, (i, l)| if *l > logits[best] { i } else { best })
+                    } else {
+                        let u: f32 = rng.random();
+                        let mut acc = 0.0;
+                        let mut c = k - 1;
+                        for (i, l) in logits.iter().enumerate() {
+                            acc += (l - lse).exp();
+                            if u < acc {
+                                c = i;
+                                break;
+                            }
+                        }
+                        c
+                    };
+                    actions[e] = choice as f32;
+                    log_probs[e] = logits[choice] - lse;
+                }
+            }
+        }
+    }
+}
+
+/// Configuration of a [`Critic`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CriticConfig {
+    /// Input features (observation or global state).
+    pub input_dim: usize,
+    /// Hidden layer sizes.
+    pub hidden: Vec<usize>,
+    /// Hidden activation.
+    pub activation: Activation,
+    /// D2RL input concatenation.
+    pub d2rl: bool,
+    /// Weight initialisation.
+    pub init: Init,
+}
+
+impl CriticConfig {
+    /// Builds the critic on `device`.
+    #[must_use]
+    pub fn init(&self, device: &Device, rng: &mut Rng) -> Critic {
+        Critic {
+            net: MlpConfig {
+                d_input: self.input_dim,
+                hidden: self.hidden.clone(),
+                d_output: 1,
+                activation: self.activation,
+                d2rl: self.d2rl,
+                init: self.init,
+                output_gain: 1.0,
+            }
+            .init(device, rng),
+        }
+    }
+}
+
+/// A state-value network `V(s)`.
+#[derive(Module, Debug)]
+pub struct Critic {
+    /// The network (one output).
+    pub net: Mlp,
+}
+
+impl Critic {
+    /// Values `[batch]` for inputs `[batch, input_dim]`.
+    #[must_use]
+    pub fn forward(&self, x: Tensor<2>) -> Tensor<1> {
+        self.net.forward(x).squeeze_dim::<1>(1)
+    }
+
+    /// Values of a host batch `[n][input_dim]`, written to `out`.
+    pub fn values_host(&self, x: &[f32], n: usize, out: &mut [f32]) {
+        let device = self.net.head.weight.val().device();
+        let d = x.len() / n.max(1);
+        let v = self.forward(Tensor::from_data(TensorData::new(x.to_vec(), [n, d]), &device)).into_data();
+        out.copy_from_slice(v.as_slice::<f32>().expect("f32 values"));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn cfg(action: Space) -> ActorConfig {
+        ActorConfig {
+            obs_dim: 3,
+            action,
+            hidden: vec![8],
+            activation: Activation::Tanh,
+            d2rl: false,
+            init: Init::Orthogonal,
+            log_std_init: -0.5,
+        }
+    }
+
+    #[test]
+    fn host_log_probs_match_network_log_probs() {
+        let device = Device::ndarray();
+        for space in [Space::uniform_box(2, -1.0, 1.0), Space::Discrete(3)] {
+            let actor = cfg(space.clone()).init(&device, &mut Rng::seed_from_u64(1));
+            let obs = vec![0.1, 0.2, 0.3, -0.4, 0.5, -0.6];
+            let d = space.flat_dim();
+            let mut acts = vec![0.0; 2 * d];
+            let mut lp = vec![0.0; 2];
+            actor.act_host(&obs, 2, false, &mut Rng::seed_from_u64(2), &mut acts, &mut lp);
+            let dist = actor.dist(Tensor::from_data(TensorData::new(obs, [2, 3]), &device));
+            let lp2 = dist.log_prob(Tensor::from_data(TensorData::new(acts, [2, d]), &device)).into_data();
+            for (a, b) in lp.iter().zip(lp2.as_slice::<f32>().unwrap()) {
+                assert!((a - b).abs() < 1e-4, "{space:?}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn gaussian_entropy_closed_form() {
+        let device = Device::ndarray();
+        let actor = cfg(Space::uniform_box(2, -1.0, 1.0)).init(&device, &mut Rng::seed_from_u64(1));
+        let h = actor.dist(Tensor::zeros([1, 3], &device)).entropy().into_data();
+        let want = 2.0 * (0.5 + HALF_LN_2PI) - 1.0;
+        assert!((h.as_slice::<f32>().unwrap()[0] - want).abs() < 1e-5);
+    }
+}

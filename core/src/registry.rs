@@ -1,0 +1,152 @@
+//! The plugin registry: envs, algorithms and reward terms register themselves with `inventory`.
+//!
+//! A plugin crate submits a value (`inventory::submit! { EnvPlugin { .. } }`); the binary links the
+//! crate (`use my_plugin as _;`) and [`Registry::collect`] gathers every submission, sorted by name.
+//! Core never names a plugin. Two plugins of one kind with the same name are an error, not a panic.
+
+use crate::algo::{AlgoContext, Algorithm};
+use crate::env::MultiAgentEnv;
+use crate::error::{Result, ZooError};
+use std::any::Any;
+use toml::Table;
+
+/// An environment plugin.
+pub struct EnvPlugin {
+    /// Registered name, used on the command line (`--env NAME`).
+    pub name: &'static str,
+    /// One line describing the env.
+    pub about: &'static str,
+    /// The env's default `[env]` section (every valid key).
+    pub default_config: fn(&Registry) -> Table,
+    /// Builds one env instance from its resolved `[env]` section.
+    pub build: fn(&Table, &Registry) -> Result<Box<dyn MultiAgentEnv>>,
+}
+
+/// An algorithm plugin.
+pub struct AlgoPlugin {
+    /// Registered name (`--algo NAME`); also the name of its config section.
+    pub name: &'static str,
+    /// One line describing the algorithm.
+    pub about: &'static str,
+    /// The algorithm's default config section.
+    pub default_config: fn() -> Table,
+    /// Builds the algorithm for an env.
+    pub build: fn(AlgoContext) -> Result<Box<dyn Algorithm>>,
+}
+
+/// A reward-term plugin for an existing env.
+///
+/// `build` returns a `Box<dyn RewardTerm<C>>` boxed once more as `Box<dyn Any>`, where `C` is the
+/// env's reward context type; the env downcasts it (see [`Registry::reward_terms`]).
+pub struct RewardTermPlugin {
+    /// Name of the env the term is for.
+    pub env: &'static str,
+    /// Term name (its weight key in `[env.rewards]`).
+    pub name: &'static str,
+    /// One line describing the term.
+    pub about: &'static str,
+    /// Builds the term.
+    pub build: fn() -> Box<dyn Any + Send>,
+}
+
+inventory::collect!(EnvPlugin);
+inventory::collect!(AlgoPlugin);
+inventory::collect!(RewardTermPlugin);
+
+/// Every registered plugin, sorted by name.
+pub struct Registry {
+    envs: Vec<&'static EnvPlugin>,
+    algos: Vec<&'static AlgoPlugin>,
+    reward_terms: Vec<&'static RewardTermPlugin>,
+}
+
+fn check_unique(kind: &'static str, mut names: Vec<String>) -> Result<()> {
+    names.sort();
+    for w in names.windows(2) {
+        if w[0] == w[1] {
+            return Err(ZooError::DuplicatePlugin { kind, name: w[0].clone() });
+        }
+    }
+    Ok(())
+}
+
+impl Registry {
+    /// Gathers every plugin linked into the program.
+    pub fn collect() -> Result<Self> {
+        Self::from_parts(
+            inventory::iter::<EnvPlugin>.into_iter().collect(),
+            inventory::iter::<AlgoPlugin>.into_iter().collect(),
+            inventory::iter::<RewardTermPlugin>.into_iter().collect(),
+        )
+    }
+
+    /// A registry of the given plugins (checked for duplicates and sorted).
+    pub fn from_parts(
+        mut envs: Vec<&'static EnvPlugin>,
+        mut algos: Vec<&'static AlgoPlugin>,
+        mut reward_terms: Vec<&'static RewardTermPlugin>,
+    ) -> Result<Self> {
+        check_unique("env", envs.iter().map(|p| p.name.to_string()).collect())?;
+        check_unique("algorithm", algos.iter().map(|p| p.name.to_string()).collect())?;
+        check_unique("reward term", reward_terms.iter().map(|p| format!("{}/{}", p.env, p.name)).collect())?;
+        envs.sort_by_key(|p| p.name);
+        algos.sort_by_key(|p| p.name);
+        reward_terms.sort_by_key(|p| (p.env, p.name));
+        Ok(Self { envs, algos, reward_terms })
+    }
+
+    /// All env plugins, by name.
+    #[must_use]
+    pub fn envs(&self) -> &[&'static EnvPlugin] {
+        &self.envs
+    }
+
+    /// All algorithm plugins, by name.
+    #[must_use]
+    pub fn algos(&self) -> &[&'static AlgoPlugin] {
+        &self.algos
+    }
+
+    /// All reward-term plugins, by env then name.
+    #[must_use]
+    pub fn reward_term_plugins(&self) -> &[&'static RewardTermPlugin] {
+        &self.reward_terms
+    }
+
+    /// The env plugin called `name`, or an error listing the registered ones.
+    pub fn env(&self, name: &str) -> Result<&'static EnvPlugin> {
+        self.envs.iter().copied().find(|p| p.name == name).ok_or_else(|| ZooError::UnknownEnv {
+            name: name.to_string(),
+            known: self.envs.iter().map(|p| p.name.to_string()).collect(),
+        })
+    }
+
+    /// The algorithm plugin called `name`, or an error listing the registered ones.
+    pub fn algo(&self, name: &str) -> Result<&'static AlgoPlugin> {
+        self.algos.iter().copied().find(|p| p.name == name).ok_or_else(|| ZooError::UnknownAlgo {
+            name: name.to_string(),
+            known: self.algos.iter().map(|p| p.name.to_string()).collect(),
+        })
+    }
+
+    /// The plugin reward terms registered for env `env`, as terms over context `C`.
+    ///
+    /// A plugin whose term is not over `C` is an error naming it.
+    pub fn reward_terms<C: ?Sized + 'static>(
+        &self,
+        env: &str,
+    ) -> Result<Vec<Box<dyn crate::reward::RewardTerm<C>>>> {
+        self.reward_terms
+            .iter()
+            .filter(|p| p.env == env)
+            .map(|p| {
+                (p.build)().downcast::<Box<dyn crate::reward::RewardTerm<C>>>().map(|b| *b).map_err(|_| {
+                    ZooError::Env(format!(
+                        "reward-term plugin `{}` for env `{env}` is not a term over this env's reward context",
+                        p.name
+                    ))
+                })
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,392 @@
+//! Runs: a resolved config plus a seed, trained into a run directory, resumable, evaluated.
+//!
+//! A run directory holds `config.toml` (fully resolved), `metrics.csv` (+ `metrics_units.csv`),
+//! `tensorboard/` event files, `checkpoints/` (whole training state, written atomically) and
+//! `summary.json` (the final deterministic evaluation).
+
+use crate::algo::{AlgoContext, Algorithm, Scalar};
+use crate::checkpoint::{CheckpointDir, read_json, write_atomic, write_json};
+use crate::config::{Config, table_of};
+use crate::error::{Result, ZooError};
+use crate::metrics::MetricsWriter;
+use crate::registry::Registry;
+use crate::rng::derive_seed;
+use crate::vec_env::{EpisodeStats, VecEnv};
+use burn::tensor::Device;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::path::Path;
+use std::time::Instant;
+use toml::Table;
+
+/// The `[train]` section: the run itself.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainSettings {
+    /// Algorithm plugin name.
+    pub algo: String,
+    /// Env plugin name.
+    pub env: String,
+    /// Root seed: every random stream of the run derives from it.
+    pub seed: u64,
+    /// Env-step budget (summed over envs); training stops at the first iteration boundary past it.
+    pub steps: u64,
+    /// Number of parallel envs.
+    pub num_envs: usize,
+    /// Worker threads for envs and tensor kernels (0 = every core).
+    pub threads: usize,
+    /// Single-threaded, bit-reproducible mode: envs stepped in order, one kernel thread.
+    pub deterministic: bool,
+    /// Write a checkpoint every this many iterations (and always at the end).
+    pub checkpoint_every: u64,
+    /// Number of checkpoints kept.
+    pub keep_checkpoints: usize,
+    /// Episodes of the final deterministic evaluation written to `summary.json`.
+    pub eval_episodes: usize,
+}
+
+impl TrainSettings {
+    /// Defaults for training `algo` on `env`.
+    #[must_use]
+    pub fn defaults(algo: &str, env: &str) -> Self {
+        Self {
+            algo: algo.into(),
+            env: env.into(),
+            seed: 1,
+            steps: 100_000,
+            num_envs: 8,
+            threads: 0,
+            deterministic: false,
+            checkpoint_every: 10,
+            keep_checkpoints: 3,
+            eval_episodes: 20,
+        }
+    }
+}
+
+/// The default document for `algo` on `env`: `[train]`, `[env]` and `[<algo>]`.
+pub fn default_config(registry: &Registry, algo: &str, env: &str) -> Result<Config> {
+    let ep = registry.env(env)?;
+    let ap = registry.algo(algo)?;
+    let mut t = Table::new();
+    t.insert("train".into(), toml::Value::Table(table_of(&TrainSettings::defaults(algo, env))));
+    t.insert("env".into(), toml::Value::Table((ep.default_config)(registry)));
+    t.insert(ap.name.into(), toml::Value::Table((ap.default_config)()));
+    Ok(Config::new(t))
+}
+
+/// Live progress of a training run, for progress bars.
+#[derive(Clone, Debug)]
+pub struct Progress {
+    /// Iterations done.
+    pub iteration: u64,
+    /// Env steps done.
+    pub env_steps: u64,
+    /// Env-step budget.
+    pub total_steps: u64,
+    /// Throughput of the last iteration, env steps per second.
+    pub steps_per_s: f64,
+    /// Mean return of the last 100 finished episodes (NaN before the first).
+    pub return_mean: f64,
+    /// Wall time so far, seconds (including earlier sessions of a resumed run).
+    pub wall_s: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct TrainerState {
+    format: u32,
+    iteration: u64,
+    env_steps: u64,
+    wall_s: f64,
+    recent_returns: Vec<f32>,
+}
+
+/// Builds `n` envs of the configured env plugin.
+pub fn build_envs(registry: &Registry, config: &Config, n: usize, parallel: bool) -> Result<VecEnv> {
+    let settings: TrainSettings = config.typed("train")?;
+    let plugin = registry.env(&settings.env)?;
+    let env_cfg = config.section("env")?;
+    let envs = (0..n.max(1)).map(|_| (plugin.build)(env_cfg, registry)).collect::<Result<Vec<_>>>()?;
+    Ok(VecEnv::new(envs, parallel))
+}
+
+/// Builds the configured algorithm for `envs`.
+pub fn build_algo(registry: &Registry, config: &Config, device: &Device, envs: &VecEnv) -> Result<Box<dyn Algorithm>> {
+    let settings: TrainSettings = config.typed("train")?;
+    let plugin = registry.algo(&settings.algo)?;
+    (plugin.build)(AlgoContext {
+        spec: envs.spec().clone(),
+        config: config.section(plugin.name)?.clone(),
+        device: device.clone(),
+        seed: settings.seed,
+        num_envs: envs.len(),
+        total_steps: settings.steps,
+    })
+}
+
+/// Checks that `config` is coherent (names registered, sizes positive) before anything is written.
+pub fn validate(registry: &Registry, config: &Config) -> Result<TrainSettings> {
+    let s: TrainSettings = config.typed("train")?;
+    registry.env(&s.env)?;
+    registry.algo(&s.algo)?;
+    let positive = |key: &str, v: u64| {
+        if v == 0 {
+            Err(ZooError::Config(crate::ConfigError::Invalid { key: format!("train.{key}"), reason: "must be at least 1".into() }))
+        } else {
+            Ok(())
+        }
+    };
+    positive("num_envs", s.num_envs as u64)?;
+    positive("checkpoint_every", s.checkpoint_every)?;
+    positive("keep_checkpoints", s.keep_checkpoints as u64)?;
+    Ok(s)
+}
+
+/// Whether `dir` already holds a run (so a fresh `train` must not overwrite it).
+#[must_use]
+pub fn holds_run(dir: &Path) -> bool {
+    dir.join("config.toml").exists() || dir.join("checkpoints").exists()
+}
+
+/// Trains the configured run into `run_dir`, resuming from its latest checkpoint if `resume`.
+pub fn train(
+    registry: &Registry,
+    device: &Device,
+    config: &Config,
+    run_dir: &Path,
+    resume: bool,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Summary> {
+    let settings = validate(registry, config)?;
+    let ckpts = CheckpointDir::of_run(run_dir);
+    let resume_from = if resume {
+        let dir = ckpts.latest()?;
+        let state: TrainerState = read_json(&dir.join("trainer.json"))?;
+        Some((dir, state))
+    } else {
+        if holds_run(run_dir) {
+            return Err(ZooError::Checkpoint {
+                path: run_dir.into(),
+                reason: "already holds a run; pass `--resume` to continue it, or choose another --out".into(),
+            });
+        }
+        None
+    };
+    let mut envs = build_envs(registry, config, settings.num_envs, !settings.deterministic)?;
+    let mut algo = build_algo(registry, config, device, &envs)?;
+    let (mut iteration, mut env_steps, wall_before, mut recent) = match &resume_from {
+        Some((dir, st)) => {
+            algo.load(&dir.join("algo"))?;
+            let env_file = dir.join("envs.bin");
+            if env_file.exists() {
+                let bytes = std::fs::read(&env_file).map_err(|e| ZooError::io(&env_file, e))?;
+                envs.load_state(&bytes).map_err(|reason| ZooError::Checkpoint { path: env_file.clone(), reason })?;
+            } else {
+                envs.reset(derive_seed(settings.seed, "resume", st.iteration));
+            }
+            (st.iteration, st.env_steps, st.wall_s, st.recent_returns.iter().copied().collect::<VecDeque<f32>>())
+        }
+        None => {
+            envs.reset(settings.seed);
+            (0, 0, 0.0, VecDeque::new())
+        }
+    };
+    std::fs::create_dir_all(run_dir).map_err(|e| ZooError::io(run_dir, e))?;
+    write_atomic(&run_dir.join("config.toml"), config.to_toml_string().as_bytes())?;
+    let mut metrics = MetricsWriter::open(run_dir, resume_from.as_ref().map(|(_, s)| s.iteration))?;
+    let start = Instant::now();
+    let mut last = Instant::now();
+    let info_names: Vec<String> = envs.spec().info.iter().map(|i| i.name.clone()).collect();
+    while env_steps < settings.steps {
+        envs.set_training_iteration(iteration);
+        let stats = algo.iterate(&mut envs, iteration)?;
+        iteration += 1;
+        env_steps += stats.env_steps;
+        let dt = last.elapsed().as_secs_f64();
+        last = Instant::now();
+        let wall = wall_before + start.elapsed().as_secs_f64();
+        for ep in &stats.episodes {
+            recent.push_back(mean(&ep.returns) as f32);
+            if recent.len() > 100 {
+                recent.pop_front();
+            }
+        }
+        let mut scalars = vec![
+            Scalar::new("env_steps", "steps", env_steps as f64),
+            Scalar::new("wall_s", "s", wall),
+        ];
+        scalars.extend(episode_scalars(&stats.episodes, envs.spec().num_agents(), &info_names));
+        scalars.push(Scalar::new("charts/SPS", "steps/s", stats.env_steps as f64 / dt.max(1e-9)));
+        scalars.extend(stats.scalars);
+        metrics.write(iteration, env_steps, &scalars)?;
+        let return_mean = if recent.is_empty() { f64::NAN } else { recent.iter().map(|v| f64::from(*v)).sum::<f64>() / recent.len() as f64 };
+        progress(&Progress {
+            iteration,
+            env_steps,
+            total_steps: settings.steps,
+            steps_per_s: stats.env_steps as f64 / dt.max(1e-9),
+            return_mean,
+            wall_s: wall,
+        });
+        if iteration % settings.checkpoint_every == 0 || env_steps >= settings.steps {
+            let state = TrainerState { format: 1, iteration, env_steps, wall_s: wall, recent_returns: recent.iter().copied().collect() };
+            let env_state = envs.save_state();
+            ckpts.commit(&format!("iter-{iteration:08}"), settings.keep_checkpoints, |dir| {
+                algo.save(&dir.join("algo"))?;
+                if let Some(bytes) = &env_state {
+                    write_atomic(&dir.join("envs.bin"), bytes)?;
+                }
+                write_json(&dir.join("trainer.json"), &state)
+            })?;
+        }
+    }
+    let wall_s = wall_before + start.elapsed().as_secs_f64();
+    let report = evaluate(registry, config, algo.as_mut(), settings.eval_episodes, derive_seed(settings.seed, "eval", 0))?;
+    let summary = Summary {
+        algo: settings.algo.clone(),
+        env: settings.env.clone(),
+        seed: settings.seed,
+        iterations: iteration,
+        env_steps,
+        wall_s,
+        eval_return_mean: report.return_mean,
+        eval_return_std: report.return_std,
+        eval_episodes: report.episodes,
+        eval: report,
+    };
+    write_json(&run_dir.join("summary.json"), &summary)?;
+    Ok(summary)
+}
+
+fn mean(v: &[f32]) -> f64 {
+    if v.is_empty() { f64::NAN } else { v.iter().map(|x| f64::from(*x)).sum::<f64>() / v.len() as f64 }
+}
+
+fn episode_scalars(episodes: &[EpisodeStats], n_agents: usize, info: &[String]) -> Vec<Scalar> {
+    let avg = |f: &dyn Fn(&EpisodeStats) -> f64| {
+        if episodes.is_empty() { f64::NAN } else { episodes.iter().map(f).sum::<f64>() / episodes.len() as f64 }
+    };
+    let mut out = vec![
+        Scalar::new("return_mean", "reward", avg(&|e| mean(&e.returns))),
+        Scalar::new("episode_length", "steps", avg(&|e| e.length as f64)),
+        Scalar::new("episodes", "episodes", episodes.len() as f64),
+    ];
+    if n_agents > 1 {
+        for a in 0..n_agents {
+            out.push(Scalar::new(format!("return_mean/agent{a}"), "reward", avg(&|e| f64::from(e.returns[a]))));
+        }
+    }
+    for (i, name) in info.iter().enumerate() {
+        out.push(Scalar::new(format!("env/{name}"), "1", avg(&|e| f64::from(e.info[i]))));
+    }
+    out
+}
+
+/// The final (or a standalone) deterministic evaluation.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct EvalReport {
+    /// Episodes run.
+    pub episodes: usize,
+    /// Mean over episodes of the episode return (averaged over agents).
+    pub return_mean: f64,
+    /// Standard deviation of the same.
+    pub return_std: f64,
+    /// Mean return per agent.
+    pub agent_return_mean: Vec<f64>,
+    /// Mean episode length, steps.
+    pub length_mean: f64,
+    /// Per-episode mean of each info scalar, by name.
+    pub info_mean: std::collections::BTreeMap<String, f64>,
+    /// Every episode's return (averaged over agents), in order.
+    pub returns: Vec<f64>,
+    /// Seed of the evaluation envs.
+    pub seed: u64,
+}
+
+/// What `summary.json` holds.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Summary {
+    /// Algorithm.
+    pub algo: String,
+    /// Env.
+    pub env: String,
+    /// Root seed.
+    pub seed: u64,
+    /// Training iterations.
+    pub iterations: u64,
+    /// Env steps trained.
+    pub env_steps: u64,
+    /// Wall time of training, seconds.
+    pub wall_s: f64,
+    /// Mean return of the final deterministic evaluation.
+    pub eval_return_mean: f64,
+    /// Its standard deviation.
+    pub eval_return_std: f64,
+    /// Its number of episodes.
+    pub eval_episodes: usize,
+    /// The whole evaluation.
+    pub eval: EvalReport,
+}
+
+/// Runs `episodes` deterministic episodes of `algo` on fresh envs seeded from `seed`.
+///
+/// Episodes are split evenly over up to 16 envs (env `i` runs its own quota), so the result does
+/// not favour short episodes.
+pub fn evaluate(registry: &Registry, config: &Config, algo: &mut dyn Algorithm, episodes: usize, seed: u64) -> Result<EvalReport> {
+    let settings: TrainSettings = config.typed("train")?;
+    let n = episodes.clamp(1, 16);
+    let mut envs = build_envs(registry, config, n, !settings.deterministic)?;
+    envs.reset(seed);
+    let quota: Vec<usize> = (0..n).map(|i| episodes / n + usize::from(i < episodes % n)).collect();
+    let mut done = vec![0usize; n];
+    let spec = envs.spec().clone();
+    let mut actions: Vec<Vec<f32>> = spec.agents.iter().map(|a| vec![0.0; n * a.action.flat_dim()]).collect();
+    let mut finished: Vec<EpisodeStats> = Vec::new();
+    while done.iter().zip(&quota).any(|(d, q)| d < q) {
+        for (a, buf) in actions.iter_mut().enumerate() {
+            let obs = envs.obs(a).to_vec();
+            algo.act(a, &obs, n, true, buf);
+        }
+        let refs: Vec<&[f32]> = actions.iter().map(Vec::as_slice).collect();
+        envs.step(&refs);
+        for ep in envs.drain_finished() {
+            if done[ep.env] < quota[ep.env] {
+                done[ep.env] += 1;
+                finished.push(ep);
+            }
+        }
+    }
+    let returns: Vec<f64> = finished.iter().map(|e| mean(&e.returns)).collect();
+    let m = returns.iter().sum::<f64>() / returns.len().max(1) as f64;
+    let var = returns.iter().map(|r| (r - m).powi(2)).sum::<f64>() / returns.len().max(1) as f64;
+    let k = finished.len().max(1) as f64;
+    Ok(EvalReport {
+        episodes: finished.len(),
+        return_mean: m,
+        return_std: var.sqrt(),
+        agent_return_mean: (0..spec.num_agents()).map(|a| finished.iter().map(|e| f64::from(e.returns[a])).sum::<f64>() / k).collect(),
+        length_mean: finished.iter().map(|e| e.length as f64).sum::<f64>() / k,
+        info_mean: spec
+            .info
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.name.clone(), finished.iter().map(|e| f64::from(e.info[i])).sum::<f64>() / k))
+            .collect(),
+        returns,
+        seed,
+    })
+}
+
+/// Loads a run directory's config and latest checkpoint and evaluates it.
+pub fn evaluate_run(registry: &Registry, device: &Device, run_dir: &Path, episodes: usize, seed: u64) -> Result<EvalReport> {
+    let cfg_path = run_dir.join("config.toml");
+    let text = std::fs::read_to_string(&cfg_path)
+        .map_err(|e| ZooError::Checkpoint { path: cfg_path.clone(), reason: format!("not a run directory ({e})") })?;
+    let table: Table = text.parse().map_err(|e: toml::de::Error| ZooError::Checkpoint { path: cfg_path.clone(), reason: e.to_string() })?;
+    let config = Config::new(table);
+    validate(registry, &config)?;
+    let envs = build_envs(registry, &config, 1, false)?;
+    let mut algo = build_algo(registry, &config, device, &envs)?;
+    algo.load(&CheckpointDir::of_run(run_dir).latest()?.join("algo"))?;
+    evaluate(registry, &config, algo.as_mut(), episodes, seed)
+}

@@ -1,0 +1,352 @@
+//! Many environments stepped in parallel with automatic reset.
+//!
+//! [`VecEnv`] owns `N` envs and every buffer they write. After [`VecEnv::step`], each agent's
+//! observations are one flat `[env][dim]` slice ([`VecEnv::obs`]); rewards, `terminated` and
+//! `truncated` are per env. An env whose episode ended is reset at once ("same-step" autoreset, as
+//! SB3): its observation is then the first of the next episode, and the observation the episode ended
+//! on is kept in [`VecEnv::final_obs`] / [`VecEnv::final_state`] for bootstrapping a truncated
+//! episode. Env `i` is first seeded with `derive_seed(root, "env", i)`; later resets continue its
+//! own generator, so a run is reproducible from its root seed.
+
+use crate::env::{Done, EnvOut, EnvSpec, MultiAgentEnv, Reduce};
+use crate::rng::derive_seed;
+use rayon::prelude::*;
+
+/// Summary of one finished episode.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpisodeStats {
+    /// Index of the env it ran in.
+    pub env: usize,
+    /// Undiscounted return per agent.
+    pub returns: Vec<f32>,
+    /// Length in steps.
+    pub length: usize,
+    /// Each info scalar reduced over the episode as its [`crate::env::InfoSpec`] says.
+    pub info: Vec<f32>,
+    /// Whether it ended by truncation (rather than termination).
+    pub truncated: bool,
+}
+
+#[derive(Clone, Default)]
+struct Slot {
+    obs: Vec<f32>,
+    state: Vec<f32>,
+    rewards: Vec<f32>,
+    info: Vec<f32>,
+    final_obs: Vec<f32>,
+    final_state: Vec<f32>,
+    done: Done,
+    // Episode accumulators.
+    ep_return: Vec<f32>,
+    ep_len: usize,
+    ep_info: Vec<f32>,
+    finished: Option<EpisodeStats>,
+}
+
+impl Slot {
+    fn out(&mut self) -> EnvOut<'_> {
+        EnvOut { obs: &mut self.obs, state: &mut self.state, rewards: &mut self.rewards, info: &mut self.info }
+    }
+}
+
+/// `N` envs of one kind, stepped in parallel, with their buffers.
+pub struct VecEnv {
+    spec: EnvSpec,
+    envs: Vec<Box<dyn MultiAgentEnv>>,
+    slots: Vec<Slot>,
+    obs_off: Vec<usize>,
+    act_off: Vec<usize>,
+    obs: Vec<Vec<f32>>,
+    final_obs: Vec<Vec<f32>>,
+    state: Vec<f32>,
+    final_state: Vec<f32>,
+    rewards: Vec<Vec<f32>>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    actions: Vec<f32>,
+    finished: Vec<EpisodeStats>,
+    parallel: bool,
+}
+
+impl VecEnv {
+    /// Wraps `envs` (all of the same spec). `parallel = false` steps them on the calling thread.
+    ///
+    /// # Panics
+    /// If `envs` is empty or the envs' specs differ.
+    #[must_use]
+    pub fn new(envs: Vec<Box<dyn MultiAgentEnv>>, parallel: bool) -> Self {
+        assert!(!envs.is_empty(), "a VecEnv needs at least one env");
+        let spec = envs[0].spec().clone();
+        assert!(envs.iter().all(|e| *e.spec() == spec), "all envs of a VecEnv must share one spec");
+        let n = envs.len();
+        let na = spec.num_agents();
+        let slot = Slot {
+            obs: vec![0.0; spec.total_obs_dim()],
+            state: vec![0.0; spec.state.flat_dim()],
+            rewards: vec![0.0; na],
+            info: vec![0.0; spec.info.len()],
+            final_obs: vec![0.0; spec.total_obs_dim()],
+            final_state: vec![0.0; spec.state.flat_dim()],
+            done: Done::default(),
+            ep_return: vec![0.0; na],
+            ep_len: 0,
+            ep_info: vec![0.0; spec.info.len()],
+            finished: None,
+        };
+        let obs: Vec<Vec<f32>> = spec.agents.iter().map(|a| vec![0.0; n * a.observation.flat_dim()]).collect();
+        Self {
+            obs_off: spec.obs_offsets(),
+            act_off: spec.act_offsets(),
+            final_obs: obs.clone(),
+            obs,
+            state: vec![0.0; n * spec.state.flat_dim()],
+            final_state: vec![0.0; n * spec.state.flat_dim()],
+            rewards: vec![vec![0.0; n]; na],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            actions: vec![0.0; n * spec.total_act_dim()],
+            slots: vec![slot; n],
+            envs,
+            spec,
+            finished: Vec::new(),
+            parallel,
+        }
+    }
+
+    /// The envs' spec.
+    #[must_use]
+    pub fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    /// Number of envs.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// Always false (a VecEnv has at least one env).
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+
+    /// Resets every env, seeding env `i` from `derive_seed(root_seed, "env", i)`.
+    pub fn reset(&mut self, root_seed: u64) {
+        for (i, (env, slot)) in self.envs.iter_mut().zip(self.slots.iter_mut()).enumerate() {
+            env.reset(Some(derive_seed(root_seed, "env", i as u64)), slot.out());
+            slot.ep_return.iter_mut().for_each(|v| *v = 0.0);
+            slot.ep_info.iter_mut().for_each(|v| *v = 0.0);
+            slot.ep_len = 0;
+            slot.done = Done::default();
+        }
+        self.gather();
+    }
+
+    /// Steps every env with per-agent actions, each `[env][act_dim]`; resets finished envs.
+    ///
+    /// # Panics
+    /// If the number of agents or an action buffer's length is wrong.
+    pub fn step(&mut self, actions: &[&[f32]]) {
+        let n = self.len();
+        assert_eq!(actions.len(), self.spec.num_agents(), "one action buffer per agent");
+        let total = self.spec.total_act_dim();
+        for (a, acts) in actions.iter().enumerate() {
+            let d = self.act_off[a + 1] - self.act_off[a];
+            assert_eq!(acts.len(), n * d, "agent {a}: expected {n} x {d} actions");
+            for e in 0..n {
+                self.actions[e * total + self.act_off[a]..e * total + self.act_off[a + 1]]
+                    .copy_from_slice(&acts[e * d..(e + 1) * d]);
+            }
+        }
+        let info_spec = &self.spec.info;
+        let work = |((env, slot), act): ((&mut Box<dyn MultiAgentEnv>, &mut Slot), &[f32])| {
+            let done = env.step(act, slot.out());
+            slot.done = done;
+            slot.ep_len += 1;
+            for (r, acc) in slot.rewards.iter().zip(slot.ep_return.iter_mut()) {
+                *acc += *r;
+            }
+            for ((v, acc), spec) in slot.info.iter().zip(slot.ep_info.iter_mut()).zip(info_spec) {
+                match spec.reduce {
+                    Reduce::Sum | Reduce::Mean => *acc += *v,
+                    Reduce::Last => *acc = *v,
+                }
+            }
+            if done.any() {
+                slot.final_obs.copy_from_slice(&slot.obs);
+                slot.final_state.copy_from_slice(&slot.state);
+                let len = slot.ep_len;
+                let info = slot
+                    .ep_info
+                    .iter()
+                    .zip(info_spec)
+                    .map(|(v, s)| if s.reduce == Reduce::Mean { v / len as f32 } else { *v })
+                    .collect();
+                slot.finished = Some(EpisodeStats {
+                    env: 0,
+                    returns: slot.ep_return.clone(),
+                    length: len,
+                    info,
+                    truncated: done.truncated && !done.terminated,
+                });
+                slot.ep_return.iter_mut().for_each(|v| *v = 0.0);
+                slot.ep_info.iter_mut().for_each(|v| *v = 0.0);
+                slot.ep_len = 0;
+                // Keep the step's rewards: the reset must not overwrite them.
+                let rewards = std::mem::take(&mut slot.rewards);
+                let info = std::mem::take(&mut slot.info);
+                let mut scratch_r = vec![0.0; rewards.len()];
+                let mut scratch_i = vec![0.0; info.len()];
+                env.reset(
+                    None,
+                    EnvOut { obs: &mut slot.obs, state: &mut slot.state, rewards: &mut scratch_r, info: &mut scratch_i },
+                );
+                slot.rewards = rewards;
+                slot.info = info;
+            }
+        };
+        if self.parallel && n > 1 {
+            self.envs
+                .par_iter_mut()
+                .zip(self.slots.par_iter_mut())
+                .zip(self.actions.par_chunks(total.max(1)))
+                .for_each(work);
+        } else {
+            self.envs.iter_mut().zip(self.slots.iter_mut()).zip(self.actions.chunks(total.max(1))).for_each(work);
+        }
+        self.gather();
+    }
+
+    fn gather(&mut self) {
+        let sd = self.spec.state.flat_dim();
+        for (e, slot) in self.slots.iter_mut().enumerate() {
+            for a in 0..self.spec.num_agents() {
+                let (lo, hi) = (self.obs_off[a], self.obs_off[a + 1]);
+                let d = hi - lo;
+                self.obs[a][e * d..(e + 1) * d].copy_from_slice(&slot.obs[lo..hi]);
+                self.rewards[a][e] = slot.rewards[a];
+                if slot.done.any() {
+                    self.final_obs[a][e * d..(e + 1) * d].copy_from_slice(&slot.final_obs[lo..hi]);
+                }
+            }
+            self.state[e * sd..(e + 1) * sd].copy_from_slice(&slot.state);
+            if slot.done.any() {
+                self.final_state[e * sd..(e + 1) * sd].copy_from_slice(&slot.final_state);
+            }
+            self.terminated[e] = slot.done.terminated;
+            self.truncated[e] = slot.done.truncated && !slot.done.terminated;
+            if let Some(mut stats) = slot.finished.take() {
+                stats.env = e;
+                self.finished.push(stats);
+            }
+        }
+    }
+
+    /// Agent `agent`'s current observations, `[env][dim]`.
+    #[must_use]
+    pub fn obs(&self, agent: usize) -> &[f32] {
+        &self.obs[agent]
+    }
+
+    /// The observations finished episodes ended on, `[env][dim]`; valid where `terminated` or
+    /// `truncated` is set after the last step.
+    #[must_use]
+    pub fn final_obs(&self, agent: usize) -> &[f32] {
+        &self.final_obs[agent]
+    }
+
+    /// Current global states, `[env][state_dim]`.
+    #[must_use]
+    pub fn state(&self) -> &[f32] {
+        &self.state
+    }
+
+    /// Global states finished episodes ended on (as [`VecEnv::final_obs`]).
+    #[must_use]
+    pub fn final_state(&self) -> &[f32] {
+        &self.final_state
+    }
+
+    /// Agent `agent`'s rewards of the last step, one per env.
+    #[must_use]
+    pub fn rewards(&self, agent: usize) -> &[f32] {
+        &self.rewards[agent]
+    }
+
+    /// Per env: the last step reached a terminal state.
+    #[must_use]
+    pub fn terminated(&self) -> &[bool] {
+        &self.terminated
+    }
+
+    /// Per env: the last step was truncated (and not terminated).
+    #[must_use]
+    pub fn truncated(&self) -> &[bool] {
+        &self.truncated
+    }
+
+    /// The last step's info scalars of env `env`.
+    #[must_use]
+    pub fn info(&self, env: usize) -> &[f32] {
+        &self.slots[env].info
+    }
+
+    /// Takes the stats of the episodes finished since the last call.
+    pub fn drain_finished(&mut self) -> Vec<EpisodeStats> {
+        std::mem::take(&mut self.finished)
+    }
+
+    /// Tells every env the training iteration.
+    pub fn set_training_iteration(&mut self, iteration: u64) {
+        for e in &mut self.envs {
+            e.set_training_iteration(iteration);
+        }
+    }
+
+    /// The whole state of every env and of the episode accumulators, if every env supports it.
+    #[must_use]
+    pub fn save_state(&self) -> Option<Vec<u8>> {
+        let mut out = Vec::new();
+        for (env, slot) in self.envs.iter().zip(&self.slots) {
+            let bytes = env.save_state()?;
+            out.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
+            out.extend_from_slice(&bytes);
+            for v in slot.obs.iter().chain(&slot.state).chain(&slot.ep_return).chain(&slot.ep_info) {
+                out.extend_from_slice(&v.to_le_bytes());
+            }
+            out.extend_from_slice(&(slot.ep_len as u64).to_le_bytes());
+        }
+        Some(out)
+    }
+
+    /// Restores a state written by [`VecEnv::save_state`].
+    pub fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let mut pos = 0usize;
+        let mut take = |n: usize| -> Result<&[u8], String> {
+            let s = bytes.get(pos..pos + n).ok_or("env state is truncated")?;
+            pos += n;
+            Ok(s)
+        };
+        for (env, slot) in self.envs.iter_mut().zip(self.slots.iter_mut()) {
+            let len = u64::from_le_bytes(take(8)?.try_into().expect("8 bytes")) as usize;
+            env.load_state(take(len)?)?;
+            for v in slot
+                .obs
+                .iter_mut()
+                .chain(slot.state.iter_mut())
+                .chain(slot.ep_return.iter_mut())
+                .chain(slot.ep_info.iter_mut())
+            {
+                *v = f32::from_le_bytes(take(4)?.try_into().expect("4 bytes"));
+            }
+            slot.ep_len = u64::from_le_bytes(take(8)?.try_into().expect("8 bytes")) as usize;
+            slot.done = Done::default();
+        }
+        if pos != bytes.len() {
+            return Err("env state has trailing bytes (different number of envs?)".into());
+        }
+        self.gather();
+        Ok(())
+    }
+}

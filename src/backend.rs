@@ -1,0 +1,44 @@
+//! The tensor backend, chosen once here at the edge and passed down as a [`Device`].
+//!
+//! `ndarray` (burn-ndarray with the system OpenBLAS) is the default: it measured fastest on the
+//! 2-core machine zoo is developed on (see README, "Benchmarks"); `flex` (burn's pure-Rust CPU
+//! backend) is the alternative.
+
+use clap::ValueEnum;
+use zoo_core::burn::tensor::Device;
+
+/// A CPU tensor backend.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
+pub enum Backend {
+    /// burn-ndarray + OpenBLAS.
+    #[default]
+    Ndarray,
+    /// burn-flex (pure Rust).
+    Flex,
+}
+
+impl Backend {
+    /// The training device (autodiff enabled) of this backend.
+    #[must_use]
+    pub fn device(self) -> Device {
+        match self {
+            #[allow(deprecated, reason = "burn-ndarray + OpenBLAS measured fastest here; see README")]
+            Backend::Ndarray => Device::ndarray().autodiff(),
+            Backend::Flex => Device::flex().autodiff(),
+        }
+    }
+}
+
+unsafe extern "C" {
+    fn openblas_set_num_threads(num_threads: std::ffi::c_int);
+}
+
+/// Sets the number of worker threads for env stepping (rayon) and matrix kernels (OpenBLAS).
+/// `0` means one per core. Call once, before any parallel work.
+pub fn set_threads(threads: usize) {
+    let n = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
+    // A second call (tests running several commands in one process) keeps the first pool.
+    let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+    // SAFETY: plain setter of OpenBLAS's thread count, no pointers involved.
+    unsafe { openblas_set_num_threads(n as std::ffi::c_int) };
+}

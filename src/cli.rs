@@ -1,0 +1,297 @@
+//! The command line: `zoo list | info | train | eval`.
+//!
+//! Thin by design: parse, resolve the config, choose the backend, call the library, print. Errors
+//! are printed as one chain; bad input exits with code 2, other failures with 1.
+
+use crate::backend::{Backend, set_threads};
+use crate::presets::preset;
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::ffi::OsString;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+use zoo_core::checkpoint::write_json;
+use zoo_core::run::{Progress, TrainSettings, default_config, evaluate_run, holds_run, train};
+use zoo_core::{Config, ConfigError, Registry, ZooError};
+
+/// zoo: multi-agent reinforcement learning in Rust.
+#[derive(Parser, Debug)]
+#[command(name = "zoo", version, about, long_about = None)]
+pub struct Cli {
+    /// Tensor backend for the networks.
+    #[arg(long, value_enum, default_value_t = Backend::Ndarray, global = true)]
+    pub backend: Backend,
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// List registered envs, algorithms and reward terms, one line each.
+    List,
+    /// Show an env's agents, spaces, limits and default config.
+    Info {
+        /// Env name (see `zoo list`).
+        #[arg(long)]
+        env: String,
+    },
+    /// Train an algorithm on an env into a run directory.
+    Train(TrainArgs),
+    /// Evaluate a run's latest checkpoint with deterministic actions; writes `eval.json`.
+    Eval {
+        /// Run directory.
+        #[arg(long)]
+        run: PathBuf,
+        /// Episodes.
+        #[arg(long, default_value_t = 20)]
+        episodes: usize,
+        /// Seed of the evaluation envs.
+        #[arg(long, default_value_t = 12345)]
+        seed: u64,
+    },
+}
+
+/// Arguments of `zoo train`.
+#[derive(clap::Args, Debug)]
+pub struct TrainArgs {
+    /// Algorithm (see `zoo list`).
+    #[arg(long, required_unless_present = "resume")]
+    pub algo: Option<String>,
+    /// Env (see `zoo list`).
+    #[arg(long, required_unless_present = "resume")]
+    pub env: Option<String>,
+    /// A TOML file layered over the defaults and the built-in preset.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Override one config value, e.g. `--set ppo.lr=3e-4` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Root seed (same as `--set train.seed=N`).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Env-step budget (same as `--set train.steps=N`).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Run directory (default: `runs/<algo>-<env>-seed<seed>`, numbered if taken).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Continue the run in this directory from its latest checkpoint.
+    #[arg(long, conflicts_with_all = ["config", "out"])]
+    pub resume: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Runs the CLI on `args` and returns the exit code.
+pub fn main_with<I, T>(args: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+        }
+    };
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(if e.is_input_error() { 2 } else { 1 })
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<(), ZooError> {
+    let registry = Registry::collect()?;
+    match cli.command {
+        Command::List => {
+            list(&registry);
+            Ok(())
+        }
+        Command::Info { env } => info(&registry, &env),
+        Command::Train(args) => train_cmd(&registry, cli.backend, args),
+        Command::Eval { run, episodes, seed } => {
+            set_threads(0);
+            let report = evaluate_run(&registry, &cli.backend.device(), &run, episodes, seed)?;
+            println!("{}", eval_table(&report));
+            write_json(&run.join("eval.json"), &report)?;
+            println!("wrote {}", run.join("eval.json").display());
+            Ok(())
+        }
+    }
+}
+
+fn list(registry: &Registry) {
+    println!("envs:");
+    for p in registry.envs() {
+        println!("  {:<20} {}", p.name, p.about);
+    }
+    println!("algorithms:");
+    for p in registry.algos() {
+        println!("  {:<20} {}", p.name, p.about);
+    }
+    println!("reward terms (plugins):");
+    if registry.reward_term_plugins().is_empty() {
+        println!("  (none)");
+    }
+    for p in registry.reward_term_plugins() {
+        println!("  {:<20} {:<16} {}", p.name, p.env, p.about);
+    }
+}
+
+fn info(registry: &Registry, env: &str) -> Result<(), ZooError> {
+    let plugin = registry.env(env)?;
+    let defaults = (plugin.default_config)(registry);
+    let e = (plugin.build)(&defaults, registry)?;
+    let spec = e.spec();
+    println!("env {}: {}", spec.name, plugin.about);
+    println!("agents:");
+    for a in &spec.agents {
+        println!(
+            "  {:<10} obs {:>4} {:<28} act {:>3} {}",
+            a.name,
+            a.observation.flat_dim(),
+            a.observation.describe(),
+            a.action.flat_dim(),
+            a.action.describe()
+        );
+    }
+    println!("global state: {} ({})", spec.state.flat_dim(), spec.state.describe());
+    println!("episode limit: {} steps", spec.max_episode_steps);
+    println!("info scalars: {}", spec.info.iter().map(|i| i.name.as_str()).collect::<Vec<_>>().join(", "));
+    println!("\ndefault [env] config:\n{}", toml::to_string_pretty(&defaults).unwrap_or_default());
+    Ok(())
+}
+
+fn read_run_config(dir: &Path) -> Result<Config, ZooError> {
+    let path = dir.join("config.toml");
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| ZooError::Checkpoint { path: path.clone(), reason: format!("cannot resume: {e}") })?;
+    let table = text.parse().map_err(|e: toml::de::Error| ZooError::Checkpoint { path: path.clone(), reason: format!("malformed: {e}") })?;
+    Ok(Config::new(table))
+}
+
+fn default_out(algo: &str, env: &str, seed: u64) -> PathBuf {
+    let base = PathBuf::from("runs").join(format!("{algo}-{env}-seed{seed}"));
+    if !holds_run(&base) {
+        return base;
+    }
+    (2..).map(|k| PathBuf::from(format!("{}-{k}", base.display()))).find(|p| !holds_run(p)).expect("some free name")
+}
+
+fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(), ZooError> {
+    let (mut config, resume_dir) = match &args.resume {
+        Some(dir) => (read_run_config(dir)?, Some(dir.clone())),
+        None => {
+            let (algo, env) = (args.algo.as_deref().unwrap_or_default(), args.env.as_deref().unwrap_or_default());
+            let mut c = default_config(registry, algo, env)?;
+            if let Some((path, text)) = preset(algo, env) {
+                let table = text.parse().map_err(|e: toml::de::Error| ConfigError::File { path: path.into(), message: e.to_string() })?;
+                c.overlay(table, path)?;
+                if !args.quiet {
+                    eprintln!("preset: {path}");
+                }
+            }
+            if let Some(f) = &args.config {
+                c.overlay_file(f)?;
+            }
+            (c, None)
+        }
+    };
+    for s in &args.sets {
+        config.set(s)?;
+    }
+    if let Some(seed) = args.seed {
+        config.set(&format!("train.seed={seed}"))?;
+    }
+    if let Some(steps) = args.steps {
+        config.set(&format!("train.steps={steps}"))?;
+    }
+    let settings: TrainSettings = config.typed("train")?;
+    for (flag, given, resolved) in [("--algo", &args.algo, &settings.algo), ("--env", &args.env, &settings.env)] {
+        if let Some(g) = given
+            && g != resolved
+        {
+            return Err(ZooError::Config(ConfigError::Invalid {
+                key: format!("train.{}", &flag[2..]),
+                reason: format!("is `{resolved}`, but {flag} asked for `{g}`"),
+            }));
+        }
+    }
+    zoo_core::run::validate(registry, &config)?;
+    set_threads(if settings.deterministic { 1 } else { settings.threads });
+    let out = match (&resume_dir, &args.out) {
+        (Some(d), _) => d.clone(),
+        (None, Some(o)) => o.clone(),
+        (None, None) => default_out(&settings.algo, &settings.env, settings.seed),
+    };
+    let device = backend.device();
+    let mut bar = ProgressReporter::new(settings.steps, args.quiet);
+    let summary = train(registry, &device, &config, &out, resume_dir.is_some(), &mut |p| bar.update(p))?;
+    bar.finish();
+    println!(
+        "trained {} on {} (seed {}): {} env steps in {:.1} s; eval over {} episodes: return {:.2} ± {:.2}",
+        summary.algo, summary.env, summary.seed, summary.env_steps, summary.wall_s, summary.eval_episodes, summary.eval_return_mean, summary.eval_return_std
+    );
+    println!("run directory: {}", out.display());
+    Ok(())
+}
+
+struct ProgressReporter {
+    bar: Option<ProgressBar>,
+    quiet: bool,
+    last_line: Instant,
+}
+
+impl ProgressReporter {
+    fn new(total: u64, quiet: bool) -> Self {
+        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
+            let b = ProgressBar::new(total);
+            b.set_style(
+                ProgressStyle::with_template("{bar:30} {pos}/{len} env steps | {msg} | ETA {eta}")
+                    .expect("valid template"),
+            );
+            b
+        });
+        Self { bar, quiet, last_line: Instant::now() - Duration::from_secs(60) }
+    }
+
+    fn update(&mut self, p: &Progress) {
+        let msg = format!("{:.0} steps/s | return {:.2} | iter {}", p.steps_per_s, p.return_mean, p.iteration);
+        if let Some(b) = &self.bar {
+            b.set_position(p.env_steps.min(p.total_steps));
+            b.set_message(msg);
+        } else if !self.quiet && (self.last_line.elapsed() > Duration::from_secs(10) || p.env_steps >= p.total_steps) {
+            self.last_line = Instant::now();
+            eprintln!("{}/{} env steps | {msg} | {:.0} s", p.env_steps, p.total_steps, p.wall_s);
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
+fn eval_table(r: &zoo_core::run::EvalReport) -> String {
+    let min = r.returns.iter().cloned().fold(f64::INFINITY, f64::min);
+    let max = r.returns.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let mut s = format!(
+        "{:<22} {:>12}\n{:<22} {:>12}\n{:<22} {:>12.3}\n{:<22} {:>12.3}\n{:<22} {:>12.3}\n{:<22} {:>12.3}\n{:<22} {:>12.1}\n",
+        "metric", "value", "episodes", r.episodes, "return_mean", r.return_mean, "return_std", r.return_std, "return_min", min, "return_max", max,
+        "length_mean (steps)", r.length_mean
+    );
+    for (k, v) in &r.info_mean {
+        s.push_str(&format!("{k:<22} {v:>12.3}\n"));
+    }
+    s
+}

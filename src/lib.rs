@@ -1,0 +1,10 @@
+//! The `zoo` binary's library: the command line, the backend choice and the built-in presets.
+//! It links every plugin crate, so their registrations are present.
+
+pub mod backend;
+pub mod cli;
+pub mod presets;
+
+// Link the plugin crates: inventory drops registrations of crates that are never named.
+use zoo_algos as _;
+use zoo_envs as _;

@@ -1,0 +1,5 @@
+//! The `zoo` command line.
+
+fn main() -> std::process::ExitCode {
+    zoo::cli::main_with(std::env::args_os())
+}
