@@ -22,7 +22,10 @@ impl Backend {
     #[must_use]
     pub fn device(self) -> Device {
         match self {
-            #[allow(deprecated, reason = "burn-ndarray + OpenBLAS measured fastest here; see README")]
+            #[allow(
+                deprecated,
+                reason = "burn-ndarray + OpenBLAS measured fastest here; see README"
+            )]
             Backend::Ndarray => Device::ndarray().autodiff(),
             Backend::Flex => Device::flex().autodiff(),
         }
@@ -36,9 +39,15 @@ unsafe extern "C" {
 /// Sets the number of worker threads for env stepping (rayon) and matrix kernels (OpenBLAS).
 /// `0` means one per core. Call once, before any parallel work.
 pub fn set_threads(threads: usize) {
-    let n = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
+    let n = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
     // A second call (tests running several commands in one process) keeps the first pool.
-    let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build_global();
     // SAFETY: plain setter of OpenBLAS's thread count, no pointers involved.
     unsafe { openblas_set_num_threads(n as std::ffi::c_int) };
 }

@@ -100,7 +100,7 @@ where
             return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
         }
     };
-    match run(cli) {
+    match run_cli(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
@@ -109,7 +109,8 @@ where
     }
 }
 
-fn run(cli: Cli) -> Result<(), ZooError> {
+/// Runs a parsed command line; errors are returned, not printed.
+pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
     let registry = Registry::collect()?;
     match cli.command {
         Command::List => {
@@ -118,7 +119,11 @@ fn run(cli: Cli) -> Result<(), ZooError> {
         }
         Command::Info { env } => info(&registry, &env),
         Command::Train(args) => train_cmd(&registry, cli.backend, args),
-        Command::Eval { run, episodes, seed } => {
+        Command::Eval {
+            run,
+            episodes,
+            seed,
+        } => {
             set_threads(0);
             let report = evaluate_run(&registry, &cli.backend.device(), &run, episodes, seed)?;
             println!("{}", eval_table(&report));
@@ -164,18 +169,39 @@ fn info(registry: &Registry, env: &str) -> Result<(), ZooError> {
             a.action.describe()
         );
     }
-    println!("global state: {} ({})", spec.state.flat_dim(), spec.state.describe());
+    println!(
+        "global state: {} ({})",
+        spec.state.flat_dim(),
+        spec.state.describe()
+    );
     println!("episode limit: {} steps", spec.max_episode_steps);
-    println!("info scalars: {}", spec.info.iter().map(|i| i.name.as_str()).collect::<Vec<_>>().join(", "));
-    println!("\ndefault [env] config:\n{}", toml::to_string_pretty(&defaults).unwrap_or_default());
+    println!(
+        "info scalars: {}",
+        spec.info
+            .iter()
+            .map(|i| i.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    println!(
+        "\ndefault [env] config:\n{}",
+        toml::to_string_pretty(&defaults).unwrap_or_default()
+    );
     Ok(())
 }
 
 fn read_run_config(dir: &Path) -> Result<Config, ZooError> {
     let path = dir.join("config.toml");
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| ZooError::Checkpoint { path: path.clone(), reason: format!("cannot resume: {e}") })?;
-    let table = text.parse().map_err(|e: toml::de::Error| ZooError::Checkpoint { path: path.clone(), reason: format!("malformed: {e}") })?;
+    let text = std::fs::read_to_string(&path).map_err(|e| ZooError::Checkpoint {
+        path: path.clone(),
+        reason: format!("cannot resume: {e}"),
+    })?;
+    let table = text
+        .parse()
+        .map_err(|e: toml::de::Error| ZooError::Checkpoint {
+            path: path.clone(),
+            reason: format!("malformed: {e}"),
+        })?;
     Ok(Config::new(table))
 }
 
@@ -184,17 +210,28 @@ fn default_out(algo: &str, env: &str, seed: u64) -> PathBuf {
     if !holds_run(&base) {
         return base;
     }
-    (2..).map(|k| PathBuf::from(format!("{}-{k}", base.display()))).find(|p| !holds_run(p)).expect("some free name")
+    (2..)
+        .map(|k| PathBuf::from(format!("{}-{k}", base.display())))
+        .find(|p| !holds_run(p))
+        .expect("some free name")
 }
 
 fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(), ZooError> {
     let (mut config, resume_dir) = match &args.resume {
         Some(dir) => (read_run_config(dir)?, Some(dir.clone())),
         None => {
-            let (algo, env) = (args.algo.as_deref().unwrap_or_default(), args.env.as_deref().unwrap_or_default());
+            let (algo, env) = (
+                args.algo.as_deref().unwrap_or_default(),
+                args.env.as_deref().unwrap_or_default(),
+            );
             let mut c = default_config(registry, algo, env)?;
             if let Some((path, text)) = preset(algo, env) {
-                let table = text.parse().map_err(|e: toml::de::Error| ConfigError::File { path: path.into(), message: e.to_string() })?;
+                let table = text
+                    .parse()
+                    .map_err(|e: toml::de::Error| ConfigError::File {
+                        path: path.into(),
+                        message: e.to_string(),
+                    })?;
                 c.overlay(table, path)?;
                 if !args.quiet {
                     eprintln!("preset: {path}");
@@ -216,7 +253,10 @@ fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(
         config.set(&format!("train.steps={steps}"))?;
     }
     let settings: TrainSettings = config.typed("train")?;
-    for (flag, given, resolved) in [("--algo", &args.algo, &settings.algo), ("--env", &args.env, &settings.env)] {
+    for (flag, given, resolved) in [
+        ("--algo", &args.algo, &settings.algo),
+        ("--env", &args.env, &settings.env),
+    ] {
         if let Some(g) = given
             && g != resolved
         {
@@ -227,7 +267,11 @@ fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(
         }
     }
     zoo_core::run::validate(registry, &config)?;
-    set_threads(if settings.deterministic { 1 } else { settings.threads });
+    set_threads(if settings.deterministic {
+        1
+    } else {
+        settings.threads
+    });
     let out = match (&resume_dir, &args.out) {
         (Some(d), _) => d.clone(),
         (None, Some(o)) => o.clone(),
@@ -235,11 +279,25 @@ fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(
     };
     let device = backend.device();
     let mut bar = ProgressReporter::new(settings.steps, args.quiet);
-    let summary = train(registry, &device, &config, &out, resume_dir.is_some(), &mut |p| bar.update(p))?;
+    let summary = train(
+        registry,
+        &device,
+        &config,
+        &out,
+        resume_dir.is_some(),
+        &mut |p| bar.update(p),
+    )?;
     bar.finish();
     println!(
         "trained {} on {} (seed {}): {} env steps in {:.1} s; eval over {} episodes: return {:.2} ± {:.2}",
-        summary.algo, summary.env, summary.seed, summary.env_steps, summary.wall_s, summary.eval_episodes, summary.eval_return_mean, summary.eval_return_std
+        summary.algo,
+        summary.env,
+        summary.seed,
+        summary.env_steps,
+        summary.wall_s,
+        summary.eval_episodes,
+        summary.eval_return_mean,
+        summary.eval_return_std
     );
     println!("run directory: {}", out.display());
     Ok(())
@@ -261,17 +319,29 @@ impl ProgressReporter {
             );
             b
         });
-        Self { bar, quiet, last_line: Instant::now() - Duration::from_secs(60) }
+        Self {
+            bar,
+            quiet,
+            last_line: Instant::now() - Duration::from_secs(60),
+        }
     }
 
     fn update(&mut self, p: &Progress) {
-        let msg = format!("{:.0} steps/s | return {:.2} | iter {}", p.steps_per_s, p.return_mean, p.iteration);
+        let msg = format!(
+            "{:.0} steps/s | return {:.2} | iter {}",
+            p.steps_per_s, p.return_mean, p.iteration
+        );
         if let Some(b) = &self.bar {
             b.set_position(p.env_steps.min(p.total_steps));
             b.set_message(msg);
-        } else if !self.quiet && (self.last_line.elapsed() > Duration::from_secs(10) || p.env_steps >= p.total_steps) {
+        } else if !self.quiet
+            && (self.last_line.elapsed() > Duration::from_secs(10) || p.env_steps >= p.total_steps)
+        {
             self.last_line = Instant::now();
-            eprintln!("{}/{} env steps | {msg} | {:.0} s", p.env_steps, p.total_steps, p.wall_s);
+            eprintln!(
+                "{}/{} env steps | {msg} | {:.0} s",
+                p.env_steps, p.total_steps, p.wall_s
+            );
         }
     }
 
@@ -287,8 +357,20 @@ fn eval_table(r: &zoo_core::run::EvalReport) -> String {
     let max = r.returns.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let mut s = format!(
         "{:<22} {:>12}\n{:<22} {:>12}\n{:<22} {:>12.3}\n{:<22} {:>12.3}\n{:<22} {:>12.3}\n{:<22} {:>12.3}\n{:<22} {:>12.1}\n",
-        "metric", "value", "episodes", r.episodes, "return_mean", r.return_mean, "return_std", r.return_std, "return_min", min, "return_max", max,
-        "length_mean (steps)", r.length_mean
+        "metric",
+        "value",
+        "episodes",
+        r.episodes,
+        "return_mean",
+        r.return_mean,
+        "return_std",
+        r.return_std,
+        "return_min",
+        min,
+        "return_max",
+        max,
+        "length_mean (steps)",
+        r.length_mean
     );
     for (k, v) in &r.info_mean {
         s.push_str(&format!("{k:<22} {v:>12.3}\n"));

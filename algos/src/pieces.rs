@@ -20,7 +20,12 @@ pub fn clipped_surrogate(ratio: Tensor<1>, advantages: Tensor<1>, clip: f32) -> 
 /// The value loss per sample, `[batch]`: `(v - R)²`, or with clipping
 /// `max((v - R)², (v_old + clip(v - v_old, -ε, ε) - R)²)`.
 #[must_use]
-pub fn value_loss(values: Tensor<1>, old_values: Tensor<1>, returns: Tensor<1>, clip: Option<f32>) -> Tensor<1> {
+pub fn value_loss(
+    values: Tensor<1>,
+    old_values: Tensor<1>,
+    returns: Tensor<1>,
+    clip: Option<f32>,
+) -> Tensor<1> {
     let plain = (values.clone() - returns.clone()).square();
     match clip {
         None => plain,
@@ -73,7 +78,11 @@ pub fn approx_kl(log_ratios: &[f32]) -> f64 {
     if log_ratios.is_empty() {
         return 0.0;
     }
-    log_ratios.iter().map(|l| f64::from(*l).exp_m1() - f64::from(*l)).sum::<f64>() / log_ratios.len() as f64
+    log_ratios
+        .iter()
+        .map(|l| f64::from(*l).exp_m1() - f64::from(*l))
+        .sum::<f64>()
+        / log_ratios.len() as f64
 }
 
 /// Fraction of samples whose ratio lies outside `[1-ε, 1+ε]`.
@@ -82,7 +91,11 @@ pub fn clip_fraction(log_ratios: &[f32], clip: f32) -> f64 {
     if log_ratios.is_empty() {
         return 0.0;
     }
-    log_ratios.iter().filter(|l| (l.exp() - 1.0).abs() > clip).count() as f64 / log_ratios.len() as f64
+    log_ratios
+        .iter()
+        .filter(|l| (l.exp() - 1.0).abs() > clip)
+        .count() as f64
+        / log_ratios.len() as f64
 }
 
 /// Explained variance `1 - Var(R - V) / Var(R)` (NaN when `Var(R) = 0`).
@@ -92,7 +105,11 @@ pub fn explained_variance(values: &[f32], returns: &[f32]) -> f64 {
     let mean = |x: &mut dyn Iterator<Item = f64>| x.sum::<f64>() / n;
     let mr = mean(&mut returns.iter().map(|r| f64::from(*r)));
     let vr = mean(&mut returns.iter().map(|r| (f64::from(*r) - mr).powi(2)));
-    let diff: Vec<f64> = returns.iter().zip(values).map(|(r, v)| f64::from(*r) - f64::from(*v)).collect();
+    let diff: Vec<f64> = returns
+        .iter()
+        .zip(values)
+        .map(|(r, v)| f64::from(*r) - f64::from(*v))
+        .collect();
     let md = diff.iter().sum::<f64>() / n;
     let vd = diff.iter().map(|d| (d - md).powi(2)).sum::<f64>() / n;
     if vr == 0.0 { f64::NAN } else { 1.0 - vd / vr }
@@ -104,7 +121,7 @@ mod tests {
     use burn::tensor::{Device, TensorData};
 
     fn t(v: &[f32]) -> Tensor<1> {
-        Tensor::from_data(TensorData::new(v.to_vec(), [v.len()]), &Device::ndarray())
+        Tensor::from_data(TensorData::new(v.to_vec(), [v.len()]), &Device::flex())
     }
 
     fn host(x: Tensor<1>) -> Vec<f32> {
@@ -115,7 +132,11 @@ mod tests {
     fn surrogate_clips_only_in_the_improving_direction() {
         // A > 0: ratio 1.5 is clipped to 1.2 -> loss -1.2; ratio 0.5 keeps -0.5 (pessimistic max).
         // A < 0: ratio 1.5 keeps 1.5; ratio 0.5 is clipped to 0.8 -> 0.8.
-        let l = host(clipped_surrogate(t(&[1.5, 0.5, 1.5, 0.5]), t(&[1.0, 1.0, -1.0, -1.0]), 0.2));
+        let l = host(clipped_surrogate(
+            t(&[1.5, 0.5, 1.5, 0.5]),
+            t(&[1.0, 1.0, -1.0, -1.0]),
+            0.2,
+        ));
         let want = [-1.2, -0.5, 1.5, 0.8];
         for (a, b) in l.iter().zip(want) {
             assert!((a - b).abs() < 1e-6, "{l:?}");
@@ -133,9 +154,15 @@ mod tests {
 
     #[test]
     fn bounds_loss_penalises_only_beyond_the_bound() {
-        let m = Tensor::<2>::from_data(TensorData::new(vec![1.0, 1.6, -2.1, 0.0], [2, 2]), &Device::ndarray());
+        let m = Tensor::<2>::from_data(
+            TensorData::new(vec![1.0, 1.6, -2.1, 0.0], [2, 2]),
+            &Device::flex(),
+        );
         let l = host(bounds_loss(m, 1.1));
-        assert!((l[0] - 0.25).abs() < 1e-5 && (l[1] - 1.0).abs() < 1e-5, "{l:?}");
+        assert!(
+            (l[0] - 0.25).abs() < 1e-5 && (l[1] - 1.0).abs() < 1e-5,
+            "{l:?}"
+        );
     }
 
     #[test]

@@ -8,7 +8,10 @@
 //! code's rl_games config): they are the paper's numbers, not tuned for small problems; presets in
 //! `assets/presets/` adapt them per env (e.g. CartPole takes rl-baselines3-zoo's settings).
 
-use crate::pieces::{LrSchedule, adaptive_lr, approx_kl, bounds_loss, clip_fraction, clipped_surrogate, explained_variance, value_loss};
+use crate::pieces::{
+    LrSchedule, adaptive_lr, approx_kl, bounds_loss, clip_fraction, clipped_surrogate,
+    explained_variance, value_loss,
+};
 use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::seq::SliceRandom;
@@ -19,7 +22,10 @@ use zoo_core::algo::{AlgoContext, Algorithm, IterStats, Scalar};
 use zoo_core::buffer::{all_finite, gae, normalize_in_place};
 use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{from_table, table_of};
-use zoo_core::nn::{Activation, Actor, ActorConfig, Adam, AdamState, Critic, CriticConfig, Init, RunningMeanStd, grads_of, load_params, params_of};
+use zoo_core::nn::{
+    Activation, Actor, ActorConfig, Adam, AdamState, Critic, CriticConfig, Init, RunningMeanStd,
+    grads_of, load_params, params_of,
+};
 use zoo_core::rng::{Rng, rng_for};
 use zoo_core::{AlgoPlugin, ConfigError, Space, VecEnv, ZooError, burn};
 
@@ -120,7 +126,12 @@ impl Default for PpoConfig {
 impl PpoConfig {
     /// Checks ranges, naming the key at fault.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let bad = |key: &str, reason: &str| Err(ConfigError::Invalid { key: format!("ppo.{key}"), reason: reason.into() });
+        let bad = |key: &str, reason: &str| {
+            Err(ConfigError::Invalid {
+                key: format!("ppo.{key}"),
+                reason: reason.into(),
+            })
+        };
         if self.horizon == 0 {
             return bad("horizon", "must be at least 1");
         }
@@ -139,10 +150,10 @@ impl PpoConfig {
         if !(0.0..=1.0).contains(&self.gae_lambda) {
             return bad("gae_lambda", "must lie in [0, 1]");
         }
-        if !(self.clip > 0.0) {
+        if self.clip.is_nan() || self.clip <= 0.0 {
             return bad("clip", "must be > 0");
         }
-        if self.hidden.iter().any(|h| *h == 0) {
+        if self.hidden.contains(&0) {
             return bad("hidden", "layer sizes must be at least 1");
         }
         Ok(())
@@ -189,7 +200,10 @@ pub struct Ppo {
 }
 
 fn non_finite(quantity: &str, iteration: u64) -> ZooError {
-    ZooError::NonFinite { quantity: quantity.into(), iteration }
+    ZooError::NonFinite {
+        quantity: quantity.into(),
+        iteration,
+    }
 }
 
 fn tensor1(v: Vec<f32>, device: &Device) -> Tensor<1> {
@@ -239,10 +253,20 @@ impl Ppo {
                 log_std_init: cfg.log_std_init as f32,
             }
             .init(&ctx.device, &mut init_rng),
-            critic: CriticConfig { input_dim: obs_dim, hidden: cfg.hidden.clone(), activation: cfg.activation, d2rl: cfg.d2rl, init: cfg.init }
-                .init(&ctx.device, &mut init_rng),
+            critic: CriticConfig {
+                input_dim: obs_dim,
+                hidden: cfg.hidden.clone(),
+                activation: cfg.activation,
+                d2rl: cfg.d2rl,
+                init: cfg.init,
+            }
+            .init(&ctx.device, &mut init_rng),
         };
-        let adam = Adam { eps: cfg.adam_eps as f32, max_grad_norm: cfg.max_grad_norm as f32, ..Adam::default() };
+        let adam = Adam {
+            eps: cfg.adam_eps as f32,
+            max_grad_norm: cfg.max_grad_norm as f32,
+            ..Adam::default()
+        };
         Ok(Self {
             infer: model.valid(),
             model,
@@ -272,13 +296,129 @@ impl Ppo {
 
     fn denorm_values(&self, v: &mut [f32]) {
         if self.cfg.normalize_value {
-            v.iter_mut().for_each(|x| *x = self.value_rms.denormalize_scalar(*x));
+            v.iter_mut()
+                .for_each(|x| *x = self.value_rms.denormalize_scalar(*x));
         }
     }
 }
 
+/// One minibatch of a PPO update, host buffers `[sample][dim]`.
+#[derive(Clone, Debug, Default)]
+pub struct Minibatch {
+    /// Normalised observations.
+    pub obs: Vec<f32>,
+    /// Actions taken (indices for discrete spaces).
+    pub actions: Vec<f32>,
+    /// Log-probabilities of the actions under the rollout policy.
+    pub old_log_probs: Vec<f32>,
+    /// Advantages (normalised if configured).
+    pub advantages: Vec<f32>,
+    /// Value targets (normalised if configured).
+    pub returns: Vec<f32>,
+    /// Values predicted at rollout time (same scale as `returns`).
+    pub old_values: Vec<f32>,
+}
+
+/// What one minibatch step measured.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct MinibatchStats {
+    /// Clipped surrogate loss.
+    pub policy_loss: f64,
+    /// Value loss.
+    pub value_loss: f64,
+    /// Mean entropy, nats.
+    pub entropy: f64,
+    /// Bounds loss.
+    pub bounds_loss: f64,
+    /// k3 estimate of KL(old || new), nats.
+    pub approx_kl: f64,
+    /// Fraction of clipped ratios.
+    pub clip_fraction: f64,
+    /// Global gradient norm before clipping.
+    pub grad_norm: f64,
+}
+
+impl Ppo {
+    /// One gradient step on `batch`: forward, PPO loss, backward, Adam on `params` (the flat copy of
+    /// the model's parameters, kept across steps), and the model updated from them.
+    pub fn update_minibatch(
+        &mut self,
+        batch: &Minibatch,
+        params: &mut zoo_core::nn::FlatParams,
+        iteration: u64,
+    ) -> zoo_core::error::Result<MinibatchStats> {
+        let cfg = &self.cfg;
+        let clip = cfg.clip as f32;
+        let dev = &self.device;
+        let obs = tensor2(batch.obs.clone(), self.obs_dim, dev);
+        let acts = tensor2(batch.actions.clone(), self.act_dim, dev);
+        let old_logp = tensor1(batch.old_log_probs.clone(), dev);
+        let advantages = tensor1(batch.advantages.clone(), dev);
+        let returns = tensor1(batch.returns.clone(), dev);
+        let old_v = tensor1(batch.old_values.clone(), dev);
+
+        let dist = self.model.actor.dist(obs.clone());
+        let logp = dist.log_prob(acts);
+        let log_ratio = logp - old_logp;
+        let ratio = log_ratio.clone().exp();
+        let pg_loss = clipped_surrogate(ratio, advantages, clip).mean();
+        let values = self.model.critic.forward(obs);
+        let v_loss = value_loss(values, old_v, returns, cfg.clip_value.then_some(clip)).mean();
+        let entropy = dist.entropy().mean();
+        let b_loss = match (dist.mean(), self.discrete) {
+            (Some(m), false) if cfg.bounds_loss_coef != 0.0 => {
+                bounds_loss(m.clone(), cfg.bound as f32).mean()
+            }
+            _ => Tensor::<1>::zeros([1], dev),
+        };
+        let loss = pg_loss.clone() + v_loss.clone().mul_scalar(0.5 * cfg.value_coef)
+            - entropy.clone().mul_scalar(cfg.entropy_coef)
+            + b_loss.clone().mul_scalar(cfg.bounds_loss_coef);
+        if !scalar(loss.clone().detach()).is_finite() {
+            return Err(non_finite("loss/total", iteration));
+        }
+        let grads = loss.backward();
+        let g = grads_of(&self.model, &grads);
+        if !g.iter().all(|v| all_finite(v)) {
+            return Err(non_finite("gradient", iteration));
+        }
+        let grad_norm = self
+            .adam
+            .step(&mut self.adam_state, params, &g, self.lr as f32);
+        let model = std::mem::replace(&mut self.model, self.infer.clone());
+        self.model = load_params(model, params).map_err(ZooError::Other)?;
+        let lr_host = host1(log_ratio.detach().inner());
+        Ok(MinibatchStats {
+            policy_loss: scalar(pg_loss.detach()),
+            value_loss: scalar(v_loss.detach()),
+            entropy: scalar(entropy.detach()),
+            bounds_loss: scalar(b_loss.detach()),
+            approx_kl: approx_kl(&lr_host),
+            clip_fraction: clip_fraction(&lr_host, clip),
+            grad_norm: f64::from(grad_norm),
+        })
+    }
+
+    /// The flat parameters of the trained model (for [`Ppo::update_minibatch`]).
+    #[must_use]
+    pub fn flat_params(&self) -> zoo_core::nn::FlatParams {
+        params_of(&self.model)
+    }
+
+    /// Acts with the rollout policy on a host batch (what a rollout step costs), writing actions
+    /// and log-probabilities.
+    pub fn act_batch(&mut self, obs: &[f32], n: usize, actions: &mut [f32], log_probs: &mut [f32]) {
+        self.infer
+            .actor
+            .act_host(obs, n, false, &mut self.rng, actions, log_probs);
+    }
+}
+
 impl Algorithm for Ppo {
-    #[allow(clippy::too_many_lines, reason = "the whole update reads top to bottom, as in CleanRL")]
+    #[allow(
+        clippy::too_many_lines,
+        reason = "the whole update reads top to bottom, as in CleanRL"
+    )]
     fn iterate(&mut self, envs: &mut VecEnv, iteration: u64) -> zoo_core::error::Result<IterStats> {
         let cfg = self.cfg.clone();
         let (n, t_len, od, ad) = (envs.len(), cfg.horizon, self.obs_dim, self.act_dim);
@@ -303,8 +443,17 @@ impl Algorithm for Ppo {
             raw_obs[t * n * od..(t + 1) * n * od].copy_from_slice(raw);
             let x = self.norm_obs(raw);
             let acts = &mut act_buf[t * n * ad..(t + 1) * n * ad];
-            self.infer.actor.act_host(&x, n, false, &mut self.rng, acts, &mut logp_buf[t * n..(t + 1) * n]);
-            self.infer.critic.values_host(&x, n, &mut val_buf[t * n..(t + 1) * n]);
+            self.infer.actor.act_host(
+                &x,
+                n,
+                false,
+                &mut self.rng,
+                acts,
+                &mut logp_buf[t * n..(t + 1) * n],
+            );
+            self.infer
+                .critic
+                .values_host(&x, n, &mut val_buf[t * n..(t + 1) * n]);
             obs_buf[t * n * od..(t + 1) * n * od].copy_from_slice(&x);
             envs.step(&[&act_buf[t * n * ad..(t + 1) * n * ad]]);
             let r = envs.rewards(0);
@@ -344,11 +493,24 @@ impl Algorithm for Ppo {
         self.denorm_values(&mut last_val);
         let mut adv = vec![0.0f32; batch];
         let mut ret = vec![0.0f32; batch];
-        gae(n, &rew_buf, &val_buf, &term_buf, &trunc_buf, &final_val, &last_val, cfg.gamma as f32, cfg.gae_lambda as f32, &mut adv, &mut ret);
+        gae(
+            n,
+            &rew_buf,
+            &val_buf,
+            &term_buf,
+            &trunc_buf,
+            &final_val,
+            &last_val,
+            cfg.gamma as f32,
+            cfg.gae_lambda as f32,
+            &mut adv,
+            &mut ret,
+        );
         let explained_var = explained_variance(&val_buf, &ret);
         if cfg.normalize_value {
             self.value_rms.update(&ret);
-            ret.iter_mut().for_each(|r| *r = self.value_rms.normalize_scalar(*r));
+            ret.iter_mut()
+                .for_each(|r| *r = self.value_rms.normalize_scalar(*r));
         }
         if cfg.normalize_advantage {
             normalize_in_place(&mut adv);
@@ -360,10 +522,10 @@ impl Algorithm for Ppo {
         // ---- Update: epochs of shuffled minibatches. ----
         let mb = cfg.minibatch_size.min(batch);
         let mut idx: Vec<usize> = (0..batch).collect();
-        let (mut pg_sum, mut v_sum, mut ent_sum, mut b_sum, mut kl_sum, mut cf_sum, mut gn_sum) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let (mut pg_sum, mut v_sum, mut ent_sum, mut b_sum, mut kl_sum, mut cf_sum, mut gn_sum) =
+            (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         let mut updates = 0usize;
         let mut params = params_of(&self.model);
-        let clip = cfg.clip as f32;
         let mut kl_epoch = 0.0;
         for _epoch in 0..cfg.epochs {
             idx.shuffle(&mut self.rng);
@@ -376,54 +538,24 @@ impl Algorithm for Ppo {
                     }
                     out
                 };
-                let dev = &self.device;
-                let obs = tensor2(gather(&obs_buf, od), od, dev);
-                let acts = tensor2(gather(&act_buf, ad), ad, dev);
-                let old_logp = tensor1(gather(&logp_buf, 1), dev);
-                let advantages = tensor1(gather(&adv, 1), dev);
-                let returns = tensor1(gather(&ret, 1), dev);
-                let old_v = tensor1(gather(&old_values_norm, 1), dev);
-
-                let dist = self.model.actor.dist(obs.clone());
-                let logp = dist.log_prob(acts);
-                let log_ratio = logp - old_logp;
-                let ratio = log_ratio.clone().exp();
-                let pg_loss = clipped_surrogate(ratio, advantages, clip).mean();
-                let values = self.model.critic.forward(obs);
-                let v_loss = value_loss(values, old_v, returns, cfg.clip_value.then_some(clip)).mean();
-                let entropy = dist.entropy().mean();
-                let b_loss = match (dist.mean(), self.discrete) {
-                    (Some(m), false) => bounds_loss(m.clone(), cfg.bound as f32).mean(),
-                    _ => Tensor::<1>::zeros([1], dev),
+                let batch = Minibatch {
+                    obs: gather(&obs_buf, od),
+                    actions: gather(&act_buf, ad),
+                    old_log_probs: gather(&logp_buf, 1),
+                    advantages: gather(&adv, 1),
+                    returns: gather(&ret, 1),
+                    old_values: gather(&old_values_norm, 1),
                 };
-                let loss = pg_loss.clone()
-                    + v_loss.clone().mul_scalar(0.5 * cfg.value_coef)
-                    - entropy.clone().mul_scalar(cfg.entropy_coef)
-                    + b_loss.clone().mul_scalar(cfg.bounds_loss_coef);
-                let loss_value = scalar(loss.clone().detach());
-                if !loss_value.is_finite() {
-                    return Err(non_finite("loss/total", iteration));
-                }
-                let grads = loss.backward();
-                let g = grads_of(&self.model, &grads);
-                if !g.iter().all(|v| all_finite(v)) {
-                    return Err(non_finite("gradient", iteration));
-                }
-                let gn = self.adam.step(&mut self.adam_state, &mut params, &g, self.lr as f32);
-                let model = std::mem::replace(&mut self.model, self.infer.clone());
-                self.model = load_params(model, &params).map_err(ZooError::Other)?;
-
-                let lr_host = host1(log_ratio.detach().inner());
-                let kl = approx_kl(&lr_host);
-                kl_e += kl;
+                let st = self.update_minibatch(&batch, &mut params, iteration)?;
+                kl_e += st.approx_kl;
                 nb += 1;
-                pg_sum += scalar(pg_loss.detach());
-                v_sum += scalar(v_loss.detach());
-                ent_sum += scalar(entropy.detach());
-                b_sum += scalar(b_loss.detach());
-                kl_sum += kl;
-                cf_sum += clip_fraction(&lr_host, clip);
-                gn_sum += f64::from(gn);
+                pg_sum += st.policy_loss;
+                v_sum += st.value_loss;
+                ent_sum += st.entropy;
+                b_sum += st.bounds_loss;
+                kl_sum += st.approx_kl;
+                cf_sum += st.clip_fraction;
+                gn_sum += st.grad_norm;
                 updates += 1;
             }
             kl_epoch = kl_e / nb.max(1) as f64;
@@ -453,16 +585,33 @@ impl Algorithm for Ppo {
         ];
         if let Some(ls) = &self.model.actor.log_std {
             let v = host1(ls.val().inner());
-            scalars.push(Scalar::new("charts/action_std", "1", v.iter().map(|x| f64::from(x.exp())).sum::<f64>() / v.len() as f64));
+            scalars.push(Scalar::new(
+                "charts/action_std",
+                "1",
+                v.iter().map(|x| f64::from(x.exp())).sum::<f64>() / v.len() as f64,
+            ));
         }
-        Ok(IterStats { env_steps: batch as u64, scalars, episodes })
+        Ok(IterStats {
+            env_steps: batch as u64,
+            scalars,
+            episodes,
+        })
     }
 
-    fn act(&mut self, agent: usize, obs: &[f32], n: usize, deterministic: bool, actions: &mut [f32]) {
+    fn act(
+        &mut self,
+        agent: usize,
+        obs: &[f32],
+        n: usize,
+        deterministic: bool,
+        actions: &mut [f32],
+    ) {
         debug_assert_eq!(agent, 0);
         let x = self.norm_obs(obs);
         let mut lp = vec![0.0; n];
-        self.infer.actor.act_host(&x, n, deterministic, &mut self.rng, actions, &mut lp);
+        self.infer
+            .actor
+            .act_host(&x, n, deterministic, &mut self.rng, actions, &mut lp);
     }
 
     fn save(&self, dir: &Path) -> zoo_core::error::Result<()> {
@@ -480,7 +629,10 @@ impl Algorithm for Ppo {
         }
         // Normaliser statistics stay f64, in a JSON side file, so a resume is exact.
         write_arrays(&dir.join("weights.bin"), &arrays)?;
-        write_json(&dir.join("normalizers.json"), &(&self.obs_rms, &self.value_rms))?;
+        write_json(
+            &dir.join("normalizers.json"),
+            &(&self.obs_rms, &self.value_rms),
+        )?;
         write_json(
             &dir.join("state.json"),
             &PpoState {
@@ -502,7 +654,11 @@ impl Algorithm for Ppo {
         let take = |prefix: &str| -> Vec<Vec<f32>> {
             let mut v: Vec<(usize, Vec<f32>)> = arrays
                 .iter()
-                .filter_map(|(name, a)| name.strip_prefix(prefix).and_then(|i| i.parse().ok()).map(|i: usize| (i, a.clone())))
+                .filter_map(|(name, a)| {
+                    name.strip_prefix(prefix)
+                        .and_then(|i| i.parse().ok())
+                        .map(|i: usize| (i, a.clone()))
+                })
                 .collect();
             v.sort_by_key(|(i, _)| *i);
             v.into_iter().map(|(_, a)| a).collect()
@@ -511,17 +667,31 @@ impl Algorithm for Ppo {
         if params.len() != n_params {
             return Err(ZooError::Checkpoint {
                 path: wpath,
-                reason: format!("holds {} parameter tensors, this network has {n_params} (different [ppo] network config?)", params.len()),
+                reason: format!(
+                    "holds {} parameter tensors, this network has {n_params} (different [ppo] network config?)",
+                    params.len()
+                ),
             });
         }
         let model = std::mem::replace(&mut self.model, self.infer.clone());
-        self.model = load_params(model, &params).map_err(|reason| ZooError::Checkpoint { path: wpath.clone(), reason })?;
+        self.model = load_params(model, &params).map_err(|reason| ZooError::Checkpoint {
+            path: wpath.clone(),
+            reason,
+        })?;
         let state: PpoState = read_json(&dir.join("state.json"))?;
-        let (obs_rms, value_rms): (RunningMeanStd, RunningMeanStd) = read_json(&dir.join("normalizers.json"))?;
+        let (obs_rms, value_rms): (RunningMeanStd, RunningMeanStd) =
+            read_json(&dir.join("normalizers.json"))?;
         if obs_rms.dim() != self.obs_dim {
-            return Err(ZooError::Checkpoint { path: dir.join("normalizers.json"), reason: "observation size differs from the env's".into() });
+            return Err(ZooError::Checkpoint {
+                path: dir.join("normalizers.json"),
+                reason: "observation size differs from the env's".into(),
+            });
         }
-        self.adam_state = AdamState { m: take("adam_m"), v: take("adam_v"), step: state.adam_step };
+        self.adam_state = AdamState {
+            m: take("adam_m"),
+            v: take("adam_v"),
+            step: state.adam_step,
+        };
         self.obs_rms = obs_rms;
         self.value_rms = value_rms;
         self.lr = state.lr;

@@ -38,7 +38,11 @@ pub struct Scalar {
 impl Scalar {
     /// A scalar.
     pub fn new(name: impl Into<String>, unit: &'static str, value: f64) -> Self {
-        Self { name: name.into(), unit, value }
+        Self {
+            name: name.into(),
+            unit,
+            value,
+        }
     }
 }
 
@@ -55,13 +59,21 @@ pub struct IterStats {
 
 /// A training algorithm: collects experience from a [`VecEnv`] and updates its policies.
 pub trait Algorithm: Send {
-    /// Runs one iteration (a rollout and an update). Must return [`crate::ZooError::NonFinite`]
-    /// instead of applying an update with a NaN or infinity in it.
+    /// Runs one iteration (a rollout and an update); `iteration` is its 1-based number, as in
+    /// `metrics.csv` and checkpoint names. Must return [`crate::ZooError::NonFinite`] instead of
+    /// applying an update with a NaN or infinity in it.
     fn iterate(&mut self, envs: &mut VecEnv, iteration: u64) -> Result<IterStats>;
 
     /// Acts for agent `agent` on `n` observations (`[n][obs_dim]`, raw as the env wrote them),
     /// writing `[n][act_dim]` actions. Used for evaluation and replay.
-    fn act(&mut self, agent: usize, obs: &[f32], n: usize, deterministic: bool, actions: &mut [f32]);
+    fn act(
+        &mut self,
+        agent: usize,
+        obs: &[f32],
+        n: usize,
+        deterministic: bool,
+        actions: &mut [f32],
+    );
 
     /// Writes the whole training state (weights, optimiser, normalisers, RNG, counters) into `dir`.
     fn save(&self, dir: &Path) -> Result<()>;

@@ -9,7 +9,10 @@
 /// All slices are `[horizon][n_envs]`. `values[t]` is `V(s_t)`; `final_values[t]` is the value of the
 /// observation the episode ended on, read only where `truncated[t]`; `last_values` (`[n_envs]`) is
 /// `V(s_T)` for the observation after the last step.
-#[allow(clippy::too_many_arguments, reason = "GAE's inputs are all distinct buffers")]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "GAE's inputs are all distinct buffers"
+)]
 pub fn gae(
     n_envs: usize,
     rewards: &[f32],
@@ -24,6 +27,7 @@ pub fn gae(
     returns: &mut [f32],
 ) {
     let horizon = rewards.len() / n_envs;
+    #[allow(clippy::needless_range_loop, reason = "e indexes a [t][env] layout")]
     for e in 0..n_envs {
         let mut carry = 0.0f32;
         for t in (0..horizon).rev() {
@@ -38,7 +42,11 @@ pub fn gae(
                 last_values[e]
             };
             let delta = rewards[i] + gamma * next_value - values[i];
-            let cont = if terminated[i] || truncated[i] { 0.0 } else { 1.0 };
+            let cont = if terminated[i] || truncated[i] {
+                0.0
+            } else {
+                1.0
+            };
             carry = delta + gamma * lambda * cont * carry;
             advantages[i] = carry;
             returns[i] = carry + values[i];
@@ -53,7 +61,11 @@ pub fn normalize_in_place(x: &mut [f32]) {
         return;
     }
     let mean = x.iter().map(|v| f64::from(*v)).sum::<f64>() / n as f64;
-    let var = x.iter().map(|v| (f64::from(*v) - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    let var = x
+        .iter()
+        .map(|v| (f64::from(*v) - mean).powi(2))
+        .sum::<f64>()
+        / (n - 1) as f64;
     let inv = 1.0 / (var.sqrt() + 1e-8);
     for v in x.iter_mut() {
         *v = ((f64::from(*v) - mean) * inv) as f32;
@@ -81,7 +93,9 @@ mod tests {
         let fin = [0.0, 10.0, 0.0, 0.0];
         let last = [100.0];
         let (mut adv, mut ret) = ([0.0; 4], [0.0; 4]);
-        gae(1, &r, &v, &term, &trunc, &fin, &last, g, l, &mut adv, &mut ret);
+        gae(
+            1, &r, &v, &term, &trunc, &fin, &last, g, l, &mut adv, &mut ret,
+        );
         // t = 3: terminal, no bootstrap: delta = 4 - 2 = 2.
         let a3 = 2.0;
         // t = 2: delta = 3 + 0.9 * 2.0 - 1.5 = 3.3; trace continues: 3.3 + 0.45 * 2 = 4.2.
@@ -102,7 +116,19 @@ mod tests {
     fn gae_bootstraps_from_last_values_and_keeps_envs_apart() {
         // Two envs, one step each, laid out [t][env].
         let (mut adv, mut ret) = ([0.0; 2], [0.0; 2]);
-        gae(2, &[1.0, 1.0], &[0.0, 0.0], &[false, true], &[false, false], &[0.0, 0.0], &[5.0, 5.0], 0.5, 1.0, &mut adv, &mut ret);
+        gae(
+            2,
+            &[1.0, 1.0],
+            &[0.0, 0.0],
+            &[false, true],
+            &[false, false],
+            &[0.0, 0.0],
+            &[5.0, 5.0],
+            0.5,
+            1.0,
+            &mut adv,
+            &mut ret,
+        );
         assert_eq!(adv, [3.5, 1.0]);
     }
 

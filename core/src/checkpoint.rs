@@ -14,24 +14,36 @@ use std::path::{Path, PathBuf};
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = path.parent().unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(|e| ZooError::io(dir, e))?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp.{}", std::process::id()));
     let mut f = std::fs::File::create(&tmp).map_err(|e| ZooError::io(&tmp, e))?;
-    f.write_all(bytes).and_then(|()| f.sync_all()).map_err(|e| ZooError::io(&tmp, e))?;
+    f.write_all(bytes)
+        .and_then(|()| f.sync_all())
+        .map_err(|e| ZooError::io(&tmp, e))?;
     drop(f);
     std::fs::rename(&tmp, path).map_err(|e| ZooError::io(path, e))
 }
 
 /// Writes `value` as pretty JSON, atomically.
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    let text = serde_json::to_vec_pretty(value).map_err(|e| ZooError::Other(format!("{}: {e}", path.display())))?;
+    let text = serde_json::to_vec_pretty(value)
+        .map_err(|e| ZooError::Other(format!("{}: {e}", path.display())))?;
     write_atomic(path, &text)
 }
 
 /// Reads JSON from `path`; a missing or malformed file is a checkpoint error naming it.
 pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
-    let text = std::fs::read(path).map_err(|e| ZooError::Checkpoint { path: path.into(), reason: e.to_string() })?;
-    serde_json::from_slice(&text).map_err(|e| ZooError::Checkpoint { path: path.into(), reason: format!("malformed: {e}") })
+    let text = std::fs::read(path).map_err(|e| ZooError::Checkpoint {
+        path: path.into(),
+        reason: e.to_string(),
+    })?;
+    serde_json::from_slice(&text).map_err(|e| ZooError::Checkpoint {
+        path: path.into(),
+        reason: format!("malformed: {e}"),
+    })
 }
 
 const MAGIC: &[u8; 8] = b"ZOOARR01";
@@ -57,7 +69,10 @@ pub fn encode_arrays(arrays: &[(String, &[f32])]) -> Vec<u8> {
 
 /// Reads arrays written by [`encode_arrays`]; any corruption is an error naming `path`.
 pub fn decode_arrays(path: &Path, bytes: &[u8]) -> Result<Vec<(String, Vec<f32>)>> {
-    let bad = |reason: &str| ZooError::Checkpoint { path: path.into(), reason: reason.to_string() };
+    let bad = |reason: &str| ZooError::Checkpoint {
+        path: path.into(),
+        reason: reason.to_string(),
+    };
     if bytes.len() < 20 || &bytes[..8] != MAGIC {
         return Err(bad("not a zoo array file (bad magic)"));
     }
@@ -75,12 +90,21 @@ pub fn decode_arrays(path: &Path, bytes: &[u8]) -> Result<Vec<(String, Vec<f32>)
     let mut out = Vec::with_capacity(n);
     for _ in 0..n {
         let len = u64_at(&mut pos)?;
-        let name = String::from_utf8_lossy(body.get(pos..pos + len).ok_or_else(|| bad("truncated"))?).into_owned();
+        let name =
+            String::from_utf8_lossy(body.get(pos..pos + len).ok_or_else(|| bad("truncated"))?)
+                .into_owned();
         pos += len;
         let count = u64_at(&mut pos)?;
-        let raw = body.get(pos..pos + 4 * count).ok_or_else(|| bad("truncated"))?;
+        let raw = body
+            .get(pos..pos + 4 * count)
+            .ok_or_else(|| bad("truncated"))?;
         pos += 4 * count;
-        out.push((name, raw.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4"))).collect()));
+        out.push((
+            name,
+            raw.chunks_exact(4)
+                .map(|c| f32::from_le_bytes(c.try_into().expect("4")))
+                .collect(),
+        ));
     }
     Ok(out)
 }
@@ -92,7 +116,10 @@ pub fn write_arrays(path: &Path, arrays: &[(String, &[f32])]) -> Result<()> {
 
 /// Reads arrays from `path`.
 pub fn read_arrays(path: &Path) -> Result<Vec<(String, Vec<f32>)>> {
-    let bytes = std::fs::read(path).map_err(|e| ZooError::Checkpoint { path: path.into(), reason: e.to_string() })?;
+    let bytes = std::fs::read(path).map_err(|e| ZooError::Checkpoint {
+        path: path.into(),
+        reason: e.to_string(),
+    })?;
     decode_arrays(path, &bytes)
 }
 
@@ -107,14 +134,23 @@ impl CheckpointDir {
     /// The checkpoints folder of run directory `run`.
     #[must_use]
     pub fn of_run(run: &Path) -> Self {
-        Self { root: run.join("checkpoints") }
+        Self {
+            root: run.join("checkpoints"),
+        }
     }
 
     /// Writes checkpoint `name` by calling `fill` on a fresh temporary folder, renames it into place,
     /// then points `latest` at it and removes all but the newest `keep` checkpoints.
-    pub fn commit(&self, name: &str, keep: usize, fill: impl FnOnce(&Path) -> Result<()>) -> Result<PathBuf> {
+    pub fn commit(
+        &self,
+        name: &str,
+        keep: usize,
+        fill: impl FnOnce(&Path) -> Result<()>,
+    ) -> Result<PathBuf> {
         std::fs::create_dir_all(&self.root).map_err(|e| ZooError::io(&self.root, e))?;
-        let tmp = self.root.join(format!(".tmp-{name}-{}", std::process::id()));
+        let tmp = self
+            .root
+            .join(format!(".tmp-{name}-{}", std::process::id()));
         if tmp.exists() {
             std::fs::remove_dir_all(&tmp).map_err(|e| ZooError::io(&tmp, e))?;
         }
@@ -183,7 +219,10 @@ mod tests {
         let p = dir.path().join("w.bin");
         write_arrays(&p, &[("a".into(), &[1.0, 2.0][..]), ("b".into(), &[][..])]).unwrap();
         let back = read_arrays(&p).unwrap();
-        assert_eq!(back, vec![("a".to_string(), vec![1.0, 2.0]), ("b".to_string(), vec![])]);
+        assert_eq!(
+            back,
+            vec![("a".to_string(), vec![1.0, 2.0]), ("b".to_string(), vec![])]
+        );
         let mut bytes = std::fs::read(&p).unwrap();
         bytes[20] ^= 1;
         std::fs::write(&p, &bytes).unwrap();
@@ -197,7 +236,10 @@ mod tests {
         let c = CheckpointDir::of_run(dir.path());
         assert!(c.latest().is_err());
         for i in 0..4 {
-            c.commit(&format!("iter-{i:06}"), 2, |d| write_atomic(&d.join("x"), b"1")).unwrap();
+            c.commit(&format!("iter-{i:06}"), 2, |d| {
+                write_atomic(&d.join("x"), b"1")
+            })
+            .unwrap();
         }
         assert!(c.latest().unwrap().ends_with("iter-000003"));
         assert!(!c.root.join("iter-000001").exists() && c.root.join("iter-000002").exists());

@@ -73,7 +73,10 @@ pub fn table_of<T: Serialize>(value: &T) -> Table {
 pub fn from_table<T: DeserializeOwned>(table: &Table, section: &str) -> Result<T, ConfigError> {
     Value::Table(table.clone())
         .try_into()
-        .map_err(|e: toml::de::Error| ConfigError::Invalid { key: section.to_string(), reason: e.message().to_string() })
+        .map_err(|e: toml::de::Error| ConfigError::Invalid {
+            key: section.to_string(),
+            reason: e.message().to_string(),
+        })
 }
 
 /// A resolved configuration.
@@ -98,21 +101,30 @@ impl Config {
 
     /// Layers a TOML file.
     pub fn overlay_file(&mut self, path: &Path) -> Result<(), ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::File { path: path.display().to_string(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::File {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
         let table: Table = text
             .parse()
-            .map_err(|e: toml::de::Error| ConfigError::File { path: path.display().to_string(), message: e.to_string() })?;
+            .map_err(|e: toml::de::Error| ConfigError::File {
+                path: path.display().to_string(),
+                message: e.to_string(),
+            })?;
         self.overlay(table, &path.display().to_string())
     }
 
     /// Applies one `--set key.path=value` override. The value is parsed as TOML (`3e-4`, `true`,
     /// `"text"`, `[1, 2]`); anything that does not parse is taken as a plain string.
     pub fn set(&mut self, arg: &str) -> Result<(), ConfigError> {
-        let (key, raw) = arg.split_once('=').ok_or_else(|| ConfigError::BadSet { arg: arg.to_string() })?;
+        let (key, raw) = arg.split_once('=').ok_or_else(|| ConfigError::BadSet {
+            arg: arg.to_string(),
+        })?;
         let key = key.trim();
         if key.is_empty() || key.split('.').any(str::is_empty) {
-            return Err(ConfigError::BadSet { arg: arg.to_string() });
+            return Err(ConfigError::BadSet {
+                arg: arg.to_string(),
+            });
         }
         let value = parse_value(raw.trim());
         let mut overlay = Table::new();
@@ -131,10 +143,13 @@ impl Config {
 
     /// A section (e.g. `env`, `ppo`) as a table.
     pub fn section(&self, name: &str) -> Result<&Table, ConfigError> {
-        self.table.get(name).and_then(Value::as_table).ok_or_else(|| ConfigError::UnknownKey {
-            key: name.to_string(),
-            valid: self.table.keys().cloned().collect(),
-        })
+        self.table
+            .get(name)
+            .and_then(Value::as_table)
+            .ok_or_else(|| ConfigError::UnknownKey {
+                key: name.to_string(),
+                valid: self.table.keys().cloned().collect(),
+            })
     }
 
     /// A section deserialised into its typed struct.
@@ -152,7 +167,9 @@ impl Config {
 fn parse_value(raw: &str) -> Value {
     let doc = format!("v = {raw}");
     match doc.parse::<Table>() {
-        Ok(mut t) => t.remove("v").unwrap_or_else(|| Value::String(raw.to_string())),
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or_else(|| Value::String(raw.to_string())),
         Err(_) => Value::String(raw.to_string()),
     }
 }
@@ -183,7 +200,9 @@ fn conform(default: &Value, value: Value, key: &str) -> Result<Value, ConfigErro
     match (default, value) {
         (Value::Float(_), Value::Integer(i)) => Ok(Value::Float(i as f64)),
         (Value::Array(d), Value::Array(items)) => {
-            let Some(proto) = d.first() else { return Ok(Value::Array(items)) };
+            let Some(proto) = d.first() else {
+                return Ok(Value::Array(items));
+            };
             let items = items
                 .into_iter()
                 .enumerate()
@@ -193,21 +212,36 @@ fn conform(default: &Value, value: Value, key: &str) -> Result<Value, ConfigErro
         }
         (Value::Table(_), Value::Table(_)) => unreachable!("tables are merged by merge_checked"),
         (d, v) if std::mem::discriminant(d) == std::mem::discriminant(&v) => Ok(v),
-        (d, v) => Err(ConfigError::WrongType { key: key.to_string(), expected: type_name(d).to_string(), got: describe(&v) }),
+        (d, v) => Err(ConfigError::WrongType {
+            key: key.to_string(),
+            expected: type_name(d).to_string(),
+            got: describe(&v),
+        }),
     }
 }
 
 /// Merges `overlay` into `base`, refusing keys `base` does not have and values of another type.
 pub fn merge_checked(base: &mut Table, overlay: Table, prefix: &str) -> Result<(), ConfigError> {
     for (k, v) in overlay {
-        let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
         let Some(slot) = base.get_mut(&k) else {
-            return Err(ConfigError::UnknownKey { key, valid: base.keys().cloned().collect() });
+            return Err(ConfigError::UnknownKey {
+                key,
+                valid: base.keys().cloned().collect(),
+            });
         };
         match (slot, v) {
             (Value::Table(b), Value::Table(o)) => merge_checked(b, o, &key)?,
             (slot @ Value::Table(_), v) => {
-                return Err(ConfigError::WrongType { key, expected: type_name(slot).to_string(), got: describe(&v) });
+                return Err(ConfigError::WrongType {
+                    key,
+                    expected: type_name(slot).to_string(),
+                    got: describe(&v),
+                });
             }
             (slot, v) => *slot = conform(slot, v, &key)?,
         }
@@ -253,9 +287,15 @@ mod tests {
     fn wrong_type_names_key_and_expected_type() {
         let mut c = defaults();
         let e = c.set("ppo.lr=abc").unwrap_err().to_string();
-        assert!(e.contains("ppo.lr") && e.contains("expected a float") && e.contains("abc"), "{e}");
+        assert!(
+            e.contains("ppo.lr") && e.contains("expected a float") && e.contains("abc"),
+            "{e}"
+        );
         let e = c.set("ppo.epochs=2.5").unwrap_err().to_string();
-        assert!(e.contains("ppo.epochs") && e.contains("expected an integer"), "{e}");
+        assert!(
+            e.contains("ppo.epochs") && e.contains("expected an integer"),
+            "{e}"
+        );
         let e = c.set("ppo.hidden=[1, \"x\"]").unwrap_err().to_string();
         assert!(e.contains("ppo.hidden[1]"), "{e}");
         assert_eq!(c, defaults(), "a refused override changes nothing");
@@ -265,7 +305,10 @@ mod tests {
     fn unknown_key_lists_valid_keys() {
         let mut c = defaults();
         let e = c.set("ppo.lrr=1e-3").unwrap_err().to_string();
-        assert!(e.contains("ppo.lrr") && e.contains("epochs, hidden, lr"), "{e}");
+        assert!(
+            e.contains("ppo.lrr") && e.contains("epochs, hidden, lr"),
+            "{e}"
+        );
         let e = c.set("nope.x=1").unwrap_err().to_string();
         assert!(e.contains("env, ppo, train"), "{e}");
         assert!(matches!(c.set("ppo.lr"), Err(ConfigError::BadSet { .. })));

@@ -48,7 +48,11 @@ impl InfoSpec {
     /// An info scalar with the given name, reduction and unit.
     #[must_use]
     pub fn new(name: impl Into<String>, reduce: Reduce, unit: impl Into<String>) -> Self {
-        Self { name: name.into(), reduce, unit: unit.into() }
+        Self {
+            name: name.into(),
+            reduce,
+            unit: unit.into(),
+        }
     }
 }
 

@@ -53,7 +53,9 @@ pub enum ZooError {
         reason: String,
     },
     /// A NaN or infinity appeared in training.
-    #[error("non-finite value (NaN or infinity) in {quantity} at iteration {iteration}; training stopped, the last good checkpoint is kept")]
+    #[error(
+        "non-finite value (NaN or infinity) in {quantity} at iteration {iteration}; training stopped, the last good checkpoint is kept"
+    )]
     NonFinite {
         /// The quantity, e.g. `observation of agent 0` or `loss/policy`.
         quantity: String,
@@ -84,7 +86,10 @@ impl ZooError {
 
     /// An I/O error on `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        ZooError::Io { path: path.into(), source }
+        ZooError::Io {
+            path: path.into(),
+            source,
+        }
     }
 }
 

@@ -31,7 +31,7 @@ pub use burn;
 pub use inventory;
 pub use toml;
 
-pub use algo::{Algorithm, AlgoContext, IterStats};
+pub use algo::{AlgoContext, Algorithm, IterStats};
 pub use config::{Config, ConfigError};
 pub use env::{AgentSpec, EnvOut, EnvSpec, InfoSpec, MultiAgentEnv, Reduce};
 pub use error::ZooError;

@@ -40,8 +40,14 @@ impl MetricsWriter {
                 write_atomic(&csv, kept.as_bytes())?;
             }
         }
-        let tb = EventWriter::create(&run.join("tensorboard")).map_err(|e| ZooError::io(run.join("tensorboard"), e))?;
-        Ok(Self { csv, units: run.join("metrics_units.csv"), header, tb })
+        let tb = EventWriter::create(&run.join("tensorboard"))
+            .map_err(|e| ZooError::io(run.join("tensorboard"), e))?;
+        Ok(Self {
+            csv,
+            units: run.join("metrics_units.csv"),
+            header,
+            tb,
+        })
     }
 
     /// Appends one iteration's row (and TensorBoard event). The first row fixes the columns; a later
@@ -68,10 +74,19 @@ impl MetricsWriter {
                 _ => String::new(),
             });
         }
-        let mut f = OpenOptions::new().append(true).open(&self.csv).map_err(|e| ZooError::io(&self.csv, e))?;
+        let mut f = OpenOptions::new()
+            .append(true)
+            .open(&self.csv)
+            .map_err(|e| ZooError::io(&self.csv, e))?;
         writeln!(f, "{}", row.join(",")).map_err(|e| ZooError::io(&self.csv, e))?;
         self.tb
-            .scalars(env_steps as i64, scalars.iter().filter(|s| s.value.is_finite()).map(|s| (s.name.as_str(), s.value as f32)))
+            .scalars(
+                env_steps as i64,
+                scalars
+                    .iter()
+                    .filter(|s| s.value.is_finite())
+                    .map(|s| (s.name.as_str(), s.value as f32)),
+            )
             .map_err(|e| ZooError::io(self.tb.path(), e))
     }
 }

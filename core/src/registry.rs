@@ -64,7 +64,10 @@ fn check_unique(kind: &'static str, mut names: Vec<String>) -> Result<()> {
     names.sort();
     for w in names.windows(2) {
         if w[0] == w[1] {
-            return Err(ZooError::DuplicatePlugin { kind, name: w[0].clone() });
+            return Err(ZooError::DuplicatePlugin {
+                kind,
+                name: w[0].clone(),
+            });
         }
     }
     Ok(())
@@ -87,12 +90,25 @@ impl Registry {
         mut reward_terms: Vec<&'static RewardTermPlugin>,
     ) -> Result<Self> {
         check_unique("env", envs.iter().map(|p| p.name.to_string()).collect())?;
-        check_unique("algorithm", algos.iter().map(|p| p.name.to_string()).collect())?;
-        check_unique("reward term", reward_terms.iter().map(|p| format!("{}/{}", p.env, p.name)).collect())?;
+        check_unique(
+            "algorithm",
+            algos.iter().map(|p| p.name.to_string()).collect(),
+        )?;
+        check_unique(
+            "reward term",
+            reward_terms
+                .iter()
+                .map(|p| format!("{}/{}", p.env, p.name))
+                .collect(),
+        )?;
         envs.sort_by_key(|p| p.name);
         algos.sort_by_key(|p| p.name);
         reward_terms.sort_by_key(|p| (p.env, p.name));
-        Ok(Self { envs, algos, reward_terms })
+        Ok(Self {
+            envs,
+            algos,
+            reward_terms,
+        })
     }
 
     /// All env plugins, by name.
@@ -115,18 +131,26 @@ impl Registry {
 
     /// The env plugin called `name`, or an error listing the registered ones.
     pub fn env(&self, name: &str) -> Result<&'static EnvPlugin> {
-        self.envs.iter().copied().find(|p| p.name == name).ok_or_else(|| ZooError::UnknownEnv {
-            name: name.to_string(),
-            known: self.envs.iter().map(|p| p.name.to_string()).collect(),
-        })
+        self.envs
+            .iter()
+            .copied()
+            .find(|p| p.name == name)
+            .ok_or_else(|| ZooError::UnknownEnv {
+                name: name.to_string(),
+                known: self.envs.iter().map(|p| p.name.to_string()).collect(),
+            })
     }
 
     /// The algorithm plugin called `name`, or an error listing the registered ones.
     pub fn algo(&self, name: &str) -> Result<&'static AlgoPlugin> {
-        self.algos.iter().copied().find(|p| p.name == name).ok_or_else(|| ZooError::UnknownAlgo {
-            name: name.to_string(),
-            known: self.algos.iter().map(|p| p.name.to_string()).collect(),
-        })
+        self.algos
+            .iter()
+            .copied()
+            .find(|p| p.name == name)
+            .ok_or_else(|| ZooError::UnknownAlgo {
+                name: name.to_string(),
+                known: self.algos.iter().map(|p| p.name.to_string()).collect(),
+            })
     }
 
     /// The plugin reward terms registered for env `env`, as terms over context `C`.
@@ -148,5 +172,55 @@ impl Registry {
                 })
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg(_: &Registry) -> Table {
+        Table::new()
+    }
+
+    fn build(_: &Table, _: &Registry) -> Result<Box<dyn MultiAgentEnv>> {
+        Err(ZooError::Env("not built in this test".into()))
+    }
+
+    static B: EnvPlugin = EnvPlugin {
+        name: "b",
+        about: "",
+        default_config: cfg,
+        build,
+    };
+    static A: EnvPlugin = EnvPlugin {
+        name: "a",
+        about: "",
+        default_config: cfg,
+        build,
+    };
+    static A2: EnvPlugin = EnvPlugin {
+        name: "a",
+        about: "",
+        default_config: cfg,
+        build,
+    };
+
+    #[test]
+    fn sorted_and_duplicates_are_an_error() {
+        let r = Registry::from_parts(vec![&B, &A], vec![], vec![]).unwrap();
+        assert_eq!(
+            r.envs().iter().map(|p| p.name).collect::<Vec<_>>(),
+            vec!["a", "b"]
+        );
+        let e = Registry::from_parts(vec![&A, &B, &A2], vec![], vec![])
+            .err()
+            .unwrap();
+        assert!(
+            matches!(e, ZooError::DuplicatePlugin { kind: "env", .. }),
+            "{e}"
+        );
+        let e = r.env("c").err().unwrap().to_string();
+        assert!(e.contains("unknown env `c`") && e.contains("a, b"), "{e}");
     }
 }

@@ -35,7 +35,10 @@ impl<C: ?Sized> FnTerm<C> {
 
 impl<C: ?Sized> Clone for FnTerm<C> {
     fn clone(&self) -> Self {
-        Self { name: self.name, f: self.f }
+        Self {
+            name: self.name,
+            f: self.f,
+        }
     }
 }
 
@@ -70,7 +73,10 @@ impl<C: ?Sized + 'static> RewardSet<C> {
         let names: Vec<String> = available.iter().map(|t| t.name().to_string()).collect();
         for (key, w) in weights {
             if !names.contains(key) {
-                return Err(ConfigError::UnknownKey { key: format!("{config_path}.{key}"), valid: names });
+                return Err(ConfigError::UnknownKey {
+                    key: format!("{config_path}.{key}"),
+                    valid: names,
+                });
             }
             if !w.is_finite() {
                 return Err(ConfigError::Invalid {
@@ -79,10 +85,16 @@ impl<C: ?Sized + 'static> RewardSet<C> {
                 });
             }
         }
-        let weights: Vec<f32> =
-            available.iter().map(|t| weights.get(t.name()).copied().unwrap_or(0.0) as f32).collect();
+        let weights: Vec<f32> = available
+            .iter()
+            .map(|t| weights.get(t.name()).copied().unwrap_or(0.0) as f32)
+            .collect();
         let n = available.len();
-        Ok(Self { terms: available, weights, values: vec![0.0; n] })
+        Ok(Self {
+            terms: available,
+            weights,
+            values: vec![0.0; n],
+        })
     }
 
     /// Term names, in log order.
@@ -111,7 +123,12 @@ impl<C: ?Sized + 'static> RewardSet<C> {
     /// Evaluates every term on `ctx`, stores the weighted contributions and returns their sum.
     pub fn evaluate(&mut self, ctx: &C) -> f32 {
         let mut total = 0.0;
-        for ((term, w), v) in self.terms.iter().zip(&self.weights).zip(self.values.iter_mut()) {
+        for ((term, w), v) in self
+            .terms
+            .iter()
+            .zip(&self.weights)
+            .zip(self.values.iter_mut())
+        {
             *v = if *w == 0.0 { 0.0 } else { w * term.value(ctx) };
             total += *v;
         }
@@ -135,8 +152,10 @@ mod tests {
     }
 
     fn set(weights: &[(&str, f64)]) -> Result<RewardSet<Ctx>, ConfigError> {
-        let terms: Vec<Box<dyn RewardTerm<Ctx>>> =
-            vec![Box::new(FnTerm::new("a", |c: &Ctx| c.a)), Box::new(FnTerm::new("b", |c: &Ctx| c.b))];
+        let terms: Vec<Box<dyn RewardTerm<Ctx>>> = vec![
+            Box::new(FnTerm::new("a", |c: &Ctx| c.a)),
+            Box::new(FnTerm::new("b", |c: &Ctx| c.b)),
+        ];
         let w = weights.iter().map(|(k, v)| (k.to_string(), *v)).collect();
         RewardSet::from_weights(terms, &w, "env.rewards")
     }

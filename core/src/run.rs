@@ -69,8 +69,14 @@ pub fn default_config(registry: &Registry, algo: &str, env: &str) -> Result<Conf
     let ep = registry.env(env)?;
     let ap = registry.algo(algo)?;
     let mut t = Table::new();
-    t.insert("train".into(), toml::Value::Table(table_of(&TrainSettings::defaults(algo, env))));
-    t.insert("env".into(), toml::Value::Table((ep.default_config)(registry)));
+    t.insert(
+        "train".into(),
+        toml::Value::Table(table_of(&TrainSettings::defaults(algo, env))),
+    );
+    t.insert(
+        "env".into(),
+        toml::Value::Table((ep.default_config)(registry)),
+    );
     t.insert(ap.name.into(), toml::Value::Table((ap.default_config)()));
     Ok(Config::new(t))
 }
@@ -102,16 +108,28 @@ struct TrainerState {
 }
 
 /// Builds `n` envs of the configured env plugin.
-pub fn build_envs(registry: &Registry, config: &Config, n: usize, parallel: bool) -> Result<VecEnv> {
+pub fn build_envs(
+    registry: &Registry,
+    config: &Config,
+    n: usize,
+    parallel: bool,
+) -> Result<VecEnv> {
     let settings: TrainSettings = config.typed("train")?;
     let plugin = registry.env(&settings.env)?;
     let env_cfg = config.section("env")?;
-    let envs = (0..n.max(1)).map(|_| (plugin.build)(env_cfg, registry)).collect::<Result<Vec<_>>>()?;
+    let envs = (0..n.max(1))
+        .map(|_| (plugin.build)(env_cfg, registry))
+        .collect::<Result<Vec<_>>>()?;
     Ok(VecEnv::new(envs, parallel))
 }
 
 /// Builds the configured algorithm for `envs`.
-pub fn build_algo(registry: &Registry, config: &Config, device: &Device, envs: &VecEnv) -> Result<Box<dyn Algorithm>> {
+pub fn build_algo(
+    registry: &Registry,
+    config: &Config,
+    device: &Device,
+    envs: &VecEnv,
+) -> Result<Box<dyn Algorithm>> {
     let settings: TrainSettings = config.typed("train")?;
     let plugin = registry.algo(&settings.algo)?;
     (plugin.build)(AlgoContext {
@@ -131,7 +149,10 @@ pub fn validate(registry: &Registry, config: &Config) -> Result<TrainSettings> {
     registry.algo(&s.algo)?;
     let positive = |key: &str, v: u64| {
         if v == 0 {
-            Err(ZooError::Config(crate::ConfigError::Invalid { key: format!("train.{key}"), reason: "must be at least 1".into() }))
+            Err(ZooError::Config(crate::ConfigError::Invalid {
+                key: format!("train.{key}"),
+                reason: "must be at least 1".into(),
+            }))
         } else {
             Ok(())
         }
@@ -167,7 +188,9 @@ pub fn train(
         if holds_run(run_dir) {
             return Err(ZooError::Checkpoint {
                 path: run_dir.into(),
-                reason: "already holds a run; pass `--resume` to continue it, or choose another --out".into(),
+                reason:
+                    "already holds a run; pass `--resume` to continue it, or choose another --out"
+                        .into(),
             });
         }
         None
@@ -180,11 +203,20 @@ pub fn train(
             let env_file = dir.join("envs.bin");
             if env_file.exists() {
                 let bytes = std::fs::read(&env_file).map_err(|e| ZooError::io(&env_file, e))?;
-                envs.load_state(&bytes).map_err(|reason| ZooError::Checkpoint { path: env_file.clone(), reason })?;
+                envs.load_state(&bytes)
+                    .map_err(|reason| ZooError::Checkpoint {
+                        path: env_file.clone(),
+                        reason,
+                    })?;
             } else {
                 envs.reset(derive_seed(settings.seed, "resume", st.iteration));
             }
-            (st.iteration, st.env_steps, st.wall_s, st.recent_returns.iter().copied().collect::<VecDeque<f32>>())
+            (
+                st.iteration,
+                st.env_steps,
+                st.wall_s,
+                st.recent_returns.iter().copied().collect::<VecDeque<f32>>(),
+            )
         }
         None => {
             envs.reset(settings.seed);
@@ -192,14 +224,17 @@ pub fn train(
         }
     };
     std::fs::create_dir_all(run_dir).map_err(|e| ZooError::io(run_dir, e))?;
-    write_atomic(&run_dir.join("config.toml"), config.to_toml_string().as_bytes())?;
+    write_atomic(
+        &run_dir.join("config.toml"),
+        config.to_toml_string().as_bytes(),
+    )?;
     let mut metrics = MetricsWriter::open(run_dir, resume_from.as_ref().map(|(_, s)| s.iteration))?;
     let start = Instant::now();
     let mut last = Instant::now();
     let info_names: Vec<String> = envs.spec().info.iter().map(|i| i.name.clone()).collect();
     while env_steps < settings.steps {
         envs.set_training_iteration(iteration);
-        let stats = algo.iterate(&mut envs, iteration)?;
+        let stats = algo.iterate(&mut envs, iteration + 1)?;
         iteration += 1;
         env_steps += stats.env_steps;
         let dt = last.elapsed().as_secs_f64();
@@ -215,11 +250,23 @@ pub fn train(
             Scalar::new("env_steps", "steps", env_steps as f64),
             Scalar::new("wall_s", "s", wall),
         ];
-        scalars.extend(episode_scalars(&stats.episodes, envs.spec().num_agents(), &info_names));
-        scalars.push(Scalar::new("charts/SPS", "steps/s", stats.env_steps as f64 / dt.max(1e-9)));
+        scalars.extend(episode_scalars(
+            &stats.episodes,
+            envs.spec().num_agents(),
+            &info_names,
+        ));
+        scalars.push(Scalar::new(
+            "charts/SPS",
+            "steps/s",
+            stats.env_steps as f64 / dt.max(1e-9),
+        ));
         scalars.extend(stats.scalars);
         metrics.write(iteration, env_steps, &scalars)?;
-        let return_mean = if recent.is_empty() { f64::NAN } else { recent.iter().map(|v| f64::from(*v)).sum::<f64>() / recent.len() as f64 };
+        let return_mean = if recent.is_empty() {
+            f64::NAN
+        } else {
+            recent.iter().map(|v| f64::from(*v)).sum::<f64>() / recent.len() as f64
+        };
         progress(&Progress {
             iteration,
             env_steps,
@@ -229,19 +276,35 @@ pub fn train(
             wall_s: wall,
         });
         if iteration % settings.checkpoint_every == 0 || env_steps >= settings.steps {
-            let state = TrainerState { format: 1, iteration, env_steps, wall_s: wall, recent_returns: recent.iter().copied().collect() };
+            let state = TrainerState {
+                format: 1,
+                iteration,
+                env_steps,
+                wall_s: wall,
+                recent_returns: recent.iter().copied().collect(),
+            };
             let env_state = envs.save_state();
-            ckpts.commit(&format!("iter-{iteration:08}"), settings.keep_checkpoints, |dir| {
-                algo.save(&dir.join("algo"))?;
-                if let Some(bytes) = &env_state {
-                    write_atomic(&dir.join("envs.bin"), bytes)?;
-                }
-                write_json(&dir.join("trainer.json"), &state)
-            })?;
+            ckpts.commit(
+                &format!("iter-{iteration:08}"),
+                settings.keep_checkpoints,
+                |dir| {
+                    algo.save(&dir.join("algo"))?;
+                    if let Some(bytes) = &env_state {
+                        write_atomic(&dir.join("envs.bin"), bytes)?;
+                    }
+                    write_json(&dir.join("trainer.json"), &state)
+                },
+            )?;
         }
     }
     let wall_s = wall_before + start.elapsed().as_secs_f64();
-    let report = evaluate(registry, config, algo.as_mut(), settings.eval_episodes, derive_seed(settings.seed, "eval", 0))?;
+    let report = evaluate(
+        registry,
+        config,
+        algo.as_mut(),
+        settings.eval_episodes,
+        derive_seed(settings.seed, "eval", 0),
+    )?;
     let summary = Summary {
         algo: settings.algo.clone(),
         env: settings.env.clone(),
@@ -259,12 +322,20 @@ pub fn train(
 }
 
 fn mean(v: &[f32]) -> f64 {
-    if v.is_empty() { f64::NAN } else { v.iter().map(|x| f64::from(*x)).sum::<f64>() / v.len() as f64 }
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v.iter().map(|x| f64::from(*x)).sum::<f64>() / v.len() as f64
+    }
 }
 
 fn episode_scalars(episodes: &[EpisodeStats], n_agents: usize, info: &[String]) -> Vec<Scalar> {
     let avg = |f: &dyn Fn(&EpisodeStats) -> f64| {
-        if episodes.is_empty() { f64::NAN } else { episodes.iter().map(f).sum::<f64>() / episodes.len() as f64 }
+        if episodes.is_empty() {
+            f64::NAN
+        } else {
+            episodes.iter().map(f).sum::<f64>() / episodes.len() as f64
+        }
     };
     let mut out = vec![
         Scalar::new("return_mean", "reward", avg(&|e| mean(&e.returns))),
@@ -273,11 +344,19 @@ fn episode_scalars(episodes: &[EpisodeStats], n_agents: usize, info: &[String]) 
     ];
     if n_agents > 1 {
         for a in 0..n_agents {
-            out.push(Scalar::new(format!("return_mean/agent{a}"), "reward", avg(&|e| f64::from(e.returns[a]))));
+            out.push(Scalar::new(
+                format!("return_mean/agent{a}"),
+                "reward",
+                avg(&|e| f64::from(e.returns[a])),
+            ));
         }
     }
     for (i, name) in info.iter().enumerate() {
-        out.push(Scalar::new(format!("env/{name}"), "1", avg(&|e| f64::from(e.info[i]))));
+        out.push(Scalar::new(
+            format!("env/{name}"),
+            "1",
+            avg(&|e| f64::from(e.info[i])),
+        ));
     }
     out
 }
@@ -332,15 +411,27 @@ pub struct Summary {
 ///
 /// Episodes are split evenly over up to 16 envs (env `i` runs its own quota), so the result does
 /// not favour short episodes.
-pub fn evaluate(registry: &Registry, config: &Config, algo: &mut dyn Algorithm, episodes: usize, seed: u64) -> Result<EvalReport> {
+pub fn evaluate(
+    registry: &Registry,
+    config: &Config,
+    algo: &mut dyn Algorithm,
+    episodes: usize,
+    seed: u64,
+) -> Result<EvalReport> {
     let settings: TrainSettings = config.typed("train")?;
     let n = episodes.clamp(1, 16);
     let mut envs = build_envs(registry, config, n, !settings.deterministic)?;
     envs.reset(seed);
-    let quota: Vec<usize> = (0..n).map(|i| episodes / n + usize::from(i < episodes % n)).collect();
+    let quota: Vec<usize> = (0..n)
+        .map(|i| episodes / n + usize::from(i < episodes % n))
+        .collect();
     let mut done = vec![0usize; n];
     let spec = envs.spec().clone();
-    let mut actions: Vec<Vec<f32>> = spec.agents.iter().map(|a| vec![0.0; n * a.action.flat_dim()]).collect();
+    let mut actions: Vec<Vec<f32>> = spec
+        .agents
+        .iter()
+        .map(|a| vec![0.0; n * a.action.flat_dim()])
+        .collect();
     let mut finished: Vec<EpisodeStats> = Vec::new();
     while done.iter().zip(&quota).any(|(d, q)| d < q) {
         for (a, buf) in actions.iter_mut().enumerate() {
@@ -364,13 +455,26 @@ pub fn evaluate(registry: &Registry, config: &Config, algo: &mut dyn Algorithm, 
         episodes: finished.len(),
         return_mean: m,
         return_std: var.sqrt(),
-        agent_return_mean: (0..spec.num_agents()).map(|a| finished.iter().map(|e| f64::from(e.returns[a])).sum::<f64>() / k).collect(),
+        agent_return_mean: (0..spec.num_agents())
+            .map(|a| {
+                finished
+                    .iter()
+                    .map(|e| f64::from(e.returns[a]))
+                    .sum::<f64>()
+                    / k
+            })
+            .collect(),
         length_mean: finished.iter().map(|e| e.length as f64).sum::<f64>() / k,
         info_mean: spec
             .info
             .iter()
             .enumerate()
-            .map(|(i, s)| (s.name.clone(), finished.iter().map(|e| f64::from(e.info[i])).sum::<f64>() / k))
+            .map(|(i, s)| {
+                (
+                    s.name.clone(),
+                    finished.iter().map(|e| f64::from(e.info[i])).sum::<f64>() / k,
+                )
+            })
             .collect(),
         returns,
         seed,
@@ -378,11 +482,24 @@ pub fn evaluate(registry: &Registry, config: &Config, algo: &mut dyn Algorithm, 
 }
 
 /// Loads a run directory's config and latest checkpoint and evaluates it.
-pub fn evaluate_run(registry: &Registry, device: &Device, run_dir: &Path, episodes: usize, seed: u64) -> Result<EvalReport> {
+pub fn evaluate_run(
+    registry: &Registry,
+    device: &Device,
+    run_dir: &Path,
+    episodes: usize,
+    seed: u64,
+) -> Result<EvalReport> {
     let cfg_path = run_dir.join("config.toml");
-    let text = std::fs::read_to_string(&cfg_path)
-        .map_err(|e| ZooError::Checkpoint { path: cfg_path.clone(), reason: format!("not a run directory ({e})") })?;
-    let table: Table = text.parse().map_err(|e: toml::de::Error| ZooError::Checkpoint { path: cfg_path.clone(), reason: e.to_string() })?;
+    let text = std::fs::read_to_string(&cfg_path).map_err(|e| ZooError::Checkpoint {
+        path: cfg_path.clone(),
+        reason: format!("not a run directory ({e})"),
+    })?;
+    let table: Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| ZooError::Checkpoint {
+            path: cfg_path.clone(),
+            reason: e.to_string(),
+        })?;
     let config = Config::new(table);
     validate(registry, &config)?;
     let envs = build_envs(registry, &config, 1, false)?;

@@ -23,7 +23,10 @@ impl Space {
     /// A box of `dim` dimensions, each bounded by `[low, high]`.
     #[must_use]
     pub fn uniform_box(dim: usize, low: f32, high: f32) -> Self {
-        Space::Box { low: vec![low; dim], high: vec![high; dim] }
+        Space::Box {
+            low: vec![low; dim],
+            high: vec![high; dim],
+        }
     }
 
     /// An unbounded box of `dim` dimensions.
@@ -62,10 +65,16 @@ impl Space {
         match self {
             Space::Box { low, high } => {
                 value.len() == low.len()
-                    && value.iter().zip(low.iter().zip(high)).all(|(v, (l, h))| *v >= *l && *v <= *h)
+                    && value
+                        .iter()
+                        .zip(low.iter().zip(high))
+                        .all(|(v, (l, h))| *v >= *l && *v <= *h)
             }
             Space::Discrete(n) => {
-                value.len() == 1 && value[0] >= 0.0 && value[0].fract() == 0.0 && (value[0] as usize) < *n
+                value.len() == 1
+                    && value[0] >= 0.0
+                    && value[0].fract() == 0.0
+                    && (value[0] as usize) < *n
             }
         }
     }

@@ -16,7 +16,11 @@ fn crc32c_table() -> [u32; 256] {
     for (i, slot) in table.iter_mut().enumerate() {
         let mut c = i as u32;
         for _ in 0..8 {
-            c = if c & 1 != 0 { (c >> 1) ^ CRC32C_POLY } else { c >> 1 };
+            c = if c & 1 != 0 {
+                (c >> 1) ^ CRC32C_POLY
+            } else {
+                c >> 1
+            };
         }
         *slot = c;
     }
@@ -75,8 +79,14 @@ impl EventWriter {
     /// Creates a new event file in `dir` (a resumed run gets a second file; TensorBoard reads both).
     pub fn create(dir: &Path) -> std::io::Result<Self> {
         std::fs::create_dir_all(dir)?;
-        let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
-        let path = dir.join(format!("events.out.tfevents.{}.zoo.{}", now.as_secs(), std::process::id()));
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap_or_default();
+        let path = dir.join(format!(
+            "events.out.tfevents.{}.zoo.{}",
+            now.as_secs(),
+            std::process::id()
+        ));
         let file = BufWriter::new(File::create(&path)?);
         let mut w = Self { path, file };
         let mut ev = Vec::new();
@@ -102,8 +112,15 @@ impl EventWriter {
     }
 
     /// Writes one event holding `scalars` (tag, value) at `step`, then flushes.
-    pub fn scalars<'a>(&mut self, step: i64, scalars: impl IntoIterator<Item = (&'a str, f32)>) -> std::io::Result<()> {
-        let wall = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default().as_secs_f64();
+    pub fn scalars<'a>(
+        &mut self,
+        step: i64,
+        scalars: impl IntoIterator<Item = (&'a str, f32)>,
+    ) -> std::io::Result<()> {
+        let wall = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap_or_default()
+            .as_secs_f64();
         let mut summary = Vec::new();
         for (tag, value) in scalars {
             let mut v = Vec::new();
@@ -134,7 +151,9 @@ pub fn read_scalars(path: &Path) -> Result<Vec<(i64, String, f32)>, String> {
             return Err(format!("bad length CRC at byte {pos}"));
         }
         let payload = rd(pos + 12, pos + 12 + len)?;
-        if u32::from_le_bytes(rd(pos + 12 + len, pos + 16 + len)?.try_into().expect("4")) != masked_crc(payload) {
+        if u32::from_le_bytes(rd(pos + 12 + len, pos + 16 + len)?.try_into().expect("4"))
+            != masked_crc(payload)
+        {
             return Err(format!("bad payload CRC at byte {pos}"));
         }
         parse_event(payload, &mut out)?;
@@ -157,7 +176,10 @@ fn read_varint(b: &[u8], pos: &mut usize) -> Result<u64, String> {
 }
 
 /// Iterates over (field, wire type, payload-or-value) of a protobuf message.
-fn fields(b: &[u8]) -> Result<Vec<(u64, &[u8], u64)>, String> {
+/// A decoded protobuf field: number, payload bytes, varint value.
+type Field<'a> = (u64, &'a [u8], u64);
+
+fn fields(b: &[u8]) -> Result<Vec<Field<'_>>, String> {
     let mut pos = 0;
     let mut out = Vec::new();
     while pos < b.len() {
@@ -193,8 +215,14 @@ fn parse_event(b: &[u8], out: &mut Vec<(i64, String, f32)>) -> Result<(), String
     for (_, summary, _) in fs.iter().filter(|f| f.0 == 5) {
         for (_, value, _) in fields(summary)?.iter().filter(|f| f.0 == 1) {
             let vf = fields(value)?;
-            let tag = vf.iter().find(|f| f.0 == 1).map(|f| String::from_utf8_lossy(f.1).into_owned()).unwrap_or_default();
-            let v = vf.iter().find(|f| f.0 == 2).map_or(f32::NAN, |f| f32::from_le_bytes(f.1.try_into().unwrap_or([0; 4])));
+            let tag = vf
+                .iter()
+                .find(|f| f.0 == 1)
+                .map(|f| String::from_utf8_lossy(f.1).into_owned())
+                .unwrap_or_default();
+            let v = vf.iter().find(|f| f.0 == 2).map_or(f32::NAN, |f| {
+                f32::from_le_bytes(f.1.try_into().unwrap_or([0; 4]))
+            });
             out.push((step, tag, v));
         }
     }
@@ -214,12 +242,17 @@ mod tests {
     fn roundtrip() {
         let dir = tempfile::tempdir().unwrap();
         let mut w = EventWriter::create(dir.path()).unwrap();
-        w.scalars(3, [("losses/policy", 0.25), ("charts/return", -1.5)]).unwrap();
+        w.scalars(3, [("losses/policy", 0.25), ("charts/return", -1.5)])
+            .unwrap();
         w.scalars(4, [("losses/policy", 0.5)]).unwrap();
         let got = read_scalars(w.path()).unwrap();
         assert_eq!(
             got,
-            vec![(3, "losses/policy".into(), 0.25), (3, "charts/return".into(), -1.5), (4, "losses/policy".into(), 0.5)]
+            vec![
+                (3, "losses/policy".into(), 0.25),
+                (3, "charts/return".into(), -1.5),
+                (4, "losses/policy".into(), 0.5)
+            ]
         );
     }
 }

@@ -45,7 +45,12 @@ struct Slot {
 
 impl Slot {
     fn out(&mut self) -> EnvOut<'_> {
-        EnvOut { obs: &mut self.obs, state: &mut self.state, rewards: &mut self.rewards, info: &mut self.info }
+        EnvOut {
+            obs: &mut self.obs,
+            state: &mut self.state,
+            rewards: &mut self.rewards,
+            info: &mut self.info,
+        }
     }
 }
 
@@ -77,7 +82,10 @@ impl VecEnv {
     pub fn new(envs: Vec<Box<dyn MultiAgentEnv>>, parallel: bool) -> Self {
         assert!(!envs.is_empty(), "a VecEnv needs at least one env");
         let spec = envs[0].spec().clone();
-        assert!(envs.iter().all(|e| *e.spec() == spec), "all envs of a VecEnv must share one spec");
+        assert!(
+            envs.iter().all(|e| *e.spec() == spec),
+            "all envs of a VecEnv must share one spec"
+        );
         let n = envs.len();
         let na = spec.num_agents();
         let slot = Slot {
@@ -93,7 +101,11 @@ impl VecEnv {
             ep_info: vec![0.0; spec.info.len()],
             finished: None,
         };
-        let obs: Vec<Vec<f32>> = spec.agents.iter().map(|a| vec![0.0; n * a.observation.flat_dim()]).collect();
+        let obs: Vec<Vec<f32>> = spec
+            .agents
+            .iter()
+            .map(|a| vec![0.0; n * a.observation.flat_dim()])
+            .collect();
         Self {
             obs_off: spec.obs_offsets(),
             act_off: spec.act_offsets(),
@@ -149,7 +161,11 @@ impl VecEnv {
     /// If the number of agents or an action buffer's length is wrong.
     pub fn step(&mut self, actions: &[&[f32]]) {
         let n = self.len();
-        assert_eq!(actions.len(), self.spec.num_agents(), "one action buffer per agent");
+        assert_eq!(
+            actions.len(),
+            self.spec.num_agents(),
+            "one action buffer per agent"
+        );
         let total = self.spec.total_act_dim();
         for (a, acts) in actions.iter().enumerate() {
             let d = self.act_off[a + 1] - self.act_off[a];
@@ -181,7 +197,13 @@ impl VecEnv {
                     .ep_info
                     .iter()
                     .zip(info_spec)
-                    .map(|(v, s)| if s.reduce == Reduce::Mean { v / len as f32 } else { *v })
+                    .map(|(v, s)| {
+                        if s.reduce == Reduce::Mean {
+                            v / len as f32
+                        } else {
+                            *v
+                        }
+                    })
                     .collect();
                 slot.finished = Some(EpisodeStats {
                     env: 0,
@@ -200,7 +222,12 @@ impl VecEnv {
                 let mut scratch_i = vec![0.0; info.len()];
                 env.reset(
                     None,
-                    EnvOut { obs: &mut slot.obs, state: &mut slot.state, rewards: &mut scratch_r, info: &mut scratch_i },
+                    EnvOut {
+                        obs: &mut slot.obs,
+                        state: &mut slot.state,
+                        rewards: &mut scratch_r,
+                        info: &mut scratch_i,
+                    },
                 );
                 slot.rewards = rewards;
                 slot.info = info;
@@ -213,7 +240,11 @@ impl VecEnv {
                 .zip(self.actions.par_chunks(total.max(1)))
                 .for_each(work);
         } else {
-            self.envs.iter_mut().zip(self.slots.iter_mut()).zip(self.actions.chunks(total.max(1))).for_each(work);
+            self.envs
+                .iter_mut()
+                .zip(self.slots.iter_mut())
+                .zip(self.actions.chunks(total.max(1)))
+                .for_each(work);
         }
         self.gather();
     }
@@ -312,7 +343,13 @@ impl VecEnv {
             let bytes = env.save_state()?;
             out.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
             out.extend_from_slice(&bytes);
-            for v in slot.obs.iter().chain(&slot.state).chain(&slot.ep_return).chain(&slot.ep_info) {
+            for v in slot
+                .obs
+                .iter()
+                .chain(&slot.state)
+                .chain(&slot.ep_return)
+                .chain(&slot.ep_info)
+            {
                 out.extend_from_slice(&v.to_le_bytes());
             }
             out.extend_from_slice(&(slot.ep_len as u64).to_le_bytes());
@@ -348,5 +385,112 @@ impl VecEnv {
         }
         self.gather();
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::{AgentSpec, InfoSpec};
+    use crate::space::Space;
+
+    /// Obs = [seed-derived offset + step count]; truncates after 3 steps, terminates on action 1.
+    struct Counter {
+        spec: EnvSpec,
+        base: f32,
+        t: usize,
+    }
+
+    impl MultiAgentEnv for Counter {
+        fn spec(&self) -> &EnvSpec {
+            &self.spec
+        }
+        fn reset(&mut self, seed: Option<u64>, out: EnvOut<'_>) {
+            if let Some(s) = seed {
+                self.base = (s % 1000) as f32;
+            }
+            self.t = 0;
+            out.obs[0] = self.base;
+            out.state[0] = self.base;
+        }
+        fn step(&mut self, actions: &[f32], out: EnvOut<'_>) -> Done {
+            self.t += 1;
+            out.obs[0] = self.base + self.t as f32;
+            out.state[0] = out.obs[0];
+            out.rewards[0] = 1.0;
+            out.info[0] = self.t as f32;
+            Done {
+                terminated: actions[0] == 1.0,
+                truncated: self.t >= 3,
+            }
+        }
+    }
+
+    fn venv(n: usize, parallel: bool) -> VecEnv {
+        let spec = EnvSpec {
+            name: "counter".into(),
+            agents: vec![AgentSpec {
+                name: "a".into(),
+                observation: Space::unbounded(1),
+                action: Space::Discrete(2),
+            }],
+            state: Space::unbounded(1),
+            max_episode_steps: 3,
+            info: vec![InfoSpec::new("t", Reduce::Last, "steps")],
+        };
+        let envs: Vec<Box<dyn MultiAgentEnv>> = (0..n)
+            .map(|_| {
+                Box::new(Counter {
+                    spec: spec.clone(),
+                    base: 0.0,
+                    t: 0,
+                }) as Box<dyn MultiAgentEnv>
+            })
+            .collect();
+        VecEnv::new(envs, parallel)
+    }
+
+    #[test]
+    fn autoreset_keeps_the_final_observation_and_flags() {
+        let mut v = venv(2, false);
+        v.reset(9);
+        let base: Vec<f32> = v.obs(0).to_vec();
+        assert_ne!(base[0], base[1], "envs get different derived seeds");
+        v.step(&[&[0.0, 1.0]]);
+        // Env 1 terminated: its observation is the reset one, the final one is kept.
+        assert_eq!(v.terminated(), &[false, true]);
+        assert_eq!(v.obs(0)[1], base[1]);
+        assert_eq!(v.final_obs(0)[1], base[1] + 1.0);
+        assert_eq!(
+            v.rewards(0),
+            &[1.0, 1.0],
+            "the reset does not overwrite the step's reward"
+        );
+        v.step(&[&[0.0, 0.0]]);
+        v.step(&[&[0.0, 0.0]]);
+        assert_eq!(v.truncated(), &[true, false]);
+        assert_eq!(v.final_obs(0)[0], base[0] + 3.0);
+        let eps = v.drain_finished();
+        assert_eq!(eps.len(), 2);
+        assert_eq!((eps[0].env, eps[0].length, eps[0].truncated), (1, 1, false));
+        assert_eq!(
+            (eps[1].env, eps[1].length, eps[1].truncated, eps[1].info[0]),
+            (0, 3, true, 3.0)
+        );
+        assert_eq!(eps[1].returns, vec![3.0]);
+    }
+
+    #[test]
+    fn parallel_and_sequential_agree() {
+        let (mut a, mut b) = (venv(8, true), venv(8, false));
+        a.reset(3);
+        b.reset(3);
+        for k in 0..10 {
+            let acts: Vec<f32> = (0..8).map(|e| f32::from((e + k) % 5 == 0)).collect();
+            a.step(&[&acts]);
+            b.step(&[&acts]);
+            assert_eq!(a.obs(0), b.obs(0));
+            assert_eq!(a.terminated(), b.terminated());
+        }
     }
 }

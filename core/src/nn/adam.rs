@@ -21,7 +21,12 @@ pub struct Adam {
 
 impl Default for Adam {
     fn default() -> Self {
-        Self { beta1: 0.9, beta2: 0.999, eps: 1e-8, max_grad_norm: 0.0 }
+        Self {
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            max_grad_norm: 0.0,
+        }
     }
 }
 
@@ -39,21 +44,36 @@ pub struct AdamState {
 impl Adam {
     /// Applies one step to `params` with `grads` at learning rate `lr`; returns the gradient norm
     /// before clipping.
-    pub fn step(&self, state: &mut AdamState, params: &mut FlatParams, grads: &FlatParams, lr: f32) -> f32 {
+    pub fn step(
+        &self,
+        state: &mut AdamState,
+        params: &mut FlatParams,
+        grads: &FlatParams,
+        lr: f32,
+    ) -> f32 {
         if state.m.len() != params.len() {
             state.m = params.iter().map(|p| vec![0.0; p.len()]).collect();
             state.v = state.m.clone();
             state.step = 0;
         }
         let norm = global_norm(grads);
-        let scale = if self.max_grad_norm > 0.0 && norm > self.max_grad_norm { self.max_grad_norm / (norm + 1e-6) } else { 1.0 };
+        let scale = if self.max_grad_norm > 0.0 && norm > self.max_grad_norm {
+            self.max_grad_norm / (norm + 1e-6)
+        } else {
+            1.0
+        };
         state.step += 1;
         let t = state.step as i32;
         let bc1 = 1.0 - self.beta1.powi(t);
         let bc2 = 1.0 - self.beta2.powi(t);
         let step_size = lr / bc1;
         let bc2_sqrt = bc2.sqrt();
-        for (((p, g), m), v) in params.iter_mut().zip(grads).zip(state.m.iter_mut()).zip(state.v.iter_mut()) {
+        for (((p, g), m), v) in params
+            .iter_mut()
+            .zip(grads)
+            .zip(state.m.iter_mut())
+            .zip(state.v.iter_mut())
+        {
             for (((p, g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
                 let g = g * scale;
                 *m = self.beta1 * *m + (1.0 - self.beta1) * g;
@@ -78,7 +98,10 @@ mod tests {
         assert!((norm - 5.0).abs() < 1e-6);
         // Adam's first step is lr * sign(g).
         assert!((p[0][0] - 0.9).abs() < 1e-5 && (p[0][1] + 0.9).abs() < 1e-5);
-        let clip = Adam { max_grad_norm: 1.0, ..Adam::default() };
+        let clip = Adam {
+            max_grad_norm: 1.0,
+            ..Adam::default()
+        };
         let mut st2 = AdamState::default();
         let mut q = vec![vec![0.0]];
         clip.step(&mut st2, &mut q, &vec![vec![10.0]], 0.1);

@@ -67,6 +67,10 @@ pub struct Actor {
 
 /// The action distribution for a batch of observations.
 #[derive(Clone, Debug)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "short-lived, one per forward pass"
+)]
 pub enum ActionDist {
     /// Diagonal Gaussian.
     Gaussian {
@@ -95,9 +99,10 @@ impl ActionDist {
                 let quad = z.square().sum_dim(1).squeeze_dim::<1>(1).mul_scalar(-0.5);
                 quad - log_std.clone().sum() - d * HALF_LN_2PI
             }
-            ActionDist::Categorical { log_probs } => {
-                log_probs.clone().gather(1, actions.int()).squeeze_dim::<1>(1)
-            }
+            ActionDist::Categorical { log_probs } => log_probs
+                .clone()
+                .gather(1, actions.int())
+                .squeeze_dim::<1>(1),
         }
     }
 
@@ -111,9 +116,10 @@ impl ActionDist {
                 let h = log_std.clone().sum() + d * (0.5 + HALF_LN_2PI);
                 h.expand([b])
             }
-            ActionDist::Categorical { log_probs } => {
-                (log_probs.clone().exp() * log_probs.clone()).sum_dim(1).squeeze_dim::<1>(1).neg()
-            }
+            ActionDist::Categorical { log_probs } => (log_probs.clone().exp() * log_probs.clone())
+                .sum_dim(1)
+                .squeeze_dim::<1>(1)
+                .neg(),
         }
     }
 
@@ -133,8 +139,13 @@ impl Actor {
     pub fn dist(&self, obs: Tensor<2>) -> ActionDist {
         let out = self.net.forward(obs);
         match &self.log_std {
-            Some(ls) => ActionDist::Gaussian { mean: out, log_std: ls.val() },
-            None => ActionDist::Categorical { log_probs: activation::log_softmax(out, 1) },
+            Some(ls) => ActionDist::Gaussian {
+                mean: out,
+                log_std: ls.val(),
+            },
+            None => ActionDist::Categorical {
+                log_probs: activation::log_softmax(out, 1),
+            },
         }
     }
 
@@ -164,7 +175,11 @@ impl Actor {
                 for e in 0..n {
                     let mut quad = 0.0f32;
                     for j in 0..d {
-                        let eps: f32 = if deterministic { 0.0 } else { StandardNormal.sample(rng) };
+                        let eps: f32 = if deterministic {
+                            0.0
+                        } else {
+                            StandardNormal.sample(rng)
+                        };
                         actions[e * d + j] = out[e * d + j] + ls[j].exp() * eps;
                         quad += eps * eps;
                     }
@@ -178,7 +193,10 @@ impl Actor {
                     let m = logits.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
                     let lse = m + logits.iter().map(|l| (l - m).exp()).sum::<f32>().ln();
                     let choice = if deterministic {
-                        logits.iter().enumerate().fold(0, |best, (i, l)| if *l > logits[best] { i } else { best })
+                        logits
+                            .iter()
+                            .enumerate()
+                            .fold(0, |best, (i, l)| if *l > logits[best] { i } else { best })
                     } else {
                         let u: f32 = rng.random();
                         let mut acc = 0.0;
@@ -252,7 +270,12 @@ impl Critic {
     pub fn values_host(&self, x: &[f32], n: usize, out: &mut [f32]) {
         let device = self.net.head.weight.val().device();
         let d = x.len() / n.max(1);
-        let v = self.forward(Tensor::from_data(TensorData::new(x.to_vec(), [n, d]), &device)).into_data();
+        let v = self
+            .forward(Tensor::from_data(
+                TensorData::new(x.to_vec(), [n, d]),
+                &device,
+            ))
+            .into_data();
         out.copy_from_slice(v.as_slice::<f32>().expect("f32 values"));
     }
 }
@@ -276,16 +299,25 @@ mod tests {
 
     #[test]
     fn host_log_probs_match_network_log_probs() {
-        let device = Device::ndarray();
+        let device = Device::flex();
         for space in [Space::uniform_box(2, -1.0, 1.0), Space::Discrete(3)] {
             let actor = cfg(space.clone()).init(&device, &mut Rng::seed_from_u64(1));
             let obs = vec![0.1, 0.2, 0.3, -0.4, 0.5, -0.6];
             let d = space.flat_dim();
             let mut acts = vec![0.0; 2 * d];
             let mut lp = vec![0.0; 2];
-            actor.act_host(&obs, 2, false, &mut Rng::seed_from_u64(2), &mut acts, &mut lp);
+            actor.act_host(
+                &obs,
+                2,
+                false,
+                &mut Rng::seed_from_u64(2),
+                &mut acts,
+                &mut lp,
+            );
             let dist = actor.dist(Tensor::from_data(TensorData::new(obs, [2, 3]), &device));
-            let lp2 = dist.log_prob(Tensor::from_data(TensorData::new(acts, [2, d]), &device)).into_data();
+            let lp2 = dist
+                .log_prob(Tensor::from_data(TensorData::new(acts, [2, d]), &device))
+                .into_data();
             for (a, b) in lp.iter().zip(lp2.as_slice::<f32>().unwrap()) {
                 assert!((a - b).abs() < 1e-4, "{space:?}: {a} vs {b}");
             }
@@ -294,9 +326,12 @@ mod tests {
 
     #[test]
     fn gaussian_entropy_closed_form() {
-        let device = Device::ndarray();
+        let device = Device::flex();
         let actor = cfg(Space::uniform_box(2, -1.0, 1.0)).init(&device, &mut Rng::seed_from_u64(1));
-        let h = actor.dist(Tensor::zeros([1, 3], &device)).entropy().into_data();
+        let h = actor
+            .dist(Tensor::zeros([1, 3], &device))
+            .entropy()
+            .into_data();
         let want = 2.0 * (0.5 + HALF_LN_2PI) - 1.0;
         assert!((h.as_slice::<f32>().unwrap()[0] - want).abs() < 1e-5);
     }

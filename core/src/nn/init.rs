@@ -18,7 +18,13 @@ pub enum Init {
 }
 
 /// A `[d_in, d_out]` weight matrix (row-major) and a bias of `d_out`.
-pub(crate) fn linear_weights(init: Init, d_in: usize, d_out: usize, gain: f32, rng: &mut Rng) -> (Vec<f32>, Vec<f32>) {
+pub(crate) fn linear_weights(
+    init: Init,
+    d_in: usize,
+    d_out: usize,
+    gain: f32,
+    rng: &mut Rng,
+) -> (Vec<f32>, Vec<f32>) {
     match init {
         Init::TorchDefault => {
             let k = 1.0 / (d_in as f32).sqrt();
@@ -34,8 +40,14 @@ pub(crate) fn linear_weights(init: Init, d_in: usize, d_out: usize, gain: f32, r
 /// scaled by `gain`: modified Gram-Schmidt on a Gaussian matrix.
 pub(crate) fn orthogonal(rows: usize, cols: usize, gain: f32, rng: &mut Rng) -> Vec<f32> {
     // Orthonormalise the `k = min(rows, cols)` vectors of length `n = max(rows, cols)`.
-    let (k, n) = if rows < cols { (rows, cols) } else { (cols, rows) };
-    let mut v: Vec<Vec<f64>> = (0..k).map(|_| (0..n).map(|_| StandardNormal.sample(rng)).collect()).collect();
+    let (k, n) = if rows < cols {
+        (rows, cols)
+    } else {
+        (cols, rows)
+    };
+    let mut v: Vec<Vec<f64>> = (0..k)
+        .map(|_| (0..n).map(|_| StandardNormal.sample(rng)).collect())
+        .collect();
     for i in 0..k {
         for j in 0..i {
             let dot: f64 = v[i].iter().zip(&v[j]).map(|(a, b)| a * b).sum();

@@ -71,22 +71,52 @@ impl MlpConfig {
     pub fn init(&self, device: &Device, rng: &mut Rng) -> Mlp {
         let mut layers = Vec::new();
         let mut prev = self.d_input;
-        let hidden_gain = if self.init == Init::Orthogonal { self.activation.gain() } else { 1.0 };
+        let hidden_gain = if self.init == Init::Orthogonal {
+            self.activation.gain()
+        } else {
+            1.0
+        };
         for (i, &h) in self.hidden.iter().enumerate() {
-            let d_in = if self.d2rl && i > 0 { prev + self.d_input } else { prev };
+            let d_in = if self.d2rl && i > 0 {
+                prev + self.d_input
+            } else {
+                prev
+            };
             layers.push(linear(self.init, d_in, h, hidden_gain, device, rng));
             prev = h;
         }
-        let head = linear(self.init, prev, self.d_output, self.output_gain, device, rng);
-        Mlp { layers, head, activation: self.activation, d2rl: self.d2rl }
+        let head = linear(
+            self.init,
+            prev,
+            self.d_output,
+            self.output_gain,
+            device,
+            rng,
+        );
+        Mlp {
+            layers,
+            head,
+            activation: self.activation,
+            d2rl: self.d2rl,
+        }
     }
 }
 
-fn linear(init: Init, d_in: usize, d_out: usize, gain: f32, device: &Device, rng: &mut Rng) -> Linear {
+fn linear(
+    init: Init,
+    d_in: usize,
+    d_out: usize,
+    gain: f32,
+    device: &Device,
+    rng: &mut Rng,
+) -> Linear {
     let (w, b) = linear_weights(init, d_in, d_out, gain, rng);
     Linear {
         weight: Param::from_tensor(Tensor::from_data(TensorData::new(w, [d_in, d_out]), device)),
-        bias: Some(Param::from_tensor(Tensor::from_data(TensorData::new(b, [d_out]), device))),
+        bias: Some(Param::from_tensor(Tensor::from_data(
+            TensorData::new(b, [d_out]),
+            device,
+        ))),
     }
 }
 
@@ -111,7 +141,11 @@ impl Mlp {
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
         let mut h = x.clone();
         for (i, layer) in self.layers.iter().enumerate() {
-            let input = if self.d2rl && i > 0 { Tensor::cat(vec![h, x.clone()], 1) } else { h };
+            let input = if self.d2rl && i > 0 {
+                Tensor::cat(vec![h, x.clone()], 1)
+            } else {
+                h
+            };
             h = self.activation.apply(layer.forward(input));
         }
         self.head.forward(h)
@@ -125,7 +159,7 @@ mod tests {
 
     #[test]
     fn d2rl_shapes_and_param_count() {
-        let device = Device::ndarray();
+        let device = Device::flex();
         let cfg = MlpConfig {
             d_input: 253,
             hidden: vec![1024, 512, 256],
@@ -138,13 +172,14 @@ mod tests {
         let mlp = cfg.init(&device, &mut Rng::seed_from_u64(0));
         let y = mlp.forward(Tensor::zeros([3, 253], &device));
         assert_eq!(y.dims(), [3, 44]);
-        let expect = 253 * 1024 + 1024 + (1024 + 253) * 512 + 512 + (512 + 253) * 256 + 256 + 256 * 44 + 44;
+        let expect =
+            253 * 1024 + 1024 + (1024 + 253) * 512 + 512 + (512 + 253) * 256 + 256 + 256 * 44 + 44;
         assert_eq!(mlp.num_params(), expect);
     }
 
     #[test]
     fn same_seed_same_output() {
-        let device = Device::ndarray();
+        let device = Device::flex();
         let cfg = MlpConfig {
             d_input: 4,
             hidden: vec![8, 8],
@@ -155,8 +190,14 @@ mod tests {
             output_gain: 1.0,
         };
         let x = Tensor::<2>::from_floats([[0.1, -0.2, 0.3, 0.4]], &device);
-        let a = cfg.init(&device, &mut Rng::seed_from_u64(7)).forward(x.clone()).into_data();
-        let b = cfg.init(&device, &mut Rng::seed_from_u64(7)).forward(x).into_data();
+        let a = cfg
+            .init(&device, &mut Rng::seed_from_u64(7))
+            .forward(x.clone())
+            .into_data();
+        let b = cfg
+            .init(&device, &mut Rng::seed_from_u64(7))
+            .forward(x)
+            .into_data();
         assert_eq!(a, b);
     }
 }

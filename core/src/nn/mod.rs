@@ -13,7 +13,7 @@ mod normalizer;
 mod params;
 
 pub use adam::{Adam, AdamState};
-pub use heads::{Actor, ActorConfig, ActionDist, Critic, CriticConfig};
+pub use heads::{ActionDist, Actor, ActorConfig, Critic, CriticConfig};
 pub use init::Init;
 pub use mlp::{Activation, Mlp, MlpConfig};
 pub use normalizer::RunningMeanStd;

@@ -18,7 +18,11 @@ impl RunningMeanStd {
     /// Fresh statistics (mean 0, variance 1) for `dim` dimensions.
     #[must_use]
     pub fn new(dim: usize) -> Self {
-        Self { mean: vec![0.0; dim], var: vec![1.0; dim], count: 1e-4 }
+        Self {
+            mean: vec![0.0; dim],
+            var: vec![1.0; dim],
+            count: 1e-4,
+        }
     }
 
     /// Number of dimensions.
@@ -49,7 +53,11 @@ impl RunningMeanStd {
             }
         }
         var.iter_mut().for_each(|v| *v /= n as f64);
-        self.merge(&RunningMeanStd { mean, var, count: n as f64 });
+        self.merge(&RunningMeanStd {
+            mean,
+            var,
+            count: n as f64,
+        });
     }
 
     /// Merges another set of statistics into this one (exact for population moments).
@@ -57,7 +65,9 @@ impl RunningMeanStd {
         let total = self.count + other.count;
         for i in 0..self.dim() {
             let delta = other.mean[i] - self.mean[i];
-            let m2 = self.var[i] * self.count + other.var[i] * other.count + delta * delta * self.count * other.count / total;
+            let m2 = self.var[i] * self.count
+                + other.var[i] * other.count
+                + delta * delta * self.count * other.count / total;
             self.mean[i] += delta * other.count / total;
             self.var[i] = m2 / total;
         }
@@ -67,7 +77,11 @@ impl RunningMeanStd {
     /// Normalises `x` (`[n][dim]`) in place: `(x - mean) / sqrt(var + 1e-8)`, clamped to `±clip`.
     pub fn normalize(&self, x: &mut [f32], clip: f32) {
         let d = self.dim();
-        let scale: Vec<f32> = self.var.iter().map(|v| (1.0 / (v + 1e-8).sqrt()) as f32).collect();
+        let scale: Vec<f32> = self
+            .var
+            .iter()
+            .map(|v| (1.0 / (v + 1e-8).sqrt()) as f32)
+            .collect();
         let mean: Vec<f32> = self.mean.iter().map(|m| *m as f32).collect();
         for row in x.chunks_exact_mut(d) {
             for ((v, m), s) in row.iter_mut().zip(&mean).zip(&scale) {
@@ -95,8 +109,12 @@ mod tests {
 
     #[test]
     fn merged_batches_equal_one_big_batch() {
-        let a: Vec<f32> = (0..40).map(|i| (i as f32 * 0.37).sin() * 3.0 + 1.0).collect();
-        let b: Vec<f32> = (0..60).map(|i| (i as f32 * 0.11).cos() * 0.5 - 2.0).collect();
+        let a: Vec<f32> = (0..40)
+            .map(|i| (i as f32 * 0.37).sin() * 3.0 + 1.0)
+            .collect();
+        let b: Vec<f32> = (0..60)
+            .map(|i| (i as f32 * 0.11).cos() * 0.5 - 2.0)
+            .collect();
         let mut split = RunningMeanStd::new(2);
         split.update(&a);
         split.update(&b);
@@ -107,7 +125,12 @@ mod tests {
             assert!((split.var[i] - whole.var[i]).abs() < 1e-9);
         }
         // And against a direct computation (ignoring the epsilon prior).
-        let col: Vec<f64> = a.iter().chain(&b).step_by(2).map(|x| f64::from(*x)).collect();
+        let col: Vec<f64> = a
+            .iter()
+            .chain(&b)
+            .step_by(2)
+            .map(|x| f64::from(*x))
+            .collect();
         let m = col.iter().sum::<f64>() / col.len() as f64;
         let v = col.iter().map(|x| (x - m).powi(2)).sum::<f64>() / col.len() as f64;
         assert!((whole.mean[0] - m).abs() < 1e-4 && (whole.var[0] - v).abs() < 1e-3);

@@ -33,7 +33,10 @@ impl ModuleVisitor for Collect<'_> {
 /// The module's parameters as host vectors.
 #[must_use]
 pub fn params_of<M: Module>(module: &M) -> FlatParams {
-    let mut c = Collect { grads: None, out: Vec::new() };
+    let mut c = Collect {
+        grads: None,
+        out: Vec::new(),
+    };
     module.visit(&mut c);
     c.out
 }
@@ -41,7 +44,10 @@ pub fn params_of<M: Module>(module: &M) -> FlatParams {
 /// The gradients of the module's parameters in `grads` (zeros where a parameter has none).
 #[must_use]
 pub fn grads_of<M: Module>(module: &M, grads: &Gradients) -> FlatParams {
-    let mut c = Collect { grads: Some(grads), out: Vec::new() };
+    let mut c = Collect {
+        grads: Some(grads),
+        out: Vec::new(),
+    };
     module.visit(&mut c);
     c.out
 }
@@ -57,7 +63,8 @@ impl ModuleMapper for Load<'_> {
         let i = self.next;
         self.next += 1;
         let Some(v) = self.values.get(i) else {
-            self.error.get_or_insert_with(|| format!("parameter {i} missing"));
+            self.error
+                .get_or_insert_with(|| format!("parameter {i} missing"));
             return param;
         };
         let values = v.clone();
@@ -66,27 +73,43 @@ impl ModuleMapper for Load<'_> {
             let shape = t.shape();
             if shape.num_elements() != values.len() {
                 error.get_or_insert_with(|| {
-                    format!("parameter {i}: expected {} values, got {}", shape.num_elements(), values.len())
+                    format!(
+                        "parameter {i}: expected {} values, got {}",
+                        shape.num_elements(),
+                        values.len()
+                    )
                 });
                 return t;
             }
             let device = t.device();
             let autodiff = t.is_autodiff();
             let fresh = Tensor::<D>::from_data(TensorData::new(values, shape), &device);
-            if autodiff { fresh.require_grad() } else { fresh }
+            if autodiff {
+                fresh.require_grad()
+            } else {
+                fresh
+            }
         })
     }
 }
 
 /// Replaces the module's parameters with `values` (same order and sizes as [`params_of`]).
 pub fn load_params<M: Module>(module: M, values: &[Vec<f32>]) -> Result<M, String> {
-    let mut l = Load { values, next: 0, error: None };
+    let mut l = Load {
+        values,
+        next: 0,
+        error: None,
+    };
     let m = module.map(&mut l);
     if let Some(e) = l.error {
         return Err(e);
     }
     if l.next != values.len() {
-        return Err(format!("expected {} parameters, got {}", l.next, values.len()));
+        return Err(format!(
+            "expected {} parameters, got {}",
+            l.next,
+            values.len()
+        ));
     }
     Ok(m)
 }
@@ -94,5 +117,9 @@ pub fn load_params<M: Module>(module: M, values: &[Vec<f32>]) -> Result<M, Strin
 /// The global L2 norm over every vector.
 #[must_use]
 pub fn global_norm(v: &FlatParams) -> f32 {
-    v.iter().flat_map(|x| x.iter()).map(|g| f64::from(*g) * f64::from(*g)).sum::<f64>().sqrt() as f32
+    v.iter()
+        .flat_map(|x| x.iter())
+        .map(|g| f64::from(*g) * f64::from(*g))
+        .sum::<f64>()
+        .sqrt() as f32
 }

@@ -14,7 +14,10 @@ use zoo_core::config::{from_table, table_of};
 use zoo_core::env::Done;
 use zoo_core::reward::FnTerm;
 use zoo_core::rng::Rng;
-use zoo_core::{EnvOut, EnvPlugin, EnvSpec, InfoSpec, MultiAgentEnv, Reduce, Registry, RewardSet, RewardTerm, Space, ZooError};
+use zoo_core::{
+    EnvOut, EnvPlugin, EnvSpec, InfoSpec, MultiAgentEnv, Reduce, Registry, RewardSet, RewardTerm,
+    Space, ZooError,
+};
 
 const GRAVITY: f64 = 9.8;
 const MASS_CART: f64 = 1.0;
@@ -40,7 +43,10 @@ pub struct CartPoleConfig {
 
 impl Default for CartPoleConfig {
     fn default() -> Self {
-        Self { max_episode_steps: 500, rewards: BTreeMap::from([("alive".to_string(), 1.0)]) }
+        Self {
+            max_episode_steps: 500,
+            rewards: BTreeMap::from([("alive".to_string(), 1.0)]),
+        }
     }
 }
 
@@ -53,7 +59,8 @@ pub struct CartPoleCtx {
 }
 
 fn terms(registry: &Registry) -> Result<Vec<Box<dyn RewardTerm<CartPoleCtx>>>, ZooError> {
-    let mut t: Vec<Box<dyn RewardTerm<CartPoleCtx>>> = vec![Box::new(FnTerm::new("alive", |_: &CartPoleCtx| 1.0))];
+    let mut t: Vec<Box<dyn RewardTerm<CartPoleCtx>>> =
+        vec![Box::new(FnTerm::new("alive", |_: &CartPoleCtx| 1.0))];
     t.extend(registry.reward_terms::<CartPoleCtx>(NAME)?);
     Ok(t)
 }
@@ -77,9 +84,18 @@ struct Saved {
 impl CartPole {
     /// Builds the env from its config.
     pub fn new(cfg: &CartPoleConfig, registry: &Registry) -> Result<Self, ZooError> {
-        let rewards = RewardSet::from_weights(terms(registry)?, &cfg.rewards, "env.rewards").map_err(config_err)?;
-        let high = [X_THRESHOLD * 2.0, f64::from(f32::MAX), THETA_THRESHOLD * 2.0, f64::from(f32::MAX)];
-        let mut info: Vec<InfoSpec> = rewards.names().map(|n| InfoSpec::new(format!("reward/{n}"), Reduce::Sum, "reward")).collect();
+        let rewards = RewardSet::from_weights(terms(registry)?, &cfg.rewards, "env.rewards")
+            .map_err(config_err)?;
+        let high = [
+            X_THRESHOLD * 2.0,
+            f64::from(f32::MAX),
+            THETA_THRESHOLD * 2.0,
+            f64::from(f32::MAX),
+        ];
+        let mut info: Vec<InfoSpec> = rewards
+            .names()
+            .map(|n| InfoSpec::new(format!("reward/{n}"), Reduce::Sum, "reward"))
+            .collect();
         info.shrink_to_fit();
         let spec = EnvSpec {
             name: NAME.into(),
@@ -98,7 +114,13 @@ impl CartPole {
             max_episode_steps: cfg.max_episode_steps,
             info,
         };
-        Ok(Self { spec, state: [0.0; 4], steps: 0, rng: seeded(0), rewards })
+        Ok(Self {
+            spec,
+            state: [0.0; 4],
+            steps: 0,
+            rng: seeded(0),
+            rewards,
+        })
     }
 
     fn write_obs(&self, out: &mut EnvOut<'_>) {
@@ -129,25 +151,46 @@ impl MultiAgentEnv for CartPole {
 
     fn step(&mut self, actions: &[f32], mut out: EnvOut<'_>) -> Done {
         let [x, x_dot, theta, theta_dot] = self.state;
-        let force = if actions[0] >= 0.5 { FORCE_MAG } else { -FORCE_MAG };
+        let force = if actions[0] >= 0.5 {
+            FORCE_MAG
+        } else {
+            -FORCE_MAG
+        };
         let (sin, cos) = theta.sin_cos();
         let temp = (force + POLE_MASS_LENGTH * theta_dot * theta_dot * sin) / TOTAL_MASS;
-        let theta_acc = (GRAVITY * sin - cos * temp) / (HALF_LENGTH * (4.0 / 3.0 - MASS_POLE * cos * cos / TOTAL_MASS));
+        let theta_acc = (GRAVITY * sin - cos * temp)
+            / (HALF_LENGTH * (4.0 / 3.0 - MASS_POLE * cos * cos / TOTAL_MASS));
         let x_acc = temp - POLE_MASS_LENGTH * theta_acc * cos / TOTAL_MASS;
         // Gymnasium's "euler" integrator: positions from the old velocities.
-        self.state = [x + TAU * x_dot, x_dot + TAU * x_acc, theta + TAU * theta_dot, theta_dot + TAU * theta_acc];
+        self.state = [
+            x + TAU * x_dot,
+            x_dot + TAU * x_acc,
+            theta + TAU * theta_dot,
+            theta_dot + TAU * theta_acc,
+        ];
         self.steps += 1;
         let [x, _, theta, _] = self.state;
-        let terminated = !(-X_THRESHOLD..=X_THRESHOLD).contains(&x) || !(-THETA_THRESHOLD..=THETA_THRESHOLD).contains(&theta);
+        let terminated = !(-X_THRESHOLD..=X_THRESHOLD).contains(&x)
+            || !(-THETA_THRESHOLD..=THETA_THRESHOLD).contains(&theta);
         let truncated = !terminated && self.steps >= self.spec.max_episode_steps;
-        out.rewards[0] = self.rewards.evaluate(&CartPoleCtx { state: self.state, terminated });
+        out.rewards[0] = self.rewards.evaluate(&CartPoleCtx {
+            state: self.state,
+            terminated,
+        });
         out.info.copy_from_slice(self.rewards.values());
         self.write_obs(&mut out);
-        Done { terminated, truncated }
+        Done {
+            terminated,
+            truncated,
+        }
     }
 
     fn save_state(&self) -> Option<Vec<u8>> {
-        save(&Saved { state: self.state, steps: self.steps, rng: self.rng.clone() })
+        save(&Saved {
+            state: self.state,
+            steps: self.steps,
+            rng: self.rng.clone(),
+        })
     }
 
     fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
@@ -161,7 +204,11 @@ impl MultiAgentEnv for CartPole {
 
 fn default_config(registry: &Registry) -> Table {
     let mut cfg = CartPoleConfig::default();
-    for p in registry.reward_term_plugins().iter().filter(|p| p.env == NAME) {
+    for p in registry
+        .reward_term_plugins()
+        .iter()
+        .filter(|p| p.env == NAME)
+    {
         cfg.rewards.insert(p.name.to_string(), 0.0);
     }
     table_of(&cfg)
@@ -181,7 +228,11 @@ mod tests {
     use super::*;
 
     fn env() -> CartPole {
-        CartPole::new(&CartPoleConfig::default(), &Registry::from_parts(vec![], vec![], vec![]).unwrap()).unwrap()
+        CartPole::new(
+            &CartPoleConfig::default(),
+            &Registry::from_parts(vec![], vec![], vec![]).unwrap(),
+        )
+        .unwrap()
     }
 
     #[test]
@@ -189,13 +240,26 @@ mod tests {
         let mut e = env();
         e.state = [0.01, 0.02, 0.03, 0.04];
         let (mut o, mut s, mut r, mut i) = ([0.0; 4], [0.0; 4], [0.0; 1], [0.0; 1]);
-        let d = e.step(&[1.0], EnvOut { obs: &mut o, state: &mut s, rewards: &mut r, info: &mut i });
+        let d = e.step(
+            &[1.0],
+            EnvOut {
+                obs: &mut o,
+                state: &mut s,
+                rewards: &mut r,
+                info: &mut i,
+            },
+        );
         // Hand-computed from Gymnasium's equations for this state and force +10.
         let (sin, cos) = 0.03f64.sin_cos();
         let temp = (10.0 + 0.05 * 0.04 * 0.04 * sin) / 1.1;
         let tacc = (9.8 * sin - cos * temp) / (0.5 * (4.0 / 3.0 - 0.1 * cos * cos / 1.1));
         let xacc = temp - 0.05 * tacc * cos / 1.1;
-        let want = [0.01 + 0.02 * 0.02, 0.02 + 0.02 * xacc, 0.03 + 0.02 * 0.04, 0.04 + 0.02 * tacc];
+        let want = [
+            0.01 + 0.02 * 0.02,
+            0.02 + 0.02 * xacc,
+            0.03 + 0.02 * 0.04,
+            0.04 + 0.02 * tacc,
+        ];
         for k in 0..4 {
             assert!((f64::from(o[k]) - want[k]).abs() < 1e-6);
         }
@@ -207,14 +271,38 @@ mod tests {
     fn terminates_past_the_angle_and_truncates_at_500() {
         let mut e = env();
         let (mut o, mut s, mut r, mut i) = ([0.0; 4], [0.0; 4], [0.0; 1], [0.0; 1]);
-        e.reset(Some(3), EnvOut { obs: &mut o, state: &mut s, rewards: &mut r, info: &mut i });
+        e.reset(
+            Some(3),
+            EnvOut {
+                obs: &mut o,
+                state: &mut s,
+                rewards: &mut r,
+                info: &mut i,
+            },
+        );
         assert!(o.iter().all(|v| v.abs() <= 0.05));
-        e.state = [0.0, 0.0, 0.2, 0.0];
-        let d = e.step(&[0.0], EnvOut { obs: &mut o, state: &mut s, rewards: &mut r, info: &mut i });
+        e.state = [0.0, 0.0, 0.25, 0.0];
+        let d = e.step(
+            &[0.0],
+            EnvOut {
+                obs: &mut o,
+                state: &mut s,
+                rewards: &mut r,
+                info: &mut i,
+            },
+        );
         assert!(d.terminated && r[0] == 1.0);
         e.state = [0.0; 4];
         e.steps = 499;
-        let d = e.step(&[0.0], EnvOut { obs: &mut o, state: &mut s, rewards: &mut r, info: &mut i });
+        let d = e.step(
+            &[0.0],
+            EnvOut {
+                obs: &mut o,
+                state: &mut s,
+                rewards: &mut r,
+                info: &mut i,
+            },
+        );
         assert!(d.truncated && !d.terminated);
     }
 }

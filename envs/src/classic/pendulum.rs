@@ -16,7 +16,10 @@ use zoo_core::config::{from_table, table_of};
 use zoo_core::env::Done;
 use zoo_core::reward::FnTerm;
 use zoo_core::rng::Rng;
-use zoo_core::{AgentSpec, EnvOut, EnvPlugin, EnvSpec, InfoSpec, MultiAgentEnv, Reduce, Registry, RewardSet, RewardTerm, Space, ZooError};
+use zoo_core::{
+    AgentSpec, EnvOut, EnvPlugin, EnvSpec, InfoSpec, MultiAgentEnv, Reduce, Registry, RewardSet,
+    RewardTerm, Space, ZooError,
+};
 
 const MAX_SPEED: f64 = 8.0;
 const MAX_TORQUE: f64 = 2.0;
@@ -69,9 +72,15 @@ pub fn angle_normalize(x: f64) -> f64 {
 
 fn terms(registry: &Registry) -> Result<Vec<Box<dyn RewardTerm<PendulumCtx>>>, ZooError> {
     let mut t: Vec<Box<dyn RewardTerm<PendulumCtx>>> = vec![
-        Box::new(FnTerm::new("angle", |c: &PendulumCtx| angle_normalize(c.theta).powi(2) as f32)),
-        Box::new(FnTerm::new("velocity", |c: &PendulumCtx| (c.theta_dot * c.theta_dot) as f32)),
-        Box::new(FnTerm::new("torque", |c: &PendulumCtx| (c.torque * c.torque) as f32)),
+        Box::new(FnTerm::new("angle", |c: &PendulumCtx| {
+            angle_normalize(c.theta).powi(2) as f32
+        })),
+        Box::new(FnTerm::new("velocity", |c: &PendulumCtx| {
+            (c.theta_dot * c.theta_dot) as f32
+        })),
+        Box::new(FnTerm::new("torque", |c: &PendulumCtx| {
+            (c.torque * c.torque) as f32
+        })),
     ];
     t.extend(registry.reward_terms::<PendulumCtx>(NAME)?);
     Ok(t)
@@ -99,8 +108,12 @@ struct Saved {
 impl Pendulum {
     /// Builds the env from its config.
     pub fn new(cfg: &PendulumConfig, registry: &Registry) -> Result<Self, ZooError> {
-        let rewards = RewardSet::from_weights(terms(registry)?, &cfg.rewards, "env.rewards").map_err(config_err)?;
-        let obs = Space::Box { low: vec![-1.0, -1.0, -MAX_SPEED as f32], high: vec![1.0, 1.0, MAX_SPEED as f32] };
+        let rewards = RewardSet::from_weights(terms(registry)?, &cfg.rewards, "env.rewards")
+            .map_err(config_err)?;
+        let obs = Space::Box {
+            low: vec![-1.0, -1.0, -MAX_SPEED as f32],
+            high: vec![1.0, 1.0, MAX_SPEED as f32],
+        };
         let spec = EnvSpec {
             name: NAME.into(),
             agents: vec![AgentSpec {
@@ -110,13 +123,28 @@ impl Pendulum {
             }],
             state: obs,
             max_episode_steps: cfg.max_episode_steps,
-            info: rewards.names().map(|n| InfoSpec::new(format!("reward/{n}"), Reduce::Sum, "reward")).collect(),
+            info: rewards
+                .names()
+                .map(|n| InfoSpec::new(format!("reward/{n}"), Reduce::Sum, "reward"))
+                .collect(),
         };
-        Ok(Self { spec, g: cfg.g, theta: 0.0, theta_dot: 0.0, steps: 0, rng: seeded(0), rewards })
+        Ok(Self {
+            spec,
+            g: cfg.g,
+            theta: 0.0,
+            theta_dot: 0.0,
+            steps: 0,
+            rng: seeded(0),
+            rewards,
+        })
     }
 
     fn write_obs(&self, out: &mut EnvOut<'_>) {
-        let o = [self.theta.cos() as f32, self.theta.sin() as f32, self.theta_dot as f32];
+        let o = [
+            self.theta.cos() as f32,
+            self.theta.sin() as f32,
+            self.theta_dot as f32,
+        ];
         out.obs.copy_from_slice(&o);
         out.state.copy_from_slice(&o);
     }
@@ -142,18 +170,31 @@ impl MultiAgentEnv for Pendulum {
     fn step(&mut self, actions: &[f32], mut out: EnvOut<'_>) -> Done {
         let u = f64::from(actions[0]).clamp(-MAX_TORQUE, MAX_TORQUE);
         let u = if u.is_nan() { 0.0 } else { u };
-        out.rewards[0] = self.rewards.evaluate(&PendulumCtx { theta: self.theta, theta_dot: self.theta_dot, torque: u });
+        out.rewards[0] = self.rewards.evaluate(&PendulumCtx {
+            theta: self.theta,
+            theta_dot: self.theta_dot,
+            torque: u,
+        });
         out.info.copy_from_slice(self.rewards.values());
-        let acc = 3.0 * self.g / (2.0 * LENGTH) * self.theta.sin() + 3.0 / (MASS * LENGTH * LENGTH) * u;
+        let acc =
+            3.0 * self.g / (2.0 * LENGTH) * self.theta.sin() + 3.0 / (MASS * LENGTH * LENGTH) * u;
         self.theta_dot = (self.theta_dot + acc * DT).clamp(-MAX_SPEED, MAX_SPEED);
         self.theta += self.theta_dot * DT;
         self.steps += 1;
         self.write_obs(&mut out);
-        Done { terminated: false, truncated: self.steps >= self.spec.max_episode_steps }
+        Done {
+            terminated: false,
+            truncated: self.steps >= self.spec.max_episode_steps,
+        }
     }
 
     fn save_state(&self) -> Option<Vec<u8>> {
-        save(&Saved { theta: self.theta, theta_dot: self.theta_dot, steps: self.steps, rng: self.rng.clone() })
+        save(&Saved {
+            theta: self.theta,
+            theta_dot: self.theta_dot,
+            steps: self.steps,
+            rng: self.rng.clone(),
+        })
     }
 
     fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
@@ -165,7 +206,11 @@ impl MultiAgentEnv for Pendulum {
 
 fn default_config(registry: &Registry) -> Table {
     let mut cfg = PendulumConfig::default();
-    for p in registry.reward_term_plugins().iter().filter(|p| p.env == NAME) {
+    for p in registry
+        .reward_term_plugins()
+        .iter()
+        .filter(|p| p.env == NAME)
+    {
         cfg.rewards.insert(p.name.to_string(), 0.0);
     }
     table_of(&cfg)
@@ -186,16 +231,30 @@ mod tests {
 
     #[test]
     fn step_matches_gymnasium_equations_and_reward() {
-        let mut e = Pendulum::new(&PendulumConfig::default(), &Registry::from_parts(vec![], vec![], vec![]).unwrap()).unwrap();
+        let mut e = Pendulum::new(
+            &PendulumConfig::default(),
+            &Registry::from_parts(vec![], vec![], vec![]).unwrap(),
+        )
+        .unwrap();
         e.theta = 1.0;
         e.theta_dot = 0.5;
         let (mut o, mut s, mut r, mut i) = ([0.0; 3], [0.0; 3], [0.0; 1], [0.0; 3]);
-        let d = e.step(&[5.0], EnvOut { obs: &mut o, state: &mut s, rewards: &mut r, info: &mut i });
+        let d = e.step(
+            &[5.0],
+            EnvOut {
+                obs: &mut o,
+                state: &mut s,
+                rewards: &mut r,
+                info: &mut i,
+            },
+        );
         let want_r = -(1.0f64 + 0.1 * 0.25 + 0.001 * 4.0);
         assert!((f64::from(r[0]) - want_r).abs() < 1e-5, "{}", r[0]);
         let thdot = 0.5 + (15.0 * 1.0f64.sin() + 3.0 * 2.0) * 0.05;
         let th = 1.0 + thdot * 0.05;
-        assert!((f64::from(o[0]) - th.cos()).abs() < 1e-6 && (f64::from(o[2]) - thdot).abs() < 1e-6);
+        assert!(
+            (f64::from(o[0]) - th.cos()).abs() < 1e-6 && (f64::from(o[2]) - thdot).abs() < 1e-6
+        );
         assert!(!d.terminated && !d.truncated);
         assert!((angle_normalize(3.0 * PI) + PI).abs() < 1e-12);
     }

@@ -1,0 +1,483 @@
+//! Integration tests through the `zoo` binary and its library entry point.
+//! Run in release: `cargo test --release --workspace`.
+
+use clap::Parser;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use zoo::cli::{Cli, run_cli};
+use zoo_core::checkpoint::read_arrays;
+use zoo_core::env::Done;
+use zoo_core::{AgentSpec, EnvOut, EnvPlugin, EnvSpec, MultiAgentEnv, Registry, Space, ZooError};
+
+fn zoo(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .args(args)
+        .output()
+        .expect("zoo runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn in_process(args: &[&str]) -> Result<(), ZooError> {
+    let mut full = vec!["zoo"];
+    full.extend_from_slice(args);
+    run_cli(Cli::try_parse_from(full).expect("valid arguments"))
+}
+
+fn tmp() -> tempfile::TempDir {
+    tempfile::tempdir().expect("temp dir")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+fn latest_weights(run: &Path) -> PathBuf {
+    let name = std::fs::read_to_string(run.join("checkpoints/latest")).unwrap();
+    run.join("checkpoints")
+        .join(name.trim())
+        .join("algo/weights.bin")
+}
+
+#[test]
+fn every_expected_plugin_is_registered() {
+    let r = Registry::collect().unwrap();
+    let envs: Vec<&str> = r.envs().iter().map(|p| p.name).collect();
+    let algos: Vec<&str> = r.algos().iter().map(|p| p.name).collect();
+    for e in ["cartpole", "pendulum"] {
+        assert!(envs.contains(&e), "{envs:?}");
+    }
+    assert!(algos.contains(&"ppo"), "{algos:?}");
+    let mut sorted = envs.clone();
+    sorted.sort_unstable();
+    assert_eq!(envs, sorted, "registry is sorted by name");
+}
+
+#[test]
+fn list_and_info() {
+    let (code, out, _) = zoo(&["list"]);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("cartpole") && out.contains("pendulum") && out.contains("ppo"),
+        "{out}"
+    );
+    let (code, out, _) = zoo(&["info", "--env", "cartpole"]);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("obs    4") && out.contains("Discrete(2)") && out.contains("500 steps"),
+        "{out}"
+    );
+}
+
+#[test]
+fn short_cartpole_training_writes_a_complete_run_directory() {
+    let dir = tmp();
+    let run = dir.path().join("run");
+    let (code, out, err) = zoo(&[
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--steps",
+        "2048",
+        "--seed",
+        "3",
+        "--out",
+        s(&run),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{out}\n{err}");
+    let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(
+        config.contains("steps = 2048")
+            && config.contains("[ppo]")
+            && config.contains("horizon = 32"),
+        "{config}"
+    );
+    let csv = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap();
+    for col in [
+        "iteration",
+        "env_steps",
+        "wall_s",
+        "return_mean",
+        "losses/policy_loss",
+        "losses/value_loss",
+        "losses/approx_kl",
+        "charts/learning_rate",
+        "env/reward/alive",
+    ] {
+        assert!(
+            header.split(',').any(|c| c == col),
+            "missing column {col} in {header}"
+        );
+    }
+    assert_eq!(
+        lines.count(),
+        8,
+        "2048 steps = 8 iterations of 8 envs x 32 steps"
+    );
+    let units = std::fs::read_to_string(run.join("metrics_units.csv")).unwrap();
+    assert!(
+        units.contains("wall_s,s") && units.contains("charts/SPS,steps/s"),
+        "{units}"
+    );
+    let tb: Vec<_> = std::fs::read_dir(run.join("tensorboard"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(tb.len(), 1);
+    assert!(
+        tb[0]
+            .file_name()
+            .unwrap()
+            .to_str()
+            .unwrap()
+            .starts_with("events.out.tfevents.")
+    );
+    let scalars = zoo_core::tensorboard::read_scalars(&tb[0]).unwrap();
+    assert!(
+        scalars
+            .iter()
+            .any(|(step, tag, _)| *step == 2048 && tag == "losses/policy_loss")
+    );
+    assert!(latest_weights(&run).exists());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "env_steps",
+        "wall_s",
+        "eval_return_mean",
+        "eval_return_std",
+        "eval_episodes",
+    ] {
+        assert!(summary.get(key).is_some(), "summary lacks {key}: {summary}");
+    }
+    assert_eq!(summary["env_steps"], 2048);
+    assert_eq!(summary["eval_episodes"], 20);
+    // Eval of the finished run.
+    let (code, out, err) = zoo(&["eval", "--run", s(&run), "--episodes", "5"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("return_mean") && run.join("eval.json").exists(),
+        "{out}"
+    );
+}
+
+#[test]
+fn bad_input_exits_2_with_a_clear_message() {
+    let dir = tmp();
+    let run = dir.path().join("r");
+    let (code, _, err) = zoo(&["train", "--algo", "ppo", "--env", "nope", "--out", s(&run)]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("unknown env `nope`") && err.contains("cartpole, pendulum"),
+        "{err}"
+    );
+    let (code, _, err) = zoo(&[
+        "train",
+        "--algo",
+        "nope",
+        "--env",
+        "cartpole",
+        "--out",
+        s(&run),
+    ]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("unknown algorithm `nope`") && err.contains("ppo"),
+        "{err}"
+    );
+    let (code, _, err) = zoo(&[
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--set",
+        "ppo.lr=abc",
+        "--out",
+        s(&run),
+    ]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("`ppo.lr`") && err.contains("expected a float") && err.contains("abc"),
+        "{err}"
+    );
+    let (code, _, err) = zoo(&[
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--set",
+        "ppo.lrr=1",
+        "--out",
+        s(&run),
+    ]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("ppo.lrr") && err.contains("valid keys"),
+        "{err}"
+    );
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "[ppo]\nlr = ").unwrap();
+    let (code, _, err) = zoo(&[
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--config",
+        s(&bad),
+        "--out",
+        s(&run),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("bad.toml"), "{err}");
+    assert!(!run.exists(), "nothing is written for bad input");
+    let (code, _, err) = zoo(&["train", "--resume", s(&dir.path().join("missing"))]);
+    assert_eq!(code, 2);
+    assert!(err.contains("config.toml"), "{err}");
+}
+
+#[test]
+fn corrupt_checkpoint_and_existing_run_are_refused_and_left_as_they_were() {
+    let dir = tmp();
+    let run = dir.path().join("run");
+    let (code, _, err) = zoo(&[
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--steps",
+        "512",
+        "--out",
+        s(&run),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let before = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    let (code, _, err) = zoo(&[
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--steps",
+        "512",
+        "--out",
+        s(&run),
+        "--quiet",
+    ]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("already holds a run") && err.contains("--resume"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(run.join("metrics.csv")).unwrap(),
+        before
+    );
+    let w = latest_weights(&run);
+    let mut bytes = std::fs::read(&w).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0xff;
+    std::fs::write(&w, &bytes).unwrap();
+    let (code, _, err) = zoo(&["train", "--resume", s(&run), "--steps", "1024", "--quiet"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("weights.bin") && err.contains("checksum"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(&w).unwrap(),
+        bytes,
+        "the corrupt file is left as it was"
+    );
+    assert_eq!(
+        std::fs::read_to_string(run.join("metrics.csv")).unwrap(),
+        before
+    );
+}
+
+#[test]
+fn resume_gives_the_same_weights_as_a_straight_run() {
+    let dir = tmp();
+    let (a, b) = (dir.path().join("straight"), dir.path().join("resumed"));
+    let common = [
+        "--algo",
+        "ppo",
+        "--env",
+        "pendulum",
+        "--seed",
+        "7",
+        "--quiet",
+        "--set",
+        "train.deterministic=true",
+        "--set",
+        "ppo.horizon=64",
+        "--set",
+        "train.checkpoint_every=1000",
+        "--set",
+        "ppo.lr_schedule=\"adaptive\"",
+    ];
+    let run = |out: &Path, steps: &str| {
+        let mut args = vec!["train", "--steps", steps, "--out", s(out)];
+        args.extend_from_slice(&common);
+        let (code, _, err) = zoo(&args);
+        assert_eq!(code, 0, "{err}");
+    };
+    run(&a, "4096");
+    run(&b, "2048");
+    let (code, _, err) = zoo(&["train", "--resume", s(&b), "--steps", "4096", "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let (wa, wb) = (
+        read_arrays(&latest_weights(&a)).unwrap(),
+        read_arrays(&latest_weights(&b)).unwrap(),
+    );
+    assert!(!wa.is_empty());
+    assert_eq!(wa.len(), wb.len());
+    for ((name, a), (_, b)) in wa.iter().zip(&wb) {
+        assert!(
+            a == b,
+            "array {name} differs: 2048 + resume + 2048 steps must equal 4096 straight, bit for bit"
+        );
+    }
+    let rows = |p: &Path| {
+        std::fs::read_to_string(p.join("metrics.csv"))
+            .unwrap()
+            .lines()
+            .count()
+    };
+    assert_eq!(rows(&a), rows(&b));
+}
+
+// ---- A fault-injection env, registered only in this test binary. ----
+
+/// Emits a NaN observation (or reward) after `after` steps of its life.
+struct NanEnv {
+    spec: EnvSpec,
+    steps: usize,
+    after: usize,
+    in_reward: bool,
+}
+
+impl MultiAgentEnv for NanEnv {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+    fn reset(&mut self, _seed: Option<u64>, out: EnvOut<'_>) {
+        out.obs.fill(0.1);
+        out.state.fill(0.1);
+        out.rewards.fill(0.0);
+    }
+    fn step(&mut self, actions: &[f32], out: EnvOut<'_>) -> Done {
+        self.steps += 1;
+        let bad = self.steps > self.after;
+        out.obs.fill(if bad && !self.in_reward {
+            f32::NAN
+        } else {
+            actions[0].clamp(-1.0, 1.0)
+        });
+        out.state.copy_from_slice(out.obs);
+        out.rewards[0] = if bad && self.in_reward {
+            f32::NAN
+        } else {
+            -actions[0].abs()
+        };
+        Done {
+            terminated: false,
+            truncated: self.steps.is_multiple_of(20),
+        }
+    }
+}
+
+fn nan_defaults(_: &Registry) -> toml::Table {
+    "after = 200\nin_reward = false".parse().unwrap()
+}
+
+fn nan_build(t: &toml::Table, _: &Registry) -> zoo_core::error::Result<Box<dyn MultiAgentEnv>> {
+    Ok(Box::new(NanEnv {
+        spec: EnvSpec {
+            name: "nan-probe".into(),
+            agents: vec![AgentSpec {
+                name: "agent".into(),
+                observation: Space::unbounded(2),
+                action: Space::uniform_box(1, -1.0, 1.0),
+            }],
+            state: Space::unbounded(2),
+            max_episode_steps: 20,
+            info: vec![],
+        },
+        steps: 0,
+        after: t["after"].as_integer().unwrap() as usize,
+        in_reward: t["in_reward"].as_bool().unwrap(),
+    }))
+}
+
+inventory::submit! {
+    EnvPlugin { name: "nan-probe", about: "test env: NaN after `after` steps", default_config: nan_defaults, build: nan_build }
+}
+
+#[test]
+fn nan_stops_the_run_naming_the_quantity_and_keeps_the_last_checkpoint() {
+    for (in_reward, quantity) in [(false, "observation"), (true, "reward")] {
+        let dir = tmp();
+        let run = dir.path().join("run");
+        let set_reward = format!("env.in_reward={in_reward}");
+        let err = in_process(&[
+            "train",
+            "--algo",
+            "ppo",
+            "--env",
+            "nan-probe",
+            "--out",
+            s(&run),
+            "--quiet",
+            "--steps",
+            "100000",
+            "--set",
+            "ppo.horizon=16",
+            "--set",
+            "ppo.hidden=[8]",
+            "--set",
+            "train.num_envs=2",
+            "--set",
+            "train.checkpoint_every=1",
+            "--set",
+            "train.deterministic=true",
+            "--set",
+            &set_reward,
+        ])
+        .unwrap_err();
+        match &err {
+            ZooError::NonFinite {
+                quantity: q,
+                iteration,
+            } => {
+                assert!(q.contains(quantity), "{err}");
+                assert_eq!(
+                    *iteration, 13,
+                    "each env's step 201 falls in the 13th 16-step rollout"
+                );
+            }
+            other => panic!("expected NonFinite, got {other}"),
+        }
+        assert!(err.to_string().contains("iteration 13"));
+        // The last good checkpoint (after iteration 12) is intact and loads.
+        assert!(
+            latest_weights(&run).ends_with("iter-00000012/algo/weights.bin"),
+            "{}",
+            latest_weights(&run).display()
+        );
+        in_process(&["eval", "--run", s(&run), "--episodes", "2"])
+            .expect("last good checkpoint loads");
+    }
+}
