@@ -117,17 +117,12 @@ fn benches(c: &mut Criterion) {
             returns: random(mb, &mut rng),
             old_values: random(mb, &mut rng),
         };
-        let mut params = ppo.flat_params();
+        let _ = ppo.flat_params();
         let mut g = c.benchmark_group("ppo_update");
         g.sample_size(10)
             .throughput(Throughput::Elements(mb as u64));
         g.bench_function("mb16384", |bench| {
-            bench.iter(|| {
-                black_box(
-                    ppo.update_minibatch(&batch, &mut params, 0)
-                        .expect("finite"),
-                )
-            });
+            bench.iter(|| black_box(ppo.update_minibatch(&batch, 0).expect("finite")));
         });
         g.finish();
     }

@@ -22,9 +22,10 @@ use zoo_core::algo::{AlgoContext, Algorithm, IterStats, Scalar};
 use zoo_core::buffer::{all_finite, gae, normalize_in_place};
 use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{from_table, table_of};
+use zoo_core::nn::fused::{FusedMlp, Workspace};
 use zoo_core::nn::{
-    Activation, Actor, ActorConfig, Adam, AdamState, Critic, CriticConfig, Init, RunningMeanStd,
-    grads_of, load_params, params_of,
+    Activation, Actor, ActorConfig, Adam, AdamState, Critic, CriticConfig, FlatParams, Init,
+    MlpConfig, RunningMeanStd, grads_of, load_params, params_of, sample_actions,
 };
 use zoo_core::rng::{Rng, rng_for};
 use zoo_core::{AlgoPlugin, ConfigError, Space, VecEnv, ZooError, burn};
@@ -87,6 +88,20 @@ pub struct PpoConfig {
     pub init: Init,
     /// Initial log-std of the Gaussian policy (0).
     pub log_std_init: f64,
+    /// How gradients are computed: `fused` (zoo's hand-derived MLP backward on BLAS, the fast
+    /// default) or `autodiff` (burn's autodiff on the chosen backend, the reference). Both give the
+    /// same update (tested).
+    pub kernel: Kernel,
+}
+
+/// The gradient kernel of PPO's update (see [`PpoConfig::kernel`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kernel {
+    /// Fused host MLP passes on BLAS.
+    Fused,
+    /// burn autodiff.
+    Autodiff,
 }
 
 impl Default for PpoConfig {
@@ -119,6 +134,7 @@ impl Default for PpoConfig {
             d2rl: true,
             init: Init::TorchDefault,
             log_std_init: 0.0,
+            kernel: Kernel::Fused,
         }
     }
 }
@@ -180,12 +196,39 @@ struct PpoState {
     value_count: f64,
 }
 
+/// Host state of the fused kernels: the two networks' shapes and their buffers.
+#[derive(Clone, Debug)]
+struct FusedNets {
+    actor: FusedMlp,
+    critic: FusedMlp,
+    ws_actor: Workspace,
+    ws_critic: Workspace,
+    /// Number of actor-MLP tensors; `params[n_actor]` is the log-std when Gaussian.
+    n_actor: usize,
+}
+
+impl FusedNets {
+    /// Moves the buffers out (leaving empty ones) so a step can borrow them beside the parameters.
+    fn take_buffers(&mut self) -> FusedNets {
+        FusedNets {
+            actor: self.actor.clone(),
+            critic: self.critic.clone(),
+            ws_actor: std::mem::take(&mut self.ws_actor),
+            ws_critic: std::mem::take(&mut self.ws_critic),
+            n_actor: self.n_actor,
+        }
+    }
+}
+
 /// Single-agent PPO.
 pub struct Ppo {
     cfg: PpoConfig,
     device: Device,
     model: PpoModel,
     infer: PpoModel,
+    /// Master copy of the model's parameters, in [`params_of`] order.
+    params: FlatParams,
+    fused: FusedNets,
     adam: Adam,
     adam_state: AdamState,
     lr: f64,
@@ -267,7 +310,28 @@ impl Ppo {
             max_grad_norm: cfg.max_grad_norm as f32,
             ..Adam::default()
         };
+        let mlp = |d_input: usize, d_output: usize| {
+            FusedMlp::of(&MlpConfig {
+                d_input,
+                hidden: cfg.hidden.clone(),
+                d_output,
+                activation: cfg.activation,
+                d2rl: cfg.d2rl,
+                init: cfg.init,
+                output_gain: 1.0,
+            })
+        };
+        let actor = mlp(obs_dim, agent.action.param_dim());
+        let fused = FusedNets {
+            n_actor: actor.num_tensors(),
+            actor,
+            critic: mlp(obs_dim, 1),
+            ws_actor: Workspace::default(),
+            ws_critic: Workspace::default(),
+        };
         Ok(Self {
+            params: params_of(&model),
+            fused,
             infer: model.valid(),
             model,
             adam,
@@ -292,6 +356,57 @@ impl Ppo {
             self.obs_rms.normalize(&mut x, self.cfg.obs_clip as f32);
         }
         x
+    }
+
+    /// Acts on normalised observations with the current policy.
+    fn act_norm(
+        &mut self,
+        x: &[f32],
+        n: usize,
+        deterministic: bool,
+        actions: &mut [f32],
+        log_probs: &mut [f32],
+    ) {
+        if self.cfg.kernel == Kernel::Autodiff {
+            self.infer
+                .actor
+                .act_host(x, n, deterministic, &mut self.rng, actions, log_probs);
+            return;
+        }
+        let f = &mut self.fused;
+        f.actor
+            .forward(&self.params[..f.n_actor], x, n, &mut f.ws_actor);
+        let log_std = (!self.discrete).then(|| self.params[f.n_actor].as_slice());
+        let out = &f.ws_actor.out[..n * f.actor.d_output];
+        sample_actions(
+            out,
+            log_std,
+            n,
+            deterministic,
+            &mut self.rng,
+            actions,
+            log_probs,
+        );
+    }
+
+    /// Normalised-scale values of normalised observations.
+    fn values_norm(&mut self, x: &[f32], n: usize, out: &mut [f32]) {
+        if self.cfg.kernel == Kernel::Autodiff {
+            self.infer.critic.values_host(x, n, out);
+            return;
+        }
+        let f = &mut self.fused;
+        let c0 = f.n_actor + usize::from(!self.discrete);
+        f.critic.forward(&self.params[c0..], x, n, &mut f.ws_critic);
+        out.copy_from_slice(&f.ws_critic.out[..n]);
+    }
+
+    /// Rebuilds the burn modules from the master parameters.
+    fn sync_model(&mut self) -> Result<(), ZooError> {
+        let model = std::mem::replace(&mut self.model, self.infer.clone());
+        self.model = load_params(model, &self.params).map_err(ZooError::Other)?;
+        self.infer = self.model.valid();
+        Ok(())
     }
 
     fn denorm_values(&self, v: &mut [f32]) {
@@ -339,12 +454,22 @@ pub struct MinibatchStats {
 }
 
 impl Ppo {
-    /// One gradient step on `batch`: forward, PPO loss, backward, Adam on `params` (the flat copy of
-    /// the model's parameters, kept across steps), and the model updated from them.
+    /// One gradient step on `batch`: forward, PPO loss, backward, Adam on the master parameters.
+    /// With the `fused` kernel the burn modules are rebuilt from them at the end of the iteration.
     pub fn update_minibatch(
         &mut self,
         batch: &Minibatch,
-        params: &mut zoo_core::nn::FlatParams,
+        iteration: u64,
+    ) -> zoo_core::error::Result<MinibatchStats> {
+        match self.cfg.kernel {
+            Kernel::Fused => self.update_minibatch_fused(batch, iteration),
+            Kernel::Autodiff => self.update_minibatch_autodiff(batch, iteration),
+        }
+    }
+
+    fn update_minibatch_autodiff(
+        &mut self,
+        batch: &Minibatch,
         iteration: u64,
     ) -> zoo_core::error::Result<MinibatchStats> {
         let cfg = &self.cfg;
@@ -384,9 +509,9 @@ impl Ppo {
         }
         let grad_norm = self
             .adam
-            .step(&mut self.adam_state, params, &g, self.lr as f32);
+            .step(&mut self.adam_state, &mut self.params, &g, self.lr as f32);
         let model = std::mem::replace(&mut self.model, self.infer.clone());
-        self.model = load_params(model, params).map_err(ZooError::Other)?;
+        self.model = load_params(model, &self.params).map_err(ZooError::Other)?;
         let lr_host = host1(log_ratio.detach().inner());
         Ok(MinibatchStats {
             policy_loss: scalar(pg_loss.detach()),
@@ -399,18 +524,193 @@ impl Ppo {
         })
     }
 
-    /// The flat parameters of the trained model (for [`Ppo::update_minibatch`]).
+    /// The master parameters, in [`params_of`] order.
     #[must_use]
-    pub fn flat_params(&self) -> zoo_core::nn::FlatParams {
-        params_of(&self.model)
+    pub fn flat_params(&self) -> &FlatParams {
+        &self.params
     }
 
-    /// Acts with the rollout policy on a host batch (what a rollout step costs), writing actions
-    /// and log-probabilities.
+    /// Acts with the rollout policy on a host batch of normalised observations (what a rollout
+    /// step costs), writing actions and log-probabilities.
     pub fn act_batch(&mut self, obs: &[f32], n: usize, actions: &mut [f32], log_probs: &mut [f32]) {
-        self.infer
-            .actor
-            .act_host(obs, n, false, &mut self.rng, actions, log_probs);
+        self.act_norm(obs, n, false, actions, log_probs);
+    }
+
+    /// The fused kernel's minibatch step: the same loss as the autodiff path, differentiated by
+    /// hand (per-sample gradients with respect to the policy outputs, log-std and values, then the
+    /// two MLPs' backward passes).
+    #[allow(
+        clippy::too_many_lines,
+        reason = "the loss and its gradient read top to bottom"
+    )]
+    fn update_minibatch_fused(
+        &mut self,
+        batch: &Minibatch,
+        iteration: u64,
+    ) -> zoo_core::error::Result<MinibatchStats> {
+        let cfg = &self.cfg;
+        let b = batch.old_log_probs.len();
+        let inv_b = 1.0 / b as f32;
+        let clip = cfg.clip as f32;
+        let mut f = self.fused.take_buffers();
+        let n_actor = f.n_actor;
+        let gaussian = !self.discrete;
+        let c0 = n_actor + usize::from(gaussian);
+        f.actor
+            .forward(&self.params[..n_actor], &batch.obs, b, &mut f.ws_actor);
+        f.critic
+            .forward(&self.params[c0..], &batch.obs, b, &mut f.ws_critic);
+        let p = f.actor.d_output;
+        let out = &f.ws_actor.out[..b * p];
+        let values = &f.ws_critic.out[..b];
+
+        let mut d_out = vec![0.0f32; b * p];
+        let mut d_values = vec![0.0f32; b];
+        let mut d_log_std = vec![0.0f32; if gaussian { p } else { 0 }];
+        let mut log_ratios = vec![0.0f32; b];
+        let (mut pg_sum, mut v_sum, mut ent_sum, mut bl_sum) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let bound = cfg.bound as f32;
+        let (vc, ec, bc) = (
+            (0.5 * cfg.value_coef) as f32,
+            cfg.entropy_coef as f32,
+            cfg.bounds_loss_coef as f32,
+        );
+        let log_std: &[f32] = if gaussian { &self.params[n_actor] } else { &[] };
+        let inv_var: Vec<f32> = log_std.iter().map(|l| (-2.0 * l).exp()).collect();
+        let norm: f32 = log_std.iter().sum::<f32>() + p as f32 * 0.918_938_5;
+        let gauss_entropy = norm + p as f32 * 0.5;
+        let mut probs = vec![0.0f32; p];
+        for i in 0..b {
+            let mu = &out[i * p..(i + 1) * p];
+            let dmu = &mut d_out[i * p..(i + 1) * p];
+            // Log-probability of the taken action under the current policy, and the entropy.
+            let (lp, entropy) = if gaussian {
+                let a = &batch.actions[i * p..(i + 1) * p];
+                let quad: f32 = (0..p).map(|j| (a[j] - mu[j]).powi(2) * inv_var[j]).sum();
+                (-0.5 * quad - norm, gauss_entropy)
+            } else {
+                let m = mu.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+                let lse = m + mu.iter().map(|l| (l - m).exp()).sum::<f32>().ln();
+                let mut h = 0.0;
+                for k in 0..p {
+                    probs[k] = (mu[k] - lse).exp();
+                    h -= probs[k] * (mu[k] - lse);
+                }
+                (mu[batch.actions[i] as usize] - lse, h)
+            };
+            let log_ratio = lp - batch.old_log_probs[i];
+            log_ratios[i] = log_ratio;
+            let ratio = log_ratio.exp();
+            let adv = batch.advantages[i];
+            let unclipped = -adv * ratio;
+            let clipped = -adv * ratio.clamp(1.0 - clip, 1.0 + clip);
+            pg_sum += f64::from(unclipped.max(clipped));
+            // d(policy loss)/d(log-prob); the clipped branch, where it is the larger, is flat.
+            let g_lp = if clipped > unclipped {
+                0.0
+            } else {
+                -adv * ratio * inv_b
+            };
+            ent_sum += f64::from(entropy);
+            if gaussian {
+                let a = &batch.actions[i * p..(i + 1) * p];
+                for j in 0..p {
+                    let diff = a[j] - mu[j];
+                    dmu[j] = g_lp * diff * inv_var[j];
+                    d_log_std[j] += g_lp * (diff * diff * inv_var[j] - 1.0);
+                    if bc != 0.0 {
+                        let hi = (mu[j] - bound).max(0.0);
+                        let lo = (-mu[j] - bound).max(0.0);
+                        bl_sum += f64::from(hi * hi + lo * lo);
+                        dmu[j] += bc * inv_b * 2.0 * (hi - lo);
+                    }
+                }
+            } else {
+                let act = batch.actions[i] as usize;
+                let lse_free = |k: usize| probs[k].max(1e-38).ln();
+                for k in 0..p {
+                    // Policy term, plus -ec * dH/dlogit_k with dH/dlogit_k = -p_k (log p_k + H).
+                    dmu[k] = g_lp * (f32::from(k == act) - probs[k])
+                        + ec * inv_b * probs[k] * (lse_free(k) + entropy);
+                }
+            }
+            // Value loss, optionally clipped around the rollout-time value.
+            let (v, old, ret) = (values[i], batch.old_values[i], batch.returns[i]);
+            let plain = (v - ret).powi(2);
+            let (loss_v, dv) = if cfg.clip_value {
+                let delta = v - old;
+                let vclip = old + delta.clamp(-clip, clip);
+                let clipped_v = (vclip - ret).powi(2);
+                if clipped_v > plain {
+                    (
+                        clipped_v,
+                        if delta.abs() < clip {
+                            2.0 * (vclip - ret)
+                        } else {
+                            0.0
+                        },
+                    )
+                } else {
+                    (plain, 2.0 * (v - ret))
+                }
+            } else {
+                (plain, 2.0 * (v - ret))
+            };
+            v_sum += f64::from(loss_v);
+            d_values[i] = vc * dv * inv_b;
+        }
+        // Entropy of a state-independent Gaussian: d(mean H)/d log_std_j = 1.
+        d_log_std.iter_mut().for_each(|g| *g -= ec);
+        let bf = b as f64;
+        let (pg, vl, ent, bl) = (pg_sum / bf, v_sum / bf, ent_sum / bf, bl_sum / bf);
+        let total = pg + f64::from(vc) * vl - f64::from(ec) * ent + f64::from(bc) * bl;
+        if !total.is_finite() {
+            self.fused = f;
+            return Err(non_finite("loss/total", iteration));
+        }
+        let mut grads: FlatParams = self.params.iter().map(|v| vec![0.0; v.len()]).collect();
+        {
+            let (g_actor, rest) = grads.split_at_mut(n_actor);
+            f.actor.backward(
+                &self.params[..n_actor],
+                &batch.obs,
+                b,
+                &mut f.ws_actor,
+                &d_out,
+                g_actor,
+            );
+            if gaussian {
+                rest[0].copy_from_slice(&d_log_std);
+            }
+            let g_critic = &mut rest[usize::from(gaussian)..];
+            f.critic.backward(
+                &self.params[c0..],
+                &batch.obs,
+                b,
+                &mut f.ws_critic,
+                &d_values,
+                g_critic,
+            );
+        }
+        self.fused = f;
+        if !grads.iter().all(|g| all_finite(g)) {
+            return Err(non_finite("gradient", iteration));
+        }
+        let grad_norm = self.adam.step(
+            &mut self.adam_state,
+            &mut self.params,
+            &grads,
+            self.lr as f32,
+        );
+        Ok(MinibatchStats {
+            policy_loss: pg,
+            value_loss: vl,
+            entropy: ent,
+            bounds_loss: bl,
+            approx_kl: approx_kl(&log_ratios),
+            clip_fraction: clip_fraction(&log_ratios, clip),
+            grad_norm: f64::from(grad_norm),
+        })
     }
 }
 
@@ -443,17 +743,8 @@ impl Algorithm for Ppo {
             raw_obs[t * n * od..(t + 1) * n * od].copy_from_slice(raw);
             let x = self.norm_obs(raw);
             let acts = &mut act_buf[t * n * ad..(t + 1) * n * ad];
-            self.infer.actor.act_host(
-                &x,
-                n,
-                false,
-                &mut self.rng,
-                acts,
-                &mut logp_buf[t * n..(t + 1) * n],
-            );
-            self.infer
-                .critic
-                .values_host(&x, n, &mut val_buf[t * n..(t + 1) * n]);
+            self.act_norm(&x, n, false, acts, &mut logp_buf[t * n..(t + 1) * n]);
+            self.values_norm(&x, n, &mut val_buf[t * n..(t + 1) * n]);
             obs_buf[t * n * od..(t + 1) * n * od].copy_from_slice(&x);
             envs.step(&[&act_buf[t * n * ad..(t + 1) * n * ad]]);
             let r = envs.rewards(0);
@@ -475,7 +766,7 @@ impl Algorithm for Ppo {
                 }
                 let fo = self.norm_obs(&fo);
                 let mut v = vec![0.0; cut.len()];
-                self.infer.critic.values_host(&fo, cut.len(), &mut v);
+                self.values_norm(&fo, cut.len(), &mut v);
                 for (k, &e) in cut.iter().enumerate() {
                     final_val[t * n + e] = v[k];
                 }
@@ -484,7 +775,7 @@ impl Algorithm for Ppo {
         }
         let mut last_val = vec![0.0f32; n];
         let x = self.norm_obs(envs.obs(0));
-        self.infer.critic.values_host(&x, n, &mut last_val);
+        self.values_norm(&x, n, &mut last_val);
 
         // ---- Advantages: GAE on denormalised values. ----
         let old_values_norm = val_buf.clone();
@@ -525,7 +816,7 @@ impl Algorithm for Ppo {
         let (mut pg_sum, mut v_sum, mut ent_sum, mut b_sum, mut kl_sum, mut cf_sum, mut gn_sum) =
             (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         let mut updates = 0usize;
-        let mut params = params_of(&self.model);
+
         let mut kl_epoch = 0.0;
         for _epoch in 0..cfg.epochs {
             idx.shuffle(&mut self.rng);
@@ -546,7 +837,7 @@ impl Algorithm for Ppo {
                     returns: gather(&ret, 1),
                     old_values: gather(&old_values_norm, 1),
                 };
-                let st = self.update_minibatch(&batch, &mut params, iteration)?;
+                let st = self.update_minibatch(&batch, iteration)?;
                 kl_e += st.approx_kl;
                 nb += 1;
                 pg_sum += st.policy_loss;
@@ -568,7 +859,7 @@ impl Algorithm for Ppo {
             let frac = 1.0 - (self.env_steps as f64 / self.total_steps.max(1) as f64).min(1.0);
             self.lr = cfg.lr * frac;
         }
-        self.infer = self.model.valid();
+        self.sync_model()?;
 
         let u = updates.max(1) as f64;
         let mut scalars = vec![
@@ -609,16 +900,13 @@ impl Algorithm for Ppo {
         debug_assert_eq!(agent, 0);
         let x = self.norm_obs(obs);
         let mut lp = vec![0.0; n];
-        self.infer
-            .actor
-            .act_host(&x, n, deterministic, &mut self.rng, actions, &mut lp);
+        self.act_norm(&x, n, deterministic, actions, &mut lp);
     }
 
     fn save(&self, dir: &Path) -> zoo_core::error::Result<()> {
         std::fs::create_dir_all(dir).map_err(|e| ZooError::io(dir, e))?;
-        let params = params_of(&self.model);
         let mut arrays: Vec<(String, &[f32])> = Vec::new();
-        for (i, p) in params.iter().enumerate() {
+        for (i, p) in self.params.iter().enumerate() {
             arrays.push((format!("param{i}"), p));
         }
         for (i, m) in self.adam_state.m.iter().enumerate() {
@@ -650,7 +938,7 @@ impl Algorithm for Ppo {
     fn load(&mut self, dir: &Path) -> zoo_core::error::Result<()> {
         let wpath = dir.join("weights.bin");
         let arrays = read_arrays(&wpath)?;
-        let n_params = params_of(&self.model).len();
+        let n_params = self.params.len();
         let take = |prefix: &str| -> Vec<Vec<f32>> {
             let mut v: Vec<(usize, Vec<f32>)> = arrays
                 .iter()
@@ -673,11 +961,18 @@ impl Algorithm for Ppo {
                 ),
             });
         }
-        let model = std::mem::replace(&mut self.model, self.infer.clone());
-        self.model = load_params(model, &params).map_err(|reason| ZooError::Checkpoint {
-            path: wpath.clone(),
-            reason,
-        })?;
+        if let Some((k, _)) = params
+            .iter()
+            .zip(&self.params)
+            .enumerate()
+            .find(|(_, (a, b))| a.len() != b.len())
+        {
+            return Err(ZooError::Checkpoint {
+                path: wpath,
+                reason: format!("parameter tensor {k} has another size than this network's"),
+            });
+        }
+        self.params = params;
         let state: PpoState = read_json(&dir.join("state.json"))?;
         let (obs_rms, value_rms): (RunningMeanStd, RunningMeanStd) =
             read_json(&dir.join("normalizers.json"))?;
@@ -697,8 +992,7 @@ impl Algorithm for Ppo {
         self.lr = state.lr;
         self.env_steps = state.env_steps;
         self.rng = state.rng;
-        self.infer = self.model.valid();
-        Ok(())
+        self.sync_model()
     }
 }
 
@@ -712,4 +1006,93 @@ fn build(ctx: AlgoContext) -> zoo_core::error::Result<Box<dyn Algorithm>> {
 
 inventory::submit! {
     AlgoPlugin { name: "ppo", about: "PPO (rl_games-style: value clip, KL-adaptive lr, bounds loss, normalisers) for single-agent envs", default_config, build }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng as _, SeedableRng};
+    use zoo_core::{AgentSpec, EnvSpec};
+
+    fn ppo(action: Space, kernel: Kernel) -> Ppo {
+        let cfg = PpoConfig {
+            hidden: vec![16, 8],
+            kernel,
+            entropy_coef: 0.01,
+            bounds_loss_coef: 0.5,
+            bound: 0.1,
+            adam_eps: 1.0,
+            max_grad_norm: 0.0,
+            lr: 1e-2,
+            ..PpoConfig::default()
+        };
+        let spec = EnvSpec {
+            name: "t".into(),
+            agents: vec![AgentSpec {
+                name: "a".into(),
+                observation: Space::unbounded(5),
+                action,
+            }],
+            state: Space::unbounded(5),
+            max_episode_steps: 10,
+            info: vec![],
+        };
+        Ppo::new(AlgoContext {
+            spec,
+            config: table_of(&cfg),
+            device: Device::flex().autodiff(),
+            seed: 4,
+            num_envs: 1,
+            total_steps: 100,
+        })
+        .unwrap()
+    }
+
+    /// The fused kernel's hand-derived gradients give the same update as burn's autodiff.
+    #[test]
+    fn fused_and_autodiff_updates_agree() {
+        for action in [Space::uniform_box(3, -1.0, 1.0), Space::Discrete(4)] {
+            let (mut a, mut b) = (
+                ppo(action.clone(), Kernel::Fused),
+                ppo(action.clone(), Kernel::Autodiff),
+            );
+            assert_eq!(a.flat_params(), b.flat_params());
+            let n = 64;
+            let mut rng = Rng::seed_from_u64(9);
+            let obs: Vec<f32> = (0..n * 5).map(|_| rng.random_range(-2.0..2.0)).collect();
+            let mut acts = vec![0.0; n * action.flat_dim()];
+            let mut lp = vec![0.0; n];
+            a.act_batch(&obs, n, &mut acts, &mut lp);
+            let batch = Minibatch {
+                obs,
+                actions: acts,
+                old_log_probs: lp.iter().map(|l| l + rng.random_range(-0.4..0.4)).collect(),
+                advantages: (0..n).map(|_| rng.random_range(-1.0..1.0)).collect(),
+                returns: (0..n).map(|_| rng.random_range(-1.0..1.0)).collect(),
+                old_values: (0..n).map(|_| rng.random_range(-0.3..0.3)).collect(),
+            };
+            let (sa, sb) = (
+                a.update_minibatch(&batch, 1).unwrap(),
+                b.update_minibatch(&batch, 1).unwrap(),
+            );
+            for (x, y, what) in [
+                (sa.policy_loss, sb.policy_loss, "policy"),
+                (sa.value_loss, sb.value_loss, "value"),
+                (sa.entropy, sb.entropy, "entropy"),
+                (sa.bounds_loss, sb.bounds_loss, "bounds"),
+                (sa.grad_norm, sb.grad_norm, "grad norm"),
+            ] {
+                assert!(
+                    (x - y).abs() < 1e-4 * (1.0 + y.abs()),
+                    "{action:?} {what}: {x} vs {y}"
+                );
+            }
+            assert!(sa.clip_fraction > 0.0, "the test batch exercises clipping");
+            for (k, (pa, pb)) in a.flat_params().iter().zip(b.flat_params()).enumerate() {
+                for (x, y) in pa.iter().zip(pb) {
+                    assert!((x - y).abs() < 2e-6, "{action:?} tensor {k}: {x} vs {y}");
+                }
+            }
+        }
+    }
 }

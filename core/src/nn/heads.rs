@@ -166,53 +166,81 @@ impl Actor {
         let x = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [n, obs_dim]), &device);
         let out = self.net.forward(x).into_data();
         let out = out.as_slice::<f32>().expect("f32 network output");
-        match &self.log_std {
-            Some(ls) => {
-                let ls = ls.val().into_data();
-                let ls = ls.as_slice::<f32>().expect("f32 log-std");
-                let d = ls.len();
-                let norm: f32 = ls.iter().sum::<f32>() + d as f32 * HALF_LN_2PI;
-                for e in 0..n {
-                    let mut quad = 0.0f32;
-                    for j in 0..d {
-                        let eps: f32 = if deterministic {
-                            0.0
-                        } else {
-                            StandardNormal.sample(rng)
-                        };
-                        actions[e * d + j] = out[e * d + j] + ls[j].exp() * eps;
-                        quad += eps * eps;
-                    }
-                    log_probs[e] = -0.5 * quad - norm;
-                }
-            }
-            None => {
-                let k = out.len() / n.max(1);
-                for e in 0..n {
-                    let logits = &out[e * k..(e + 1) * k];
-                    let m = logits.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
-                    let lse = m + logits.iter().map(|l| (l - m).exp()).sum::<f32>().ln();
-                    let choice = if deterministic {
-                        logits
-                            .iter()
-                            .enumerate()
-                            .fold(0, |best, (i, l)| if *l > logits[best] { i } else { best })
+        let ls = self.log_std.as_ref().map(|ls| {
+            ls.val()
+                .into_data()
+                .try_to_vec::<f32>()
+                .expect("f32 log-std")
+        });
+        sample_actions(
+            out,
+            ls.as_deref(),
+            n,
+            deterministic,
+            rng,
+            actions,
+            log_probs,
+        );
+    }
+}
+
+/// Samples actions from network outputs `out` (`[n][param_dim]`: Gaussian means when `log_std` is
+/// given, logits otherwise), writing `[n][act_dim]` actions and their log-probabilities.
+/// Deterministic mode takes the mean (or the arg-max).
+pub fn sample_actions(
+    out: &[f32],
+    log_std: Option<&[f32]>,
+    n: usize,
+    deterministic: bool,
+    rng: &mut Rng,
+    actions: &mut [f32],
+    log_probs: &mut [f32],
+) {
+    match log_std {
+        Some(ls) => {
+            let d = ls.len();
+            let norm: f32 = ls.iter().sum::<f32>() + d as f32 * HALF_LN_2PI;
+            let std: Vec<f32> = ls.iter().map(|l| l.exp()).collect();
+            for e in 0..n {
+                let mut quad = 0.0f32;
+                for j in 0..d {
+                    let eps: f32 = if deterministic {
+                        0.0
                     } else {
-                        let u: f32 = rng.random();
-                        let mut acc = 0.0;
-                        let mut c = k - 1;
-                        for (i, l) in logits.iter().enumerate() {
-                            acc += (l - lse).exp();
-                            if u < acc {
-                                c = i;
-                                break;
-                            }
-                        }
-                        c
+                        StandardNormal.sample(rng)
                     };
-                    actions[e] = choice as f32;
-                    log_probs[e] = logits[choice] - lse;
+                    actions[e * d + j] = out[e * d + j] + std[j] * eps;
+                    quad += eps * eps;
                 }
+                log_probs[e] = -0.5 * quad - norm;
+            }
+        }
+        None => {
+            let k = out.len() / n.max(1);
+            for e in 0..n {
+                let logits = &out[e * k..(e + 1) * k];
+                let m = logits.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+                let lse = m + logits.iter().map(|l| (l - m).exp()).sum::<f32>().ln();
+                let choice = if deterministic {
+                    logits
+                        .iter()
+                        .enumerate()
+                        .fold(0, |best, (i, l)| if *l > logits[best] { i } else { best })
+                } else {
+                    let u: f32 = rng.random();
+                    let mut acc = 0.0;
+                    let mut c = k - 1;
+                    for (i, l) in logits.iter().enumerate() {
+                        acc += (l - lse).exp();
+                        if u < acc {
+                            c = i;
+                            break;
+                        }
+                    }
+                    c
+                };
+                actions[e] = choice as f32;
+                log_probs[e] = logits[choice] - lse;
             }
         }
     }

@@ -6,6 +6,7 @@
 //! caller passes in: the CLI chooses it once.
 
 mod adam;
+pub mod fused;
 mod heads;
 mod init;
 mod mlp;
@@ -13,7 +14,7 @@ mod normalizer;
 mod params;
 
 pub use adam::{Adam, AdamState};
-pub use heads::{ActionDist, Actor, ActorConfig, Critic, CriticConfig};
+pub use heads::{ActionDist, Actor, ActorConfig, Critic, CriticConfig, sample_actions};
 pub use init::Init;
 pub use mlp::{Activation, Mlp, MlpConfig};
 pub use normalizer::RunningMeanStd;

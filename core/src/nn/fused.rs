@@ -1,0 +1,446 @@
+//! A fused MLP forward and backward pass on host memory, on BLAS `sgemm`.
+//!
+//! burn's autodiff path ([`super::Mlp::forward`] + `backward()`) is the general, reference
+//! implementation. This module computes exactly the same function and gradients for the MLPs zoo's
+//! policies use, without an autodiff graph: one `sgemm` per matrix product (the system OpenBLAS
+//! that the default backend links), bias + activation fused into one parallel pass, D2RL inputs
+//! handled by splitting the weight instead of concatenating activations, and no gradient for the
+//! network input. It reads and writes the parameters in the flat layout of
+//! [`super::params_of`] for an [`super::Mlp`]: `[W0, b0, W1, b1, ..., W_head, b_head]`, each
+//! weight row-major `[d_in, d_out]` (burn's `Linear` layout, `y = x W + b`). The tests check it
+//! against burn's autodiff.
+
+use super::mlp::{Activation, MlpConfig};
+use rayon::prelude::*;
+use std::ffi::c_int;
+
+const ROW_MAJOR: c_int = 101;
+const NO_TRANS: c_int = 111;
+const TRANS: c_int = 112;
+
+unsafe extern "C" {
+    fn cblas_sgemm(
+        layout: c_int,
+        trans_a: c_int,
+        trans_b: c_int,
+        m: c_int,
+        n: c_int,
+        k: c_int,
+        alpha: f32,
+        a: *const f32,
+        lda: c_int,
+        b: *const f32,
+        ldb: c_int,
+        beta: f32,
+        c: *mut f32,
+        ldc: c_int,
+    );
+}
+
+/// `C = alpha · op(A) · op(B) + beta · C`, all row-major; `op(A)` is `m x k`, `op(B)` is `k x n`.
+#[allow(clippy::too_many_arguments, reason = "the BLAS signature")]
+fn gemm(
+    ta: bool,
+    tb: bool,
+    m: usize,
+    n: usize,
+    k: usize,
+    a: &[f32],
+    b: &[f32],
+    beta: f32,
+    c: &mut [f32],
+) {
+    let lda = if ta { m } else { k };
+    let ldb = if tb { k } else { n };
+    assert!(
+        a.len() >= m * k && b.len() >= k * n && c.len() >= m * n,
+        "gemm operand too small"
+    );
+    if m == 0 || n == 0 {
+        return;
+    }
+    // SAFETY: the slices hold at least the m*k, k*n and m*n elements BLAS reads and writes, with
+    // the leading dimensions computed above for row-major storage.
+    unsafe {
+        cblas_sgemm(
+            ROW_MAJOR,
+            if ta { TRANS } else { NO_TRANS },
+            if tb { TRANS } else { NO_TRANS },
+            m as c_int,
+            n as c_int,
+            k as c_int,
+            1.0,
+            a.as_ptr(),
+            lda as c_int,
+            b.as_ptr(),
+            ldb as c_int,
+            beta,
+            c.as_mut_ptr(),
+            n as c_int,
+        );
+    }
+}
+
+/// `exp(x)` for `x <= 0` to about 2 ulp, branch-free so loops over it vectorise (Cody-Waite range
+/// reduction `x = k ln2 + r`, degree-6 polynomial for `exp(r)`, `2^k` from the exponent bits).
+#[inline]
+fn exp_nonpositive(x: f32) -> f32 {
+    let x = x.max(-87.0);
+    let k = (x * std::f32::consts::LOG2_E).round();
+    let r = x - k * 0.693_145_75 - k * 1.428_606_8e-6;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (0.166_666_67
+                    + r * (0.041_666_668 + r * (0.008_333_334 + r * 0.001_388_889)))));
+    p * f32::from_bits(((k as i32 + 127) as u32) << 23)
+}
+
+/// Rows per parallel task in elementwise passes.
+const ROWS_PER_TASK: usize = 256;
+
+/// The shape of an MLP as the fused kernels see it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FusedMlp {
+    /// Input features.
+    pub d_input: usize,
+    /// Hidden sizes.
+    pub hidden: Vec<usize>,
+    /// Output features.
+    pub d_output: usize,
+    /// Hidden activation.
+    pub activation: Activation,
+    /// D2RL input concatenation.
+    pub d2rl: bool,
+}
+
+/// Reusable buffers of one MLP's passes (grown on demand, never shrunk).
+#[derive(Clone, Debug, Default)]
+pub struct Workspace {
+    /// Post-activation outputs of each hidden layer, `[batch, h_i]`.
+    pub hidden: Vec<Vec<f32>>,
+    /// Network output, `[batch, d_output]`.
+    pub out: Vec<f32>,
+    grad_a: Vec<f32>,
+    grad_b: Vec<f32>,
+}
+
+fn ensure(v: &mut Vec<f32>, n: usize) {
+    if v.len() < n {
+        v.resize(n, 0.0);
+    }
+}
+
+impl FusedMlp {
+    /// The fused view of an MLP config.
+    #[must_use]
+    pub fn of(cfg: &MlpConfig) -> Self {
+        Self {
+            d_input: cfg.d_input,
+            hidden: cfg.hidden.clone(),
+            d_output: cfg.d_output,
+            activation: cfg.activation,
+            d2rl: cfg.d2rl,
+        }
+    }
+
+    /// Number of parameter tensors (`2 · (layers + 1)`).
+    #[must_use]
+    pub fn num_tensors(&self) -> usize {
+        2 * (self.hidden.len() + 1)
+    }
+
+    /// Rows of hidden layer `i`'s weight that multiply the previous layer (the rest, with D2RL,
+    /// multiply the raw input).
+    fn prev_dim(&self, i: usize) -> usize {
+        if i == 0 {
+            self.d_input
+        } else {
+            self.hidden[i - 1]
+        }
+    }
+
+    /// Forward pass of `batch` rows of `x`; the output is `ws.out[..batch * d_output]`.
+    pub fn forward(&self, params: &[Vec<f32>], x: &[f32], batch: usize, ws: &mut Workspace) {
+        assert_eq!(params.len(), self.num_tensors(), "parameter count");
+        assert_eq!(x.len(), batch * self.d_input, "input size");
+        ws.hidden.resize(self.hidden.len(), Vec::new());
+        for (i, &h) in self.hidden.iter().enumerate() {
+            let (w, b) = (&params[2 * i], &params[2 * i + 1]);
+            let pd = self.prev_dim(i);
+            let mut buf = std::mem::take(&mut ws.hidden[i]);
+            ensure(&mut buf, batch * h);
+            let z = &mut buf[..batch * h];
+            {
+                let input: &[f32] = if i == 0 {
+                    x
+                } else {
+                    &ws.hidden[i - 1][..batch * pd]
+                };
+                gemm(false, false, batch, h, pd, input, &w[..pd * h], 0.0, z);
+            }
+            if self.d2rl && i > 0 {
+                gemm(
+                    false,
+                    false,
+                    batch,
+                    h,
+                    self.d_input,
+                    x,
+                    &w[pd * h..],
+                    1.0,
+                    z,
+                );
+            }
+            let act = self.activation;
+            z.par_chunks_mut(h * ROWS_PER_TASK).for_each(|rows| {
+                for row in rows.chunks_exact_mut(h) {
+                    for (v, bias) in row.iter_mut().zip(b) {
+                        *v = activate(act, *v + bias);
+                    }
+                }
+            });
+            ws.hidden[i] = buf;
+        }
+        let l = self.hidden.len();
+        let (w, b) = (&params[2 * l], &params[2 * l + 1]);
+        let pd = self.prev_dim(l);
+        ensure(&mut ws.out, batch * self.d_output);
+        let input: &[f32] = if l == 0 {
+            x
+        } else {
+            &ws.hidden[l - 1][..batch * pd]
+        };
+        let out = &mut ws.out[..batch * self.d_output];
+        gemm(false, false, batch, self.d_output, pd, input, w, 0.0, out);
+        let d = self.d_output;
+        out.par_chunks_mut(d * ROWS_PER_TASK).for_each(|rows| {
+            for row in rows.chunks_exact_mut(d) {
+                for (v, bias) in row.iter_mut().zip(b) {
+                    *v += bias;
+                }
+            }
+        });
+    }
+
+    /// Backward pass after [`FusedMlp::forward`] on the same `x`: `d_out` is the loss gradient
+    /// with respect to the output `[batch, d_output]`; writes every parameter's gradient into
+    /// `grads` (same layout as `params`), overwriting it.
+    pub fn backward(
+        &self,
+        params: &[Vec<f32>],
+        x: &[f32],
+        batch: usize,
+        ws: &mut Workspace,
+        d_out: &[f32],
+        grads: &mut [Vec<f32>],
+    ) {
+        let l = self.hidden.len();
+        for (g, p) in grads.iter_mut().zip(params) {
+            g.resize(p.len(), 0.0);
+        }
+        // `cur` holds dL/dz of the layer being processed.
+        let mut cur = std::mem::take(&mut ws.grad_a);
+        let mut next = std::mem::take(&mut ws.grad_b);
+        ensure(&mut cur, batch * self.d_output);
+        cur[..batch * self.d_output].copy_from_slice(d_out);
+        let mut d_cur = self.d_output;
+        for layer in (0..=l).rev() {
+            let pd = self.prev_dim(layer);
+            let input: &[f32] = if layer == 0 {
+                x
+            } else {
+                &ws.hidden[layer - 1][..batch * pd]
+            };
+            let dz = &cur[..batch * d_cur];
+            let (gw, rest) = grads[2 * layer..].split_at_mut(1);
+            let gw = &mut gw[0];
+            let gb = &mut rest[0];
+            gemm(
+                true,
+                false,
+                pd,
+                d_cur,
+                batch,
+                input,
+                dz,
+                0.0,
+                &mut gw[..pd * d_cur],
+            );
+            if self.d2rl && layer > 0 && layer < l {
+                gemm(
+                    true,
+                    false,
+                    self.d_input,
+                    d_cur,
+                    batch,
+                    x,
+                    dz,
+                    0.0,
+                    &mut gw[pd * d_cur..],
+                );
+            }
+            column_sums(dz, d_cur, gb);
+            if layer == 0 {
+                break;
+            }
+            // dL/dh_{layer-1} = dz · W_prev^T, then through the activation.
+            let w = &params[2 * layer];
+            ensure(&mut next, batch * pd);
+            gemm(
+                false,
+                true,
+                batch,
+                pd,
+                d_cur,
+                dz,
+                &w[..pd * d_cur],
+                0.0,
+                &mut next[..batch * pd],
+            );
+            let act = self.activation;
+            let h = &ws.hidden[layer - 1][..batch * pd];
+            next[..batch * pd]
+                .par_chunks_mut(pd * ROWS_PER_TASK)
+                .zip(h.par_chunks(pd * ROWS_PER_TASK))
+                .for_each(|(g, h)| {
+                    for (g, h) in g.iter_mut().zip(h) {
+                        *g *= activation_grad(act, *h);
+                    }
+                });
+            std::mem::swap(&mut cur, &mut next);
+            d_cur = pd;
+        }
+        ws.grad_a = cur;
+        ws.grad_b = next;
+    }
+}
+
+/// Column sums of a row-major `[rows, cols]` matrix, in a fixed order (deterministic).
+fn column_sums(m: &[f32], cols: usize, out: &mut [f32]) {
+    out[..cols].fill(0.0);
+    let parts: Vec<Vec<f32>> = m
+        .par_chunks(cols * 1024)
+        .map(|rows| {
+            let mut acc = vec![0.0f32; cols];
+            for row in rows.chunks_exact(cols) {
+                for (a, v) in acc.iter_mut().zip(row) {
+                    *a += v;
+                }
+            }
+            acc
+        })
+        .collect();
+    for p in parts {
+        for (o, v) in out.iter_mut().zip(p) {
+            *o += v;
+        }
+    }
+}
+
+#[inline]
+fn activate(act: Activation, z: f32) -> f32 {
+    match act {
+        Activation::Elu => {
+            if z > 0.0 {
+                z
+            } else {
+                exp_nonpositive(z) - 1.0
+            }
+        }
+        Activation::Tanh => z.tanh(),
+        Activation::Relu => z.max(0.0),
+    }
+}
+
+/// The activation's derivative expressed through its output `h`.
+#[inline]
+fn activation_grad(act: Activation, h: f32) -> f32 {
+    match act {
+        Activation::Elu => {
+            if h > 0.0 {
+                1.0
+            } else {
+                h + 1.0
+            }
+        }
+        Activation::Tanh => 1.0 - h * h,
+        Activation::Relu => f32::from(h > 0.0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::{Init, grads_of, params_of};
+    use crate::rng::Rng;
+    use burn::tensor::{Device, Tensor, TensorData};
+    use rand::{Rng as _, SeedableRng};
+
+    #[test]
+    fn fast_exp_is_accurate() {
+        for i in 0..2000 {
+            let x = -(i as f32) * 0.01;
+            let (a, b) = (exp_nonpositive(x), x.exp());
+            assert!(
+                (a - b).abs() <= 3e-7 * b.max(1e-30) + 1e-38,
+                "{x}: {a} vs {b}"
+            );
+        }
+    }
+
+    /// The fused forward and gradients equal burn's autodiff on the same parameters.
+    #[test]
+    fn matches_burn_autodiff() {
+        check(Activation::Elu, true);
+        check(Activation::Tanh, false);
+        check(Activation::Relu, true);
+    }
+
+    fn check(activation: Activation, d2rl: bool) {
+        let device = Device::flex().autodiff();
+        let cfg = MlpConfig {
+            d_input: 5,
+            hidden: vec![7, 6, 4],
+            d_output: 3,
+            activation,
+            d2rl,
+            init: Init::TorchDefault,
+            output_gain: 1.0,
+        };
+        let mut rng = Rng::seed_from_u64(11);
+        let mlp = cfg.init(&device, &mut rng);
+        let batch = 9;
+        let x: Vec<f32> = (0..batch * 5)
+            .map(|_| rng.random_range(-2.0..2.0))
+            .collect();
+        let w: Vec<f32> = (0..batch * 3)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        // Loss = sum(out * w): dL/dout = w.
+        let xt = Tensor::<2>::from_data(TensorData::new(x.clone(), [batch, 5]), &device);
+        let wt = Tensor::<2>::from_data(TensorData::new(w.clone(), [batch, 3]), &device);
+        let out = mlp.forward(xt);
+        let out_host = out.clone().inner().into_data().try_to_vec::<f32>().unwrap();
+        let grads = (out * wt).sum().backward();
+        let burn_grads = grads_of(&mlp, &grads);
+        let params = params_of(&mlp);
+        let fused = FusedMlp::of(&cfg);
+        let mut ws = Workspace::default();
+        fused.forward(&params, &x, batch, &mut ws);
+        for (a, b) in ws.out[..batch * 3].iter().zip(&out_host) {
+            assert!((a - b).abs() < 1e-5, "{activation:?} forward {a} vs {b}");
+        }
+        let mut g = vec![Vec::new(); params.len()];
+        fused.backward(&params, &x, batch, &mut ws, &w, &mut g);
+        for (k, (a, b)) in g.iter().zip(&burn_grads).enumerate() {
+            assert_eq!(a.len(), b.len());
+            for (x, y) in a.iter().zip(b) {
+                assert!(
+                    (x - y).abs() < 1e-4 * (1.0 + y.abs()),
+                    "{activation:?} d2rl={d2rl} tensor {k}: {x} vs {y}"
+                );
+            }
+        }
+    }
+}
