@@ -1,7 +1,10 @@
 //! Network benchmarks: the numbers the catch training lives or dies by.
 //!
-//! - `mlp_train_step/b4096`: one fwd+bwd+Adam step of a plain 256-1024-512-256-44 ELU MLP on an MSE
-//!   loss, batch 4096 — the same step as `shared/bench/torch/torch_mlp.py 2 4096 0` (PyTorch).
+//! - `mlp_train_step/plain_b4096/{fused,autodiff}`: one fwd+bwd+Adam step of a plain
+//!   256-1024-512-256-44 ELU MLP on an MSE loss, batch 4096, with zoo's fused kernel and with burn's
+//!   autodiff — the step of `shared/bench/torch/torch_mlp.py 2 4096 0` (PyTorch).
+//! - `mlp_train_step/d2rl_b16384/fused`: the reference actor (253 -> [1024, 512, 256] ELU D2RL -> 44)
+//!   at minibatch 16384 — `torch_mlp.py 2 16384 1`.
 //! - `ppo_update/mb16384`: one PPO minibatch step (actor + critic, loss, backward, Adam) of the
 //!   reference networks (253 -> [1024, 512, 256] ELU D2RL -> 44, and the same critic), minibatch 16384.
 //! - `policy_forward/b4096`: acting on 4096 observations (253) with the reference actor (forward +
@@ -17,6 +20,7 @@ use zoo_algos::ppo::{Minibatch, Ppo, PpoConfig};
 use zoo_core::algo::AlgoContext;
 use zoo_core::burn::tensor::{Device, Tensor, TensorData};
 use zoo_core::config::table_of;
+use zoo_core::nn::fused::{FusedMlp, Workspace};
 use zoo_core::nn::{
     Activation, Adam, AdamState, Init, MlpConfig, grads_of, load_params, params_of,
 };
@@ -66,42 +70,68 @@ fn benches(c: &mut Criterion) {
     let device = setup();
     let mut rng = Rng::seed_from_u64(0);
 
-    // Plain MLP train step, batch 4096 (the PyTorch anchor's network).
+    // MLP train steps (MSE loss, fwd + bwd + Adam): the PyTorch anchor's networks.
     {
-        let b = 4096;
-        let cfg = MlpConfig {
-            d_input: 256,
-            hidden: vec![1024, 512, 256],
-            d_output: 44,
-            activation: Activation::Elu,
-            d2rl: false,
-            init: Init::TorchDefault,
-            output_gain: 1.0,
-        };
-        let mut mlp = cfg.init(&device, &mut rng);
-        let x = Tensor::<2>::from_data(
-            TensorData::new(random(b * 256, &mut rng), [b, 256]),
-            &device,
-        );
-        let y = Tensor::<2>::from_data(TensorData::new(random(b * 44, &mut rng), [b, 44]), &device);
-        let adam = Adam::default();
-        let mut state = AdamState::default();
-        let mut params = params_of(&mlp);
         let mut g = c.benchmark_group("mlp_train_step");
-        g.sample_size(10).throughput(Throughput::Elements(b as u64));
-        g.bench_function("b4096", |bench| {
-            bench.iter(|| {
-                let loss = (mlp.forward(x.clone()) - y.clone()).square().mean();
-                let grads = loss.backward();
-                let gr = grads_of(&mlp, &grads);
-                adam.step(&mut state, &mut params, &gr, 1e-3);
-                let m = std::mem::replace(
-                    &mut mlp,
-                    cfg.init(&device.clone().inner(), &mut Rng::seed_from_u64(0)),
-                );
-                mlp = load_params(m, &params).expect("same shapes");
+        g.sample_size(10);
+        for (name, d_in, d2rl, b) in [
+            ("plain_b4096", 256, false, 4096),
+            ("d2rl_b16384", 253, true, 16384),
+        ] {
+            let cfg = MlpConfig {
+                d_input: d_in,
+                hidden: vec![1024, 512, 256],
+                d_output: 44,
+                activation: Activation::Elu,
+                d2rl,
+                init: Init::TorchDefault,
+                output_gain: 1.0,
+            };
+            let x = random(b * d_in, &mut rng);
+            let y = random(b * 44, &mut rng);
+            let adam = Adam::default();
+            g.throughput(Throughput::Elements(b as u64));
+            // zoo's fused kernel (PPO's default).
+            let fused = FusedMlp::of(&cfg);
+            let mut params = params_of(&cfg.init(&device, &mut rng));
+            let mut grads = vec![Vec::new(); params.len()];
+            let mut ws = Workspace::default();
+            let mut state = AdamState::default();
+            let mut d_out = vec![0.0f32; b * 44];
+            g.bench_function(format!("{name}/fused"), |bench| {
+                bench.iter(|| {
+                    fused.forward(&params, &x, b, &mut ws);
+                    let scale = 2.0 / (b * 44) as f32;
+                    for ((d, o), t) in d_out.iter_mut().zip(&ws.out).zip(&y) {
+                        *d = scale * (o - t);
+                    }
+                    fused.backward(&params, &x, b, &mut ws, &d_out, &mut grads);
+                    adam.step(&mut state, &mut params, &grads, 1e-3);
+                });
             });
-        });
+            if d2rl {
+                continue;
+            }
+            // burn autodiff on the chosen backend (the reference path).
+            let mut mlp = cfg.init(&device, &mut rng);
+            let xt = Tensor::<2>::from_data(TensorData::new(x.clone(), [b, d_in]), &device);
+            let yt = Tensor::<2>::from_data(TensorData::new(y.clone(), [b, 44]), &device);
+            let mut state = AdamState::default();
+            let mut params = params_of(&mlp);
+            g.bench_function(format!("{name}/autodiff"), |bench| {
+                bench.iter(|| {
+                    let loss = (mlp.forward(xt.clone()) - yt.clone()).square().mean();
+                    let grads = loss.backward();
+                    let gr = grads_of(&mlp, &grads);
+                    adam.step(&mut state, &mut params, &gr, 1e-3);
+                    let m = std::mem::replace(
+                        &mut mlp,
+                        cfg.init(&device.clone().inner(), &mut Rng::seed_from_u64(0)),
+                    );
+                    mlp = load_params(m, &params).expect("same shapes");
+                });
+            });
+        }
         g.finish();
     }
 

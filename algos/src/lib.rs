@@ -1,8 +1,10 @@
 //! zoo's algorithms, each registered as a plugin:
 //!
 //! - [`ppo`]: single-agent PPO with rl_games' refinements.
+//! - [`ma`]: HAPPO and MAPPO for heterogeneous agents with a centralised critic.
 //! - [`pieces`]: the PPO pieces every on-policy algorithm here shares (clipped surrogate, clipped
 //!   value loss, bounds loss, KL-adaptive learning rate).
 
+pub mod ma;
 pub mod pieces;
 pub mod ppo;

@@ -183,3 +183,231 @@ mod tests {
         assert!((explained_variance(&[1.0, 2.0, 3.0], &[1.0, 2.0, 3.0]) - 1.0).abs() < 1e-12);
     }
 }
+
+/// The settings of the policy part of a PPO-family loss.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PolicyLoss {
+    /// Ratio clip epsilon.
+    pub clip: f32,
+    /// Entropy bonus weight.
+    pub entropy_coef: f32,
+    /// Bounds-loss weight on Gaussian means beyond `±bound`.
+    pub bounds_coef: f32,
+    /// Bound of the bounds loss.
+    pub bound: f32,
+}
+
+/// One minibatch for the policy loss, host buffers `[sample][dim]`.
+#[derive(Clone, Copy, Debug)]
+pub struct PolicySamples<'a> {
+    /// Actions taken (indices stored as `f32` for categorical policies).
+    pub actions: &'a [f32],
+    /// Their log-probabilities under the rollout policy.
+    pub old_log_probs: &'a [f32],
+    /// Advantages.
+    pub advantages: &'a [f32],
+    /// Per-sample weights of the surrogate (HAPPO's factor `M`); `None` means 1.
+    pub weights: Option<&'a [f32]>,
+}
+
+/// The policy loss's value and its gradients with respect to the network outputs.
+#[derive(Clone, Debug, Default)]
+pub struct PolicyGrads {
+    /// dL/d(outputs) `[sample][param_dim]` (Gaussian means or logits), averaged over the batch.
+    pub d_out: Vec<f32>,
+    /// dL/d(log-std) `[act_dim]` (empty for categorical policies).
+    pub d_log_std: Vec<f32>,
+    /// `log(π_new / π_old)` per sample.
+    pub log_ratios: Vec<f32>,
+    /// Clipped surrogate loss (weighted), batch mean.
+    pub policy_loss: f64,
+    /// Mean entropy, nats.
+    pub entropy: f64,
+    /// Bounds loss, batch mean.
+    pub bounds_loss: f64,
+}
+
+/// Log-probabilities of `actions` under outputs `out` (`[n][p]`): a diagonal Gaussian with
+/// `log_std` when given, else a categorical over logits. Also returns each sample's entropy.
+fn log_prob_entropy(
+    mu: &[f32],
+    log_std: Option<(&[f32], &[f32], f32)>,
+    action: &[f32],
+    probs: &mut [f32],
+) -> (f32, f32) {
+    match log_std {
+        Some((_, inv_var, norm)) => {
+            let quad: f32 = mu
+                .iter()
+                .zip(action)
+                .zip(inv_var)
+                .map(|((m, a), iv)| (a - m) * (a - m) * iv)
+                .sum();
+            (-0.5 * quad - norm, norm + 0.5 * mu.len() as f32)
+        }
+        None => {
+            let m = mu.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+            let lse = m + mu.iter().map(|l| (l - m).exp()).sum::<f32>().ln();
+            let mut h = 0.0;
+            for (p, l) in probs.iter_mut().zip(mu) {
+                *p = (l - lse).exp();
+                h -= *p * (l - lse);
+            }
+            (mu[action[0] as usize] - lse, h)
+        }
+    }
+}
+
+fn gaussian_consts(log_std: &[f32]) -> (Vec<f32>, f32) {
+    let inv_var = log_std.iter().map(|l| (-2.0 * l).exp()).collect();
+    (
+        inv_var,
+        log_std.iter().sum::<f32>() + log_std.len() as f32 * 0.918_938_5,
+    )
+}
+
+/// Log-probabilities of `actions` (`[n][act_dim]`) under outputs `out` (`[n][p]`).
+#[must_use]
+pub fn log_probs(out: &[f32], log_std: Option<&[f32]>, p: usize, actions: &[f32]) -> Vec<f32> {
+    let n = out.len() / p.max(1);
+    let ad = actions.len() / n.max(1);
+    let consts = log_std.map(gaussian_consts);
+    let mut probs = vec![0.0; p];
+    (0..n)
+        .map(|i| {
+            let g = consts
+                .as_ref()
+                .zip(log_std)
+                .map(|((iv, norm), ls)| (ls, iv.as_slice(), *norm));
+            log_prob_entropy(
+                &out[i * p..(i + 1) * p],
+                g,
+                &actions[i * ad..(i + 1) * ad],
+                &mut probs,
+            )
+            .0
+        })
+        .collect()
+}
+
+/// The (weighted) clipped surrogate with entropy bonus and bounds loss, and its gradient, by hand:
+/// per sample `w · max(-A r, -A clip(r))` (the clipped branch, where it is the larger, is flat in
+/// `r`), `d r / d log π = r`, then the Gaussian or categorical log-probability's derivatives.
+#[must_use]
+pub fn policy_loss_grads(
+    out: &[f32],
+    log_std: Option<&[f32]>,
+    p: usize,
+    s: &PolicySamples<'_>,
+    cfg: &PolicyLoss,
+) -> PolicyGrads {
+    let n = s.old_log_probs.len();
+    let ad = s.actions.len() / n.max(1);
+    let inv_b = 1.0 / n.max(1) as f32;
+    let consts = log_std.map(gaussian_consts);
+    let mut g = PolicyGrads {
+        d_out: vec![0.0; n * p],
+        d_log_std: vec![0.0; log_std.map_or(0, <[f32]>::len)],
+        log_ratios: vec![0.0; n],
+        ..PolicyGrads::default()
+    };
+    let mut probs = vec![0.0f32; p];
+    let (clip, ec, bc, bound) = (cfg.clip, cfg.entropy_coef, cfg.bounds_coef, cfg.bound);
+    for i in 0..n {
+        let mu = &out[i * p..(i + 1) * p];
+        let a = &s.actions[i * ad..(i + 1) * ad];
+        let gauss = consts
+            .as_ref()
+            .zip(log_std)
+            .map(|((iv, norm), ls)| (ls, iv.as_slice(), *norm));
+        let (lp, entropy) = log_prob_entropy(mu, gauss, a, &mut probs);
+        let log_ratio = lp - s.old_log_probs[i];
+        g.log_ratios[i] = log_ratio;
+        let ratio = log_ratio.exp();
+        let (adv, w) = (s.advantages[i], s.weights.map_or(1.0, |w| w[i]));
+        let unclipped = -adv * ratio;
+        let clipped = -adv * ratio.clamp(1.0 - clip, 1.0 + clip);
+        g.policy_loss += f64::from(w * unclipped.max(clipped));
+        let g_lp = if clipped > unclipped {
+            0.0
+        } else {
+            -w * adv * ratio * inv_b
+        };
+        g.entropy += f64::from(entropy);
+        let dmu = &mut g.d_out[i * p..(i + 1) * p];
+        match &consts {
+            Some((inv_var, _)) => {
+                for j in 0..p {
+                    let diff = a[j] - mu[j];
+                    dmu[j] = g_lp * diff * inv_var[j];
+                    g.d_log_std[j] += g_lp * (diff * diff * inv_var[j] - 1.0);
+                    if bc != 0.0 {
+                        let hi = (mu[j] - bound).max(0.0);
+                        let lo = (-mu[j] - bound).max(0.0);
+                        g.bounds_loss += f64::from(hi * hi + lo * lo);
+                        dmu[j] += bc * inv_b * 2.0 * (hi - lo);
+                    }
+                }
+            }
+            None => {
+                let act = a[0] as usize;
+                for k in 0..p {
+                    // Policy term, plus -ec · dH/dlogit_k with dH/dlogit_k = -p_k (log p_k + H).
+                    let lpk = probs[k].max(1e-38).ln();
+                    dmu[k] = g_lp * (f32::from(k == act) - probs[k])
+                        + ec * inv_b * probs[k] * (lpk + entropy);
+                }
+            }
+        }
+    }
+    // Entropy of a state-independent Gaussian: d(mean H)/d log_std_j = 1.
+    g.d_log_std.iter_mut().for_each(|d| *d -= ec);
+    let nf = n.max(1) as f64;
+    g.policy_loss /= nf;
+    g.entropy /= nf;
+    g.bounds_loss /= nf;
+    g
+}
+
+/// The (optionally clipped) value loss, batch mean of `(v - R)²` or
+/// `max((v - R)², (v_old + clip(v - v_old, ±ε) - R)²)`, and `coef · dL/dv` per sample.
+#[must_use]
+pub fn value_loss_grads(
+    values: &[f32],
+    old: &[f32],
+    returns: &[f32],
+    clip: Option<f32>,
+    coef: f32,
+) -> (Vec<f32>, f64) {
+    let n = values.len();
+    let inv_b = 1.0 / n.max(1) as f32;
+    let mut d = vec![0.0; n];
+    let mut loss = 0.0f64;
+    for i in 0..n {
+        let (v, o, r) = (values[i], old[i], returns[i]);
+        let plain = (v - r).powi(2);
+        let (l, dv) = match clip {
+            Some(c) => {
+                let delta = v - o;
+                let vclip = o + delta.clamp(-c, c);
+                let clipped = (vclip - r).powi(2);
+                if clipped > plain {
+                    (
+                        clipped,
+                        if delta.abs() < c {
+                            2.0 * (vclip - r)
+                        } else {
+                            0.0
+                        },
+                    )
+                } else {
+                    (plain, 2.0 * (v - r))
+                }
+            }
+            None => (plain, 2.0 * (v - r)),
+        };
+        loss += f64::from(l);
+        d[i] = coef * dv * inv_b;
+    }
+    (d, loss / n.max(1) as f64)
+}

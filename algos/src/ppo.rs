@@ -9,8 +9,8 @@
 //! `assets/presets/` adapt them per env (e.g. CartPole takes rl-baselines3-zoo's settings).
 
 use crate::pieces::{
-    LrSchedule, adaptive_lr, approx_kl, bounds_loss, clip_fraction, clipped_surrogate,
-    explained_variance, value_loss,
+    LrSchedule, PolicyLoss, PolicySamples, adaptive_lr, approx_kl, bounds_loss, clip_fraction,
+    clipped_surrogate, explained_variance, policy_loss_grads, value_loss, value_loss_grads,
 };
 use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -337,7 +337,7 @@ impl Ppo {
             adam,
             adam_state: AdamState::default(),
             lr: cfg.lr,
-            rng: rng_for(ctx.seed, "ppo", 0),
+            rng: rng_for(ctx.seed, "policy", 0),
             obs_rms: RunningMeanStd::new(obs_dim),
             value_rms: RunningMeanStd::new(1),
             env_steps: 0,
@@ -550,7 +550,6 @@ impl Ppo {
     ) -> zoo_core::error::Result<MinibatchStats> {
         let cfg = &self.cfg;
         let b = batch.old_log_probs.len();
-        let inv_b = 1.0 / b as f32;
         let clip = cfg.clip as f32;
         let mut f = self.fused.take_buffers();
         let n_actor = f.n_actor;
@@ -563,107 +562,30 @@ impl Ppo {
         let p = f.actor.d_output;
         let out = &f.ws_actor.out[..b * p];
         let values = &f.ws_critic.out[..b];
-
-        let mut d_out = vec![0.0f32; b * p];
-        let mut d_values = vec![0.0f32; b];
-        let mut d_log_std = vec![0.0f32; if gaussian { p } else { 0 }];
-        let mut log_ratios = vec![0.0f32; b];
-        let (mut pg_sum, mut v_sum, mut ent_sum, mut bl_sum) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
-        let bound = cfg.bound as f32;
-        let (vc, ec, bc) = (
-            (0.5 * cfg.value_coef) as f32,
-            cfg.entropy_coef as f32,
-            cfg.bounds_loss_coef as f32,
+        let log_std = gaussian.then(|| self.params[n_actor].as_slice());
+        let samples = PolicySamples {
+            actions: &batch.actions,
+            old_log_probs: &batch.old_log_probs,
+            advantages: &batch.advantages,
+            weights: None,
+        };
+        let loss_cfg = PolicyLoss {
+            clip,
+            entropy_coef: cfg.entropy_coef as f32,
+            bounds_coef: cfg.bounds_loss_coef as f32,
+            bound: cfg.bound as f32,
+        };
+        let pol = policy_loss_grads(out, log_std, p, &samples, &loss_cfg);
+        let vc = (0.5 * cfg.value_coef) as f32;
+        let (d_values, vl) = value_loss_grads(
+            values,
+            &batch.old_values,
+            &batch.returns,
+            cfg.clip_value.then_some(clip),
+            vc,
         );
-        let log_std: &[f32] = if gaussian { &self.params[n_actor] } else { &[] };
-        let inv_var: Vec<f32> = log_std.iter().map(|l| (-2.0 * l).exp()).collect();
-        let norm: f32 = log_std.iter().sum::<f32>() + p as f32 * 0.918_938_5;
-        let gauss_entropy = norm + p as f32 * 0.5;
-        let mut probs = vec![0.0f32; p];
-        for i in 0..b {
-            let mu = &out[i * p..(i + 1) * p];
-            let dmu = &mut d_out[i * p..(i + 1) * p];
-            // Log-probability of the taken action under the current policy, and the entropy.
-            let (lp, entropy) = if gaussian {
-                let a = &batch.actions[i * p..(i + 1) * p];
-                let quad: f32 = (0..p).map(|j| (a[j] - mu[j]).powi(2) * inv_var[j]).sum();
-                (-0.5 * quad - norm, gauss_entropy)
-            } else {
-                let m = mu.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
-                let lse = m + mu.iter().map(|l| (l - m).exp()).sum::<f32>().ln();
-                let mut h = 0.0;
-                for k in 0..p {
-                    probs[k] = (mu[k] - lse).exp();
-                    h -= probs[k] * (mu[k] - lse);
-                }
-                (mu[batch.actions[i] as usize] - lse, h)
-            };
-            let log_ratio = lp - batch.old_log_probs[i];
-            log_ratios[i] = log_ratio;
-            let ratio = log_ratio.exp();
-            let adv = batch.advantages[i];
-            let unclipped = -adv * ratio;
-            let clipped = -adv * ratio.clamp(1.0 - clip, 1.0 + clip);
-            pg_sum += f64::from(unclipped.max(clipped));
-            // d(policy loss)/d(log-prob); the clipped branch, where it is the larger, is flat.
-            let g_lp = if clipped > unclipped {
-                0.0
-            } else {
-                -adv * ratio * inv_b
-            };
-            ent_sum += f64::from(entropy);
-            if gaussian {
-                let a = &batch.actions[i * p..(i + 1) * p];
-                for j in 0..p {
-                    let diff = a[j] - mu[j];
-                    dmu[j] = g_lp * diff * inv_var[j];
-                    d_log_std[j] += g_lp * (diff * diff * inv_var[j] - 1.0);
-                    if bc != 0.0 {
-                        let hi = (mu[j] - bound).max(0.0);
-                        let lo = (-mu[j] - bound).max(0.0);
-                        bl_sum += f64::from(hi * hi + lo * lo);
-                        dmu[j] += bc * inv_b * 2.0 * (hi - lo);
-                    }
-                }
-            } else {
-                let act = batch.actions[i] as usize;
-                let lse_free = |k: usize| probs[k].max(1e-38).ln();
-                for k in 0..p {
-                    // Policy term, plus -ec * dH/dlogit_k with dH/dlogit_k = -p_k (log p_k + H).
-                    dmu[k] = g_lp * (f32::from(k == act) - probs[k])
-                        + ec * inv_b * probs[k] * (lse_free(k) + entropy);
-                }
-            }
-            // Value loss, optionally clipped around the rollout-time value.
-            let (v, old, ret) = (values[i], batch.old_values[i], batch.returns[i]);
-            let plain = (v - ret).powi(2);
-            let (loss_v, dv) = if cfg.clip_value {
-                let delta = v - old;
-                let vclip = old + delta.clamp(-clip, clip);
-                let clipped_v = (vclip - ret).powi(2);
-                if clipped_v > plain {
-                    (
-                        clipped_v,
-                        if delta.abs() < clip {
-                            2.0 * (vclip - ret)
-                        } else {
-                            0.0
-                        },
-                    )
-                } else {
-                    (plain, 2.0 * (v - ret))
-                }
-            } else {
-                (plain, 2.0 * (v - ret))
-            };
-            v_sum += f64::from(loss_v);
-            d_values[i] = vc * dv * inv_b;
-        }
-        // Entropy of a state-independent Gaussian: d(mean H)/d log_std_j = 1.
-        d_log_std.iter_mut().for_each(|g| *g -= ec);
-        let bf = b as f64;
-        let (pg, vl, ent, bl) = (pg_sum / bf, v_sum / bf, ent_sum / bf, bl_sum / bf);
-        let total = pg + f64::from(vc) * vl - f64::from(ec) * ent + f64::from(bc) * bl;
+        let total = pol.policy_loss + f64::from(vc) * vl - cfg.entropy_coef * pol.entropy
+            + cfg.bounds_loss_coef * pol.bounds_loss;
         if !total.is_finite() {
             self.fused = f;
             return Err(non_finite("loss/total", iteration));
@@ -676,11 +598,11 @@ impl Ppo {
                 &batch.obs,
                 b,
                 &mut f.ws_actor,
-                &d_out,
+                &pol.d_out,
                 g_actor,
             );
             if gaussian {
-                rest[0].copy_from_slice(&d_log_std);
+                rest[0].copy_from_slice(&pol.d_log_std);
             }
             let g_critic = &mut rest[usize::from(gaussian)..];
             f.critic.backward(
@@ -703,12 +625,12 @@ impl Ppo {
             self.lr as f32,
         );
         Ok(MinibatchStats {
-            policy_loss: pg,
+            policy_loss: pol.policy_loss,
             value_loss: vl,
-            entropy: ent,
-            bounds_loss: bl,
-            approx_kl: approx_kl(&log_ratios),
-            clip_fraction: clip_fraction(&log_ratios, clip),
+            entropy: pol.entropy,
+            bounds_loss: pol.bounds_loss,
+            approx_kl: approx_kl(&pol.log_ratios),
+            clip_fraction: clip_fraction(&pol.log_ratios, clip),
             grad_norm: f64::from(grad_norm),
         })
     }

@@ -1,0 +1,1042 @@
+//! HAPPO and MAPPO: PPO for several agents with heterogeneous spaces and one centralised critic.
+//!
+//! Both share the rollout, the centralised critic `V(s)` on the env's global state (value
+//! normalisation, clipped value loss, trained once per iteration after the actors) and GAE with
+//! truncation bootstrap; each agent has its own actor, optimiser, observation normaliser and
+//! KL-adaptive learning rate. They differ only in the actor update ([`MultiAgentPpo::iterate`],
+//! "Actors"):
+//!
+//! - **HAPPO** (Kuba et al., 2022; HARL's `on_policy_ha_runner`): each iteration a fresh random
+//!   agent order; agent `i_m`'s clipped surrogate is weighted per sample by
+//!   `M = Π_{j < m} π_new^{i_j}(a | o) / π_old^{i_j}(a | o)` over the agents already updated this
+//!   iteration (detached, unclipped); after its epochs, `M` absorbs its own ratio. The first agent
+//!   gets `M = 1`.
+//! - **MAPPO** (Yu et al., 2022; HARL's `on_policy_ma_runner`): all agents updated against the same
+//!   old joint policy, no factor; optional parameter sharing, refused when agents' spaces differ.
+//!
+//! The team reward the critic learns is the mean of the agents' rewards (equal to each agent's
+//! reward when they share one, as in the bimanual catch). Gradients use zoo's fused MLP kernels.
+
+use crate::pieces::{
+    LrSchedule, PolicyLoss, PolicySamples, adaptive_lr, approx_kl, clip_fraction,
+    explained_variance, log_probs, policy_loss_grads, value_loss_grads,
+};
+use rand::seq::SliceRandom;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use zoo_core::algo::{AlgoContext, Algorithm, IterStats, Scalar};
+use zoo_core::buffer::{all_finite, gae, normalize_in_place};
+use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
+use zoo_core::config::{ConfigError, from_table};
+use zoo_core::nn::fused::{FusedMlp, Workspace};
+use zoo_core::nn::{
+    Activation, ActorConfig, Adam, AdamState, CriticConfig, FlatParams, Init, MlpConfig,
+    RunningMeanStd, params_of, sample_actions,
+};
+use zoo_core::rng::{Rng, rng_for};
+use zoo_core::{VecEnv, ZooError};
+
+/// Which multi-agent update.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Variant {
+    /// Sequential updates with the factor `M`.
+    Happo,
+    /// Simultaneous updates.
+    Mappo,
+}
+
+/// Hyperparameters of HAPPO (`[happo]`) and MAPPO (`[mappo]`). Defaults: the reference settings of
+/// the catch task (MISSION.md §11), as for PPO; `assets/presets/` adapts them per env.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaConfig {
+    /// Rollout length per env per iteration (32).
+    pub horizon: usize,
+    /// Minibatch size in samples per agent (16384; capped at the batch size).
+    pub minibatch_size: usize,
+    /// Passes over the batch for each actor (5).
+    pub epochs: usize,
+    /// Passes over the batch for the critic (5).
+    pub critic_epochs: usize,
+    /// Initial actor learning rate (5e-4).
+    pub lr: f64,
+    /// Critic learning rate (5e-4).
+    pub critic_lr: f64,
+    /// `adaptive` (rl_games KL rule, per agent), `linear` or `constant`.
+    pub lr_schedule: LrSchedule,
+    /// KL target of the adaptive schedule (0.008).
+    pub kl_threshold: f64,
+    /// Lower clamp of the adaptive schedule (1e-6).
+    pub lr_min: f64,
+    /// Upper clamp of the adaptive schedule (1e-2).
+    pub lr_max: f64,
+    /// Discount (0.99).
+    pub gamma: f64,
+    /// GAE lambda (0.95).
+    pub gae_lambda: f64,
+    /// Ratio clip epsilon (0.2), also the value clip.
+    pub clip: f64,
+    /// Clip the value update (true).
+    pub clip_value: bool,
+    /// Entropy bonus weight (0).
+    pub entropy_coef: f64,
+    /// Bounds-loss weight on Gaussian means beyond ±`bound` (1e-4).
+    pub bounds_loss_coef: f64,
+    /// Bound of the bounds loss (1.1).
+    pub bound: f64,
+    /// Gradient-norm clip per network (1.0; 0 disables).
+    pub max_grad_norm: f64,
+    /// Adam epsilon (1e-8).
+    pub adam_eps: f64,
+    /// Normalise observations and the state with running statistics (true).
+    pub normalize_obs: bool,
+    /// Clamp of normalised inputs (±5).
+    pub obs_clip: f64,
+    /// Normalise values (true).
+    pub normalize_value: bool,
+    /// Normalise advantages over the batch (true).
+    pub normalize_advantage: bool,
+    /// Hidden sizes of actors and critic ([1024, 512, 256]).
+    pub hidden: Vec<usize>,
+    /// Hidden activation (`elu`).
+    pub activation: Activation,
+    /// D2RL inputs (true).
+    pub d2rl: bool,
+    /// Weight initialisation (`torch_default`).
+    pub init: Init,
+    /// Initial log-std of Gaussian policies (0).
+    pub log_std_init: f64,
+    /// HAPPO: keep the roster order instead of a fresh random order each iteration (false).
+    pub fixed_order: bool,
+    /// MAPPO: one actor shared by all agents (false; refused when agents' spaces differ).
+    pub share_params: bool,
+}
+
+impl Default for MaConfig {
+    fn default() -> Self {
+        Self {
+            horizon: 32,
+            minibatch_size: 16384,
+            epochs: 5,
+            critic_epochs: 5,
+            lr: 5e-4,
+            critic_lr: 5e-4,
+            lr_schedule: LrSchedule::Adaptive,
+            kl_threshold: 0.008,
+            lr_min: 1e-6,
+            lr_max: 1e-2,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            clip: 0.2,
+            clip_value: true,
+            entropy_coef: 0.0,
+            bounds_loss_coef: 1e-4,
+            bound: 1.1,
+            max_grad_norm: 1.0,
+            adam_eps: 1e-8,
+            normalize_obs: true,
+            obs_clip: 5.0,
+            normalize_value: true,
+            normalize_advantage: true,
+            hidden: vec![1024, 512, 256],
+            activation: Activation::Elu,
+            d2rl: true,
+            init: Init::TorchDefault,
+            log_std_init: 0.0,
+            fixed_order: false,
+            share_params: false,
+        }
+    }
+}
+
+/// HAPPO's running factor `M` over one batch.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Factor {
+    /// `M` per sample.
+    pub m: Vec<f32>,
+}
+
+impl Factor {
+    /// `M = 1` for a batch of `n` samples (what the first agent in the order sees).
+    #[must_use]
+    pub fn new(n: usize) -> Self {
+        Self { m: vec![1.0; n] }
+    }
+
+    /// Multiplies in an updated agent's joint-action ratio `exp(new - old)` per sample.
+    pub fn absorb(&mut self, new_log_probs: &[f32], old_log_probs: &[f32]) {
+        for ((m, n), o) in self.m.iter_mut().zip(new_log_probs).zip(old_log_probs) {
+            *m *= (n - o).exp();
+        }
+    }
+
+    /// Mean and standard deviation of `M`.
+    #[must_use]
+    pub fn stats(&self) -> (f64, f64) {
+        let n = self.m.len().max(1) as f64;
+        let mean = self.m.iter().map(|v| f64::from(*v)).sum::<f64>() / n;
+        let var = self
+            .m
+            .iter()
+            .map(|v| (f64::from(*v) - mean).powi(2))
+            .sum::<f64>()
+            / n;
+        (mean, var.sqrt())
+    }
+}
+
+/// A network with its flat parameters, optimiser and buffers.
+#[derive(Clone, Debug)]
+struct Net {
+    mlp: FusedMlp,
+    /// MLP tensors, then the log-std for a Gaussian actor.
+    params: FlatParams,
+    adam_state: AdamState,
+    lr: f64,
+    ws: Workspace,
+    input_rms: RunningMeanStd,
+}
+
+impl Net {
+    fn n_mlp(&self) -> usize {
+        self.mlp.num_tensors()
+    }
+
+    fn forward(&mut self, x: &[f32], n: usize) -> &[f32] {
+        let k = self.n_mlp();
+        self.mlp.forward(&self.params[..k], x, n, &mut self.ws);
+        &self.ws.out[..n * self.mlp.d_output]
+    }
+
+    fn log_std(&self) -> Option<&[f32]> {
+        self.params.get(self.n_mlp()).map(Vec::as_slice)
+    }
+
+    /// Backward from output gradients (plus a log-std gradient), then one Adam step; returns the
+    /// gradient norm or `None` if a gradient is not finite.
+    fn step(
+        &mut self,
+        adam: &Adam,
+        x: &[f32],
+        n: usize,
+        d_out: &[f32],
+        d_log_std: Option<&[f32]>,
+    ) -> Option<f32> {
+        let k = self.n_mlp();
+        let mut grads: FlatParams = self.params.iter().map(|p| vec![0.0; p.len()]).collect();
+        self.mlp.backward(
+            &self.params[..k],
+            x,
+            n,
+            &mut self.ws,
+            d_out,
+            &mut grads[..k],
+        );
+        if let Some(d) = d_log_std {
+            grads[k].copy_from_slice(d);
+        }
+        if !grads.iter().all(|g| all_finite(g)) {
+            return None;
+        }
+        Some(adam.step(
+            &mut self.adam_state,
+            &mut self.params,
+            &grads,
+            self.lr as f32,
+        ))
+    }
+}
+
+/// Per-agent rollout buffers, `[t][env]` (times `dim`).
+#[derive(Default)]
+struct AgentBuf {
+    obs: Vec<f32>,
+    raw_obs: Vec<f32>,
+    actions: Vec<f32>,
+    log_probs: Vec<f32>,
+}
+
+/// HAPPO or MAPPO.
+pub struct MultiAgentPpo {
+    variant: Variant,
+    cfg: MaConfig,
+    spec: zoo_core::EnvSpec,
+    /// One actor per agent, or one shared actor.
+    actors: Vec<Net>,
+    /// Index into `actors` for each agent.
+    actor_of: Vec<usize>,
+    critic: Net,
+    value_rms: RunningMeanStd,
+    adam: Adam,
+    rng: Rng,
+    env_steps: u64,
+    total_steps: u64,
+}
+
+#[derive(Serialize, Deserialize)]
+struct SavedState {
+    format: u32,
+    actor_lrs: Vec<f64>,
+    critic_lr: f64,
+    actor_steps: Vec<u64>,
+    critic_step: u64,
+    env_steps: u64,
+    rng: Rng,
+    actor_rms: Vec<RunningMeanStd>,
+    state_rms: RunningMeanStd,
+    value_rms: RunningMeanStd,
+}
+
+fn non_finite(quantity: String, iteration: u64) -> ZooError {
+    ZooError::NonFinite {
+        quantity,
+        iteration,
+    }
+}
+
+fn gather(src: &[f32], d: usize, idx: &[usize]) -> Vec<f32> {
+    let mut out = Vec::with_capacity(idx.len() * d);
+    for &i in idx {
+        out.extend_from_slice(&src[i * d..(i + 1) * d]);
+    }
+    out
+}
+
+impl MultiAgentPpo {
+    /// Builds the algorithm for `ctx.spec` (section `[happo]` or `[mappo]`).
+    pub fn new(variant: Variant, ctx: AlgoContext) -> Result<Self, ZooError> {
+        let section = match variant {
+            Variant::Happo => "happo",
+            Variant::Mappo => "mappo",
+        };
+        let cfg: MaConfig = from_table(&ctx.config, section)?;
+        let bad = |key: &str, reason: String| {
+            ZooError::Config(ConfigError::Invalid {
+                key: format!("{section}.{key}"),
+                reason,
+            })
+        };
+        for (key, v) in [
+            ("horizon", cfg.horizon),
+            ("minibatch_size", cfg.minibatch_size),
+            ("epochs", cfg.epochs),
+            ("critic_epochs", cfg.critic_epochs),
+        ] {
+            if v == 0 {
+                return Err(bad(key, "must be at least 1".into()));
+            }
+        }
+        if cfg.hidden.contains(&0) {
+            return Err(bad("hidden", "layer sizes must be at least 1".into()));
+        }
+        if cfg.share_params {
+            if variant == Variant::Happo {
+                return Err(bad(
+                    "share_params",
+                    "HAPPO updates agents one after another and cannot share one actor; use mappo"
+                        .into(),
+                ));
+            }
+            let a0 = &ctx.spec.agents[0];
+            if let Some(other) = ctx
+                .spec
+                .agents
+                .iter()
+                .find(|a| a.observation != a0.observation || a.action != a0.action)
+            {
+                return Err(bad(
+                    "share_params",
+                    format!(
+                        "agents `{}` (obs {}, act {}) and `{}` (obs {}, act {}) have different spaces, so they cannot share parameters",
+                        a0.name,
+                        a0.observation.describe(),
+                        a0.action.describe(),
+                        other.name,
+                        other.observation.describe(),
+                        other.action.describe()
+                    ),
+                ));
+            }
+        }
+        let mut init_rng = rng_for(ctx.seed, "init", 0);
+        let n_actors = if cfg.share_params {
+            1
+        } else {
+            ctx.spec.num_agents()
+        };
+        let actors: Vec<Net> = (0..n_actors)
+            .map(|a| {
+                let agent = &ctx.spec.agents[a];
+                let od = agent.observation.flat_dim();
+                let actor = ActorConfig {
+                    obs_dim: od,
+                    action: agent.action.clone(),
+                    hidden: cfg.hidden.clone(),
+                    activation: cfg.activation,
+                    d2rl: cfg.d2rl,
+                    init: cfg.init,
+                    log_std_init: cfg.log_std_init as f32,
+                }
+                .init(&ctx.device, &mut init_rng);
+                Net {
+                    mlp: mlp_of(&cfg, od, agent.action.param_dim()),
+                    params: params_of(&actor),
+                    adam_state: AdamState::default(),
+                    lr: cfg.lr,
+                    ws: Workspace::default(),
+                    input_rms: RunningMeanStd::new(od),
+                }
+            })
+            .collect();
+        let sd = ctx.spec.state.flat_dim();
+        let critic_module = CriticConfig {
+            input_dim: sd,
+            hidden: cfg.hidden.clone(),
+            activation: cfg.activation,
+            d2rl: cfg.d2rl,
+            init: cfg.init,
+        }
+        .init(&ctx.device, &mut init_rng);
+        let critic = Net {
+            mlp: mlp_of(&cfg, sd, 1),
+            params: params_of(&critic_module),
+            adam_state: AdamState::default(),
+            lr: cfg.critic_lr,
+            ws: Workspace::default(),
+            input_rms: RunningMeanStd::new(sd),
+        };
+        Ok(Self {
+            variant,
+            actor_of: (0..ctx.spec.num_agents())
+                .map(|a| if cfg.share_params { 0 } else { a })
+                .collect(),
+            actors,
+            critic,
+            value_rms: RunningMeanStd::new(1),
+            adam: Adam {
+                eps: cfg.adam_eps as f32,
+                max_grad_norm: cfg.max_grad_norm as f32,
+                ..Adam::default()
+            },
+            rng: rng_for(ctx.seed, "policy", 0),
+            env_steps: 0,
+            total_steps: ctx.total_steps,
+            spec: ctx.spec,
+            cfg,
+        })
+    }
+
+    fn normalize(&self, rms: &RunningMeanStd, raw: &[f32]) -> Vec<f32> {
+        let mut x = raw.to_vec();
+        if self.cfg.normalize_obs {
+            rms.normalize(&mut x, self.cfg.obs_clip as f32);
+        }
+        x
+    }
+
+    fn values(&mut self, raw_state: &[f32], n: usize) -> Vec<f32> {
+        let x = self.normalize(&self.critic.input_rms, raw_state);
+        self.critic.forward(&x, n).to_vec()
+    }
+
+    fn denorm(&self, v: &mut [f32]) {
+        if self.cfg.normalize_value {
+            v.iter_mut()
+                .for_each(|x| *x = self.value_rms.denormalize_scalar(*x));
+        }
+    }
+
+    /// Epochs of minibatch updates of actor `net` on its agents' samples, weighted by `weights`.
+    /// Returns (policy loss, entropy, KL, clip fraction, grad norm) means.
+    #[allow(clippy::too_many_arguments, reason = "the samples of one actor update")]
+    fn update_actor(
+        &mut self,
+        net: usize,
+        obs: &[f32],
+        actions: &[f32],
+        old_lp: &[f32],
+        adv: &[f32],
+        weights: Option<&[f32]>,
+        iteration: u64,
+    ) -> zoo_core::error::Result<[f64; 5]> {
+        let cfg = self.cfg.clone();
+        let n = old_lp.len();
+        let od = obs.len() / n;
+        let ad = actions.len() / n;
+        let loss = PolicyLoss {
+            clip: cfg.clip as f32,
+            entropy_coef: cfg.entropy_coef as f32,
+            bounds_coef: cfg.bounds_loss_coef as f32,
+            bound: cfg.bound as f32,
+        };
+        let mb = cfg.minibatch_size.min(n);
+        let mut idx: Vec<usize> = (0..n).collect();
+        let mut sums = [0.0f64; 5];
+        let mut count = 0usize;
+        for _ in 0..cfg.epochs {
+            idx.shuffle(&mut self.rng);
+            let (mut kl_e, mut nb) = (0.0, 0usize);
+            for chunk in idx.chunks(mb) {
+                let x = gather(obs, od, chunk);
+                let a = gather(actions, ad, chunk);
+                let olp = gather(old_lp, 1, chunk);
+                let ad_ = gather(adv, 1, chunk);
+                let w = weights.map(|w| gather(w, 1, chunk));
+                let actor = &mut self.actors[net];
+                let p = actor.mlp.d_output;
+                let out = actor.forward(&x, chunk.len()).to_vec();
+                let g = policy_loss_grads(
+                    &out,
+                    actor.log_std(),
+                    p,
+                    &PolicySamples {
+                        actions: &a,
+                        old_log_probs: &olp,
+                        advantages: &ad_,
+                        weights: w.as_deref(),
+                    },
+                    &loss,
+                );
+                if !g.policy_loss.is_finite() {
+                    return Err(non_finite(format!("loss/policy of actor {net}"), iteration));
+                }
+                let has_std = actor.log_std().is_some();
+                let gn = actor
+                    .step(
+                        &self.adam,
+                        &x,
+                        chunk.len(),
+                        &g.d_out,
+                        has_std.then_some(g.d_log_std.as_slice()),
+                    )
+                    .ok_or_else(|| non_finite(format!("gradient of actor {net}"), iteration))?;
+                let kl = approx_kl(&g.log_ratios);
+                kl_e += kl;
+                nb += 1;
+                for (s, v) in sums.iter_mut().zip([
+                    g.policy_loss,
+                    g.entropy,
+                    kl,
+                    clip_fraction(&g.log_ratios, loss.clip),
+                    f64::from(gn),
+                ]) {
+                    *s += v;
+                }
+                count += 1;
+            }
+            if cfg.lr_schedule == LrSchedule::Adaptive {
+                let a = &mut self.actors[net];
+                a.lr = adaptive_lr(
+                    a.lr,
+                    kl_e / nb.max(1) as f64,
+                    cfg.kl_threshold,
+                    cfg.lr_min,
+                    cfg.lr_max,
+                );
+            }
+        }
+        Ok(sums.map(|s| s / count.max(1) as f64))
+    }
+
+    /// The flat parameters of agent `agent`'s actor (MLP tensors, then the log-std if Gaussian).
+    #[must_use]
+    pub fn actor_params(&self, agent: usize) -> &FlatParams {
+        &self.actors[self.actor_of[agent]].params
+    }
+
+    /// The flat parameters of the critic.
+    #[must_use]
+    pub fn critic_params(&self) -> &FlatParams {
+        &self.critic.params
+    }
+
+    /// Log-probabilities of `actions` under actor `net` now, over a whole batch.
+    fn current_log_probs(
+        &mut self,
+        net: usize,
+        obs: &[f32],
+        actions: &[f32],
+        n: usize,
+    ) -> Vec<f32> {
+        let actor = &mut self.actors[net];
+        let p = actor.mlp.d_output;
+        let out = actor.forward(obs, n).to_vec();
+        log_probs(&out, actor.log_std(), p, actions)
+    }
+}
+
+fn mlp_of(cfg: &MaConfig, d_input: usize, d_output: usize) -> FusedMlp {
+    FusedMlp::of(&MlpConfig {
+        d_input,
+        hidden: cfg.hidden.clone(),
+        d_output,
+        activation: cfg.activation,
+        d2rl: cfg.d2rl,
+        init: cfg.init,
+        output_gain: 1.0,
+    })
+}
+
+impl Algorithm for MultiAgentPpo {
+    #[allow(
+        clippy::too_many_lines,
+        reason = "rollout, advantages, actors, critic: top to bottom"
+    )]
+    fn iterate(&mut self, envs: &mut VecEnv, iteration: u64) -> zoo_core::error::Result<IterStats> {
+        let cfg = self.cfg.clone();
+        let (n, t_len, na) = (envs.len(), cfg.horizon, self.spec.num_agents());
+        let batch = n * t_len;
+        let sd = self.spec.state.flat_dim();
+
+        // ---- Rollout. ----
+        let mut bufs: Vec<AgentBuf> = (0..na).map(|_| AgentBuf::default()).collect();
+        let mut state_buf = Vec::with_capacity(batch * sd);
+        let mut raw_state = Vec::with_capacity(batch * sd);
+        let mut val = vec![0.0f32; batch];
+        let mut rew = vec![0.0f32; batch];
+        let mut term = vec![false; batch];
+        let mut trunc = vec![false; batch];
+        let mut final_val = vec![0.0f32; batch];
+        let mut episodes = Vec::new();
+        let mut acts: Vec<Vec<f32>> = self
+            .spec
+            .agents
+            .iter()
+            .map(|a| vec![0.0; n * a.action.flat_dim()])
+            .collect();
+        let mut lp = vec![0.0f32; n];
+        for t in 0..t_len {
+            for a in 0..na {
+                let raw = envs.obs(a);
+                if !all_finite(raw) {
+                    return Err(non_finite(
+                        format!("observation of agent {a} (`{}`)", self.spec.agents[a].name),
+                        iteration,
+                    ));
+                }
+                let net = self.actor_of[a];
+                let x = self.normalize(&self.actors[net].input_rms, raw);
+                let actor = &mut self.actors[net];
+                let p = actor.mlp.d_output;
+                let k = actor.n_mlp();
+                actor.mlp.forward(&actor.params[..k], &x, n, &mut actor.ws);
+                let log_std = actor.params.get(k).map(Vec::as_slice);
+                sample_actions(
+                    &actor.ws.out[..n * p],
+                    log_std,
+                    n,
+                    false,
+                    &mut self.rng,
+                    &mut acts[a],
+                    &mut lp,
+                );
+                bufs[a].raw_obs.extend_from_slice(raw);
+                bufs[a].obs.extend_from_slice(&x);
+                bufs[a].actions.extend_from_slice(&acts[a]);
+                bufs[a].log_probs.extend_from_slice(&lp);
+            }
+            let s = envs.state().to_vec();
+            if !all_finite(&s) {
+                return Err(non_finite("global state".into(), iteration));
+            }
+            let v = self.values(&s, n);
+            val[t * n..(t + 1) * n].copy_from_slice(&v);
+            state_buf.extend_from_slice(&self.normalize(&self.critic.input_rms, &s));
+            raw_state.extend_from_slice(&s);
+            let refs: Vec<&[f32]> = acts.iter().map(Vec::as_slice).collect();
+            envs.step(&refs);
+            for e in 0..n {
+                let r: f32 = (0..na).map(|a| envs.rewards(a)[e]).sum::<f32>() / na as f32;
+                if !r.is_finite() {
+                    return Err(non_finite("reward".into(), iteration));
+                }
+                rew[t * n + e] = r;
+            }
+            term[t * n..(t + 1) * n].copy_from_slice(envs.terminated());
+            trunc[t * n..(t + 1) * n].copy_from_slice(envs.truncated());
+            let cut: Vec<usize> = (0..n).filter(|&e| envs.truncated()[e]).collect();
+            if !cut.is_empty() {
+                let fs = gather(envs.final_state(), sd, &cut);
+                if !all_finite(&fs) {
+                    return Err(non_finite("final global state".into(), iteration));
+                }
+                let fv = self.values(&fs, cut.len());
+                for (k, &e) in cut.iter().enumerate() {
+                    final_val[t * n + e] = fv[k];
+                }
+            }
+            episodes.extend(envs.drain_finished());
+        }
+        let mut last_val = self.values(envs.state(), n);
+
+        // ---- Advantages: GAE on the team reward with the centralised critic. ----
+        let old_values_norm = val.clone();
+        self.denorm(&mut val);
+        self.denorm(&mut final_val);
+        self.denorm(&mut last_val);
+        let mut adv = vec![0.0f32; batch];
+        let mut ret = vec![0.0f32; batch];
+        gae(
+            n,
+            &rew,
+            &val,
+            &term,
+            &trunc,
+            &final_val,
+            &last_val,
+            cfg.gamma as f32,
+            cfg.gae_lambda as f32,
+            &mut adv,
+            &mut ret,
+        );
+        let explained_var = explained_variance(&val, &ret);
+        if cfg.normalize_value {
+            self.value_rms.update(&ret);
+            ret.iter_mut()
+                .for_each(|r| *r = self.value_rms.normalize_scalar(*r));
+        }
+        if cfg.normalize_advantage {
+            normalize_in_place(&mut adv);
+        }
+        if cfg.normalize_obs {
+            for (a, buf) in bufs.iter().enumerate() {
+                let net = self.actor_of[a];
+                self.actors[net].input_rms.update(&buf.raw_obs);
+            }
+            self.critic.input_rms.update(&raw_state);
+        }
+
+        // ---- Actors. ----
+        let mut scalars = Vec::new();
+        match self.variant {
+            Variant::Happo => {
+                let mut order: Vec<usize> = (0..na).collect();
+                if !cfg.fixed_order {
+                    order.shuffle(&mut self.rng);
+                }
+                let mut factor = Factor::new(batch);
+                for (m, &a) in order.iter().enumerate() {
+                    let (fm, fs) = factor.stats();
+                    let name = self.spec.agents[a].name.clone();
+                    scalars.push(Scalar::new(format!("happo/factor_mean/{name}"), "1", fm));
+                    scalars.push(Scalar::new(format!("happo/factor_std/{name}"), "1", fs));
+                    scalars.push(Scalar::new(
+                        format!("happo/order/{name}"),
+                        "position",
+                        m as f64,
+                    ));
+                    let b = &bufs[a];
+                    let (obs, actions, old_lp) =
+                        (b.obs.clone(), b.actions.clone(), b.log_probs.clone());
+                    let stats = self.update_actor(
+                        a,
+                        &obs,
+                        &actions,
+                        &old_lp,
+                        &adv,
+                        Some(&factor.m),
+                        iteration,
+                    )?;
+                    push_actor_scalars(&mut scalars, &name, stats, self.actors[a].lr);
+                    let new_lp = self.current_log_probs(a, &obs, &actions, batch);
+                    factor.absorb(&new_lp, &old_lp);
+                }
+                let (fm, fs) = factor.stats();
+                scalars.push(Scalar::new("happo/factor_mean/final", "1", fm));
+                scalars.push(Scalar::new("happo/factor_std/final", "1", fs));
+            }
+            Variant::Mappo => {
+                for net in 0..self.actors.len() {
+                    let agents: Vec<usize> = (0..na).filter(|&a| self.actor_of[a] == net).collect();
+                    let cat = |f: &dyn Fn(&AgentBuf) -> &Vec<f32>| {
+                        agents
+                            .iter()
+                            .flat_map(|&a| f(&bufs[a]).iter().copied())
+                            .collect::<Vec<f32>>()
+                    };
+                    let (obs, actions, old_lp) = (
+                        cat(&|b| &b.obs),
+                        cat(&|b| &b.actions),
+                        cat(&|b| &b.log_probs),
+                    );
+                    let adv_all: Vec<f32> =
+                        agents.iter().flat_map(|_| adv.iter().copied()).collect();
+                    let stats =
+                        self.update_actor(net, &obs, &actions, &old_lp, &adv_all, None, iteration)?;
+                    let name = if self.cfg.share_params {
+                        "shared".to_string()
+                    } else {
+                        self.spec.agents[net].name.clone()
+                    };
+                    push_actor_scalars(&mut scalars, &name, stats, self.actors[net].lr);
+                }
+            }
+        }
+
+        // ---- Critic: once per iteration, after the actors. ----
+        let mb = cfg.minibatch_size.min(batch);
+        let mut idx: Vec<usize> = (0..batch).collect();
+        let (mut v_sum, mut gn_sum, mut count) = (0.0, 0.0, 0usize);
+        for _ in 0..cfg.critic_epochs {
+            idx.shuffle(&mut self.rng);
+            for chunk in idx.chunks(mb) {
+                let x = gather(&state_buf, sd, chunk);
+                let v = self.critic.forward(&x, chunk.len()).to_vec();
+                let (d_v, loss) = value_loss_grads(
+                    &v,
+                    &gather(&old_values_norm, 1, chunk),
+                    &gather(&ret, 1, chunk),
+                    cfg.clip_value.then_some(cfg.clip as f32),
+                    1.0,
+                );
+                if !loss.is_finite() {
+                    return Err(non_finite("loss/value".into(), iteration));
+                }
+                let gn = self
+                    .critic
+                    .step(&self.adam, &x, chunk.len(), &d_v, None)
+                    .ok_or_else(|| non_finite("gradient of the critic".into(), iteration))?;
+                v_sum += loss;
+                gn_sum += f64::from(gn);
+                count += 1;
+            }
+        }
+        self.env_steps += batch as u64;
+        if cfg.lr_schedule == LrSchedule::Linear {
+            let frac = 1.0 - (self.env_steps as f64 / self.total_steps.max(1) as f64).min(1.0);
+            self.actors.iter_mut().for_each(|a| a.lr = cfg.lr * frac);
+            self.critic.lr = cfg.critic_lr * frac;
+        }
+        scalars.push(Scalar::new(
+            "losses/value_loss",
+            "1",
+            v_sum / count.max(1) as f64,
+        ));
+        scalars.push(Scalar::new(
+            "losses/critic_grad_norm",
+            "1",
+            gn_sum / count.max(1) as f64,
+        ));
+        scalars.push(Scalar::new("losses/explained_variance", "1", explained_var));
+        scalars.push(Scalar::new(
+            "charts/critic_learning_rate",
+            "1",
+            self.critic.lr,
+        ));
+        Ok(IterStats {
+            env_steps: batch as u64,
+            scalars,
+            episodes,
+        })
+    }
+
+    fn act(
+        &mut self,
+        agent: usize,
+        obs: &[f32],
+        n: usize,
+        deterministic: bool,
+        actions: &mut [f32],
+    ) {
+        let net = self.actor_of[agent];
+        let x = self.normalize(&self.actors[net].input_rms, obs);
+        let actor = &mut self.actors[net];
+        let p = actor.mlp.d_output;
+        let k = actor.n_mlp();
+        actor.mlp.forward(&actor.params[..k], &x, n, &mut actor.ws);
+        let mut lp = vec![0.0; n];
+        sample_actions(
+            &actor.ws.out[..n * p],
+            actor.params.get(k).map(Vec::as_slice),
+            n,
+            deterministic,
+            &mut self.rng,
+            actions,
+            &mut lp,
+        );
+    }
+
+    fn save(&self, dir: &Path) -> zoo_core::error::Result<()> {
+        std::fs::create_dir_all(dir).map_err(|e| ZooError::io(dir, e))?;
+        let mut arrays: Vec<(String, &[f32])> = Vec::new();
+        for (name, net) in self
+            .actors
+            .iter()
+            .enumerate()
+            .map(|(i, a)| (format!("actor{i}"), a))
+            .chain([("critic".to_string(), &self.critic)])
+        {
+            for (i, p) in net.params.iter().enumerate() {
+                arrays.push((format!("{name}/param{i}"), p));
+            }
+            for (i, m) in net.adam_state.m.iter().enumerate() {
+                arrays.push((format!("{name}/adam_m{i}"), m));
+            }
+            for (i, v) in net.adam_state.v.iter().enumerate() {
+                arrays.push((format!("{name}/adam_v{i}"), v));
+            }
+        }
+        write_arrays(&dir.join("weights.bin"), &arrays)?;
+        write_json(
+            &dir.join("state.json"),
+            &SavedState {
+                format: 1,
+                actor_lrs: self.actors.iter().map(|a| a.lr).collect(),
+                critic_lr: self.critic.lr,
+                actor_steps: self.actors.iter().map(|a| a.adam_state.step).collect(),
+                critic_step: self.critic.adam_state.step,
+                env_steps: self.env_steps,
+                rng: self.rng.clone(),
+                actor_rms: self.actors.iter().map(|a| a.input_rms.clone()).collect(),
+                state_rms: self.critic.input_rms.clone(),
+                value_rms: self.value_rms.clone(),
+            },
+        )
+    }
+
+    fn load(&mut self, dir: &Path) -> zoo_core::error::Result<()> {
+        let wpath = dir.join("weights.bin");
+        let arrays = read_arrays(&wpath)?;
+        let take = |prefix: &str| -> Vec<Vec<f32>> {
+            let mut v: Vec<(usize, Vec<f32>)> = arrays
+                .iter()
+                .filter_map(|(name, a)| {
+                    name.strip_prefix(prefix)
+                        .and_then(|i| i.parse().ok())
+                        .map(|i: usize| (i, a.clone()))
+                })
+                .collect();
+            v.sort_by_key(|(i, _)| *i);
+            v.into_iter().map(|(_, a)| a).collect()
+        };
+        let state: SavedState = read_json(&dir.join("state.json"))?;
+        if state.actor_lrs.len() != self.actors.len() {
+            return Err(ZooError::Checkpoint {
+                path: dir.join("state.json"),
+                reason: format!(
+                    "holds {} actors, this run has {}",
+                    state.actor_lrs.len(),
+                    self.actors.len()
+                ),
+            });
+        }
+        let names: Vec<String> = (0..self.actors.len())
+            .map(|i| format!("actor{i}"))
+            .chain(["critic".to_string()])
+            .collect();
+        for (k, name) in names.iter().enumerate() {
+            let params = take(&format!("{name}/param"));
+            let net = if k < self.actors.len() {
+                &self.actors[k]
+            } else {
+                &self.critic
+            };
+            if params.len() != net.params.len()
+                || params
+                    .iter()
+                    .zip(&net.params)
+                    .any(|(a, b)| a.len() != b.len())
+            {
+                return Err(ZooError::Checkpoint {
+                    path: wpath,
+                    reason: format!(
+                        "`{name}` has other shapes than this run's network (different [{}] config?)",
+                        if self.variant == Variant::Happo {
+                            "happo"
+                        } else {
+                            "mappo"
+                        }
+                    ),
+                });
+            }
+            let (m, v) = (
+                take(&format!("{name}/adam_m")),
+                take(&format!("{name}/adam_v")),
+            );
+            let net = if k < self.actors.len() {
+                &mut self.actors[k]
+            } else {
+                &mut self.critic
+            };
+            net.params = params;
+            net.adam_state = AdamState { m, v, step: 0 };
+        }
+        for (i, a) in self.actors.iter_mut().enumerate() {
+            a.lr = state.actor_lrs[i];
+            a.adam_state.step = state.actor_steps[i];
+            a.input_rms = state.actor_rms[i].clone();
+        }
+        self.critic.lr = state.critic_lr;
+        self.critic.adam_state.step = state.critic_step;
+        self.critic.input_rms = state.state_rms;
+        self.value_rms = state.value_rms;
+        self.env_steps = state.env_steps;
+        self.rng = state.rng;
+        Ok(())
+    }
+}
+
+fn push_actor_scalars(out: &mut Vec<Scalar>, name: &str, s: [f64; 5], lr: f64) {
+    out.push(Scalar::new(format!("losses/policy_loss/{name}"), "1", s[0]));
+    out.push(Scalar::new(format!("losses/entropy/{name}"), "nats", s[1]));
+    out.push(Scalar::new(
+        format!("losses/approx_kl/{name}"),
+        "nats",
+        s[2],
+    ));
+    out.push(Scalar::new(format!("losses/clipfrac/{name}"), "1", s[3]));
+    out.push(Scalar::new(format!("losses/grad_norm/{name}"), "1", s[4]));
+    out.push(Scalar::new(format!("charts/learning_rate/{name}"), "1", lr));
+}
+
+/// Default config table of both plugins.
+pub(crate) fn default_config() -> toml::Table {
+    zoo_core::config::table_of(&MaConfig::default())
+}
+
+fn build_happo(ctx: AlgoContext) -> zoo_core::error::Result<Box<dyn Algorithm>> {
+    Ok(Box::new(MultiAgentPpo::new(Variant::Happo, ctx)?))
+}
+
+fn build_mappo(ctx: AlgoContext) -> zoo_core::error::Result<Box<dyn Algorithm>> {
+    Ok(Box::new(MultiAgentPpo::new(Variant::Mappo, ctx)?))
+}
+
+inventory::submit! {
+    zoo_core::AlgoPlugin { name: "happo", about: "HAPPO (HARL semantics): sequential per-agent PPO updates weighted by the factor M, centralised critic", default_config, build: build_happo }
+}
+
+inventory::submit! {
+    zoo_core::AlgoPlugin { name: "mappo", about: "MAPPO: simultaneous per-agent PPO updates, centralised critic, optional parameter sharing", default_config, build: build_mappo }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Three agents, two samples, order [2, 0, 1]: agent 2 sees M = 1, agent 0 sees agent 2's
+    /// ratio, agent 1 sees the product of agents 2 and 0's ratios.
+    #[test]
+    fn factor_by_hand() {
+        let old = [[0.0f32, 0.0]; 3];
+        let new = [[0.1f32, -0.2], [0.5, 0.3], [-0.4, 0.2]];
+        let mut f = Factor::new(2);
+        assert_eq!(
+            f.m,
+            vec![1.0, 1.0],
+            "the first agent in the order gets M = 1"
+        );
+        f.absorb(&new[2], &old[2]);
+        let want0 = [(-0.4f32).exp(), 0.2f32.exp()];
+        for (a, b) in f.m.iter().zip(want0) {
+            assert!((a - b).abs() < 1e-6);
+        }
+        f.absorb(&new[0], &old[0]);
+        let want1 = [(-0.4f32 + 0.1).exp(), (0.2f32 - 0.2).exp()];
+        for (a, b) in f.m.iter().zip(want1) {
+            assert!((a - b).abs() < 1e-6, "{:?}", f.m);
+        }
+        let (mean, std) = f.stats();
+        assert!((mean - f64::from(want1[0] + want1[1]) / 2.0).abs() < 1e-6 && std > 0.0);
+    }
+}

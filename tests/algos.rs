@@ -1,0 +1,248 @@
+//! Algorithm-level tests through the public API: HAPPO / MAPPO semantics and state round trips.
+
+use zoo as _;
+use zoo_algos::ma::{MaConfig, MultiAgentPpo, Variant};
+use zoo_algos::ppo::{Ppo, PpoConfig};
+use zoo_core::algo::{AlgoContext, Algorithm};
+use zoo_core::burn::tensor::Device;
+use zoo_core::config::table_of;
+use zoo_core::env::Done;
+use zoo_core::{AgentSpec, EnvOut, EnvSpec, MultiAgentEnv, Registry, Space, VecEnv};
+
+/// Two heterogeneous agents: `mover` (obs 3, Box(2) action) and `chooser` (obs 2, Discrete(3)).
+struct Toy {
+    spec: EnvSpec,
+    pos: [f32; 2],
+    t: usize,
+}
+
+impl Toy {
+    fn boxed() -> Box<dyn MultiAgentEnv> {
+        let spec = EnvSpec {
+            name: "toy".into(),
+            agents: vec![
+                AgentSpec {
+                    name: "mover".into(),
+                    observation: Space::unbounded(3),
+                    action: Space::uniform_box(2, -1.0, 1.0),
+                },
+                AgentSpec {
+                    name: "chooser".into(),
+                    observation: Space::unbounded(2),
+                    action: Space::Discrete(3),
+                },
+            ],
+            state: Space::unbounded(5),
+            max_episode_steps: 10,
+            info: vec![],
+        };
+        Box::new(Toy {
+            spec,
+            pos: [0.0; 2],
+            t: 0,
+        })
+    }
+
+    fn write(&self, out: &mut EnvOut<'_>) {
+        let o = [
+            self.pos[0],
+            self.pos[1],
+            self.t as f32 / 10.0,
+            self.pos[0] - self.pos[1],
+            1.0,
+        ];
+        out.obs.copy_from_slice(&o);
+        out.state.copy_from_slice(&o);
+    }
+}
+
+impl MultiAgentEnv for Toy {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+    fn reset(&mut self, seed: Option<u64>, mut out: EnvOut<'_>) {
+        let s = seed.unwrap_or(7) as f32;
+        self.pos = [(s * 0.37).sin(), (s * 0.11).cos()];
+        self.t = 0;
+        self.write(&mut out);
+        out.rewards.fill(0.0);
+    }
+    fn step(&mut self, a: &[f32], mut out: EnvOut<'_>) -> Done {
+        self.pos[0] += 0.1 * a[0].clamp(-1.0, 1.0);
+        self.pos[1] += 0.1 * a[1].clamp(-1.0, 1.0);
+        self.t += 1;
+        let r = -(self.pos[0].abs() + self.pos[1].abs()) + if a[2] == 1.0 { 0.1 } else { 0.0 };
+        out.rewards.fill(r);
+        self.write(&mut out);
+        Done {
+            terminated: false,
+            truncated: self.t >= 10,
+        }
+    }
+}
+
+fn small() -> MaConfig {
+    MaConfig {
+        hidden: vec![16, 16],
+        horizon: 16,
+        minibatch_size: 32,
+        epochs: 3,
+        critic_epochs: 2,
+        entropy_coef: 0.01,
+        ..MaConfig::default()
+    }
+}
+
+fn ma(
+    variant: Variant,
+    cfg: &MaConfig,
+    spec: EnvSpec,
+) -> Result<MultiAgentPpo, zoo_core::ZooError> {
+    MultiAgentPpo::new(
+        variant,
+        AlgoContext {
+            spec,
+            config: table_of(cfg),
+            device: Device::flex().autodiff(),
+            seed: 5,
+            num_envs: 4,
+            total_steps: 1000,
+        },
+    )
+}
+
+fn toy_envs() -> VecEnv {
+    let mut v = VecEnv::new((0..4).map(|_| Toy::boxed()).collect(), false);
+    v.reset(3);
+    v
+}
+
+#[test]
+fn mappo_parameter_sharing_is_refused_for_different_spaces() {
+    let cfg = MaConfig {
+        share_params: true,
+        ..small()
+    };
+    let err = ma(Variant::Mappo, &cfg, toy_envs().spec().clone())
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        err.contains("mappo.share_params") && err.contains("mover") && err.contains("chooser"),
+        "{err}"
+    );
+    let err = ma(Variant::Happo, &cfg, toy_envs().spec().clone())
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(err.contains("happo.share_params"), "{err}");
+}
+
+/// Save after one iteration, load into a fresh algorithm, continue: the same parameters as two
+/// iterations straight.
+#[test]
+fn save_and_load_continue_exactly() {
+    for variant in [Variant::Happo, Variant::Mappo] {
+        let dir = tempfile::tempdir().unwrap();
+        let (mut envs_a, mut envs_b) = (toy_envs(), toy_envs());
+        let mut a = ma(variant, &small(), envs_a.spec().clone()).unwrap();
+        a.iterate(&mut envs_a, 1).unwrap();
+        a.iterate(&mut envs_a, 2).unwrap();
+        let mut b = ma(variant, &small(), envs_b.spec().clone()).unwrap();
+        let stats = b.iterate(&mut envs_b, 1).unwrap();
+        if variant == Variant::Happo {
+            let m0 = stats
+                .scalars
+                .iter()
+                .filter(|s| s.name.starts_with("happo/factor_mean/") && !s.name.ends_with("final"));
+            let first = stats
+                .scalars
+                .iter()
+                .find(|s| s.name.starts_with("happo/order/") && s.value == 0.0)
+                .unwrap();
+            let agent = first.name.trim_start_matches("happo/order/");
+            let m_first = m0.clone().find(|s| s.name.ends_with(agent)).unwrap();
+            assert_eq!(
+                m_first.value, 1.0,
+                "the first agent in the order is weighted by M = 1"
+            );
+            assert!(m0.count() == 2);
+        }
+        b.save(dir.path()).unwrap();
+        let mut c = ma(variant, &small(), envs_b.spec().clone()).unwrap();
+        c.load(dir.path()).unwrap();
+        c.iterate(&mut envs_b, 2).unwrap();
+        for agent in 0..2 {
+            assert_eq!(
+                a.actor_params(agent),
+                c.actor_params(agent),
+                "{variant:?} actor {agent}"
+            );
+        }
+        assert_eq!(a.critic_params(), c.critic_params(), "{variant:?} critic");
+    }
+}
+
+/// With a single agent, HAPPO's actor update is exactly PPO's (same seed, same rollout, no
+/// global gradient clipping, which PPO applies to actor and critic jointly).
+#[test]
+fn happo_with_one_agent_is_ppo() {
+    let registry = Registry::collect().unwrap();
+    let plugin = registry.env("pendulum").unwrap();
+    let cfg_env = (plugin.default_config)(&registry);
+    let envs = || {
+        let mut v = VecEnv::new(
+            (0..4)
+                .map(|_| (plugin.build)(&cfg_env, &registry).unwrap())
+                .collect(),
+            false,
+        );
+        v.reset(11);
+        v
+    };
+    let ppo_cfg = PpoConfig {
+        hidden: vec![32, 32],
+        horizon: 64,
+        minibatch_size: 64,
+        epochs: 4,
+        max_grad_norm: 0.0,
+        ..PpoConfig::default()
+    };
+    let ma_cfg = MaConfig {
+        hidden: vec![32, 32],
+        horizon: 64,
+        minibatch_size: 64,
+        epochs: 4,
+        max_grad_norm: 0.0,
+        entropy_coef: ppo_cfg.entropy_coef,
+        ..MaConfig::default()
+    };
+    let (mut ea, mut eb) = (envs(), envs());
+    let ctx = |config| AlgoContext {
+        spec: ea.spec().clone(),
+        config,
+        device: Device::flex().autodiff(),
+        seed: 21,
+        num_envs: 4,
+        total_steps: 10_000,
+    };
+    let mut ppo = Ppo::new(ctx(table_of(&ppo_cfg))).unwrap();
+    let mut happo = MultiAgentPpo::new(Variant::Happo, ctx(table_of(&ma_cfg))).unwrap();
+    let before = happo.actor_params(0).clone();
+    ppo.iterate(&mut ea, 1).unwrap();
+    happo.iterate(&mut eb, 1).unwrap();
+    let n_actor = happo.actor_params(0).len();
+    assert_ne!(&before, happo.actor_params(0), "the update moved the actor");
+    for (k, (p, h)) in ppo.flat_params()[..n_actor]
+        .iter()
+        .zip(happo.actor_params(0))
+        .enumerate()
+    {
+        for (x, y) in p.iter().zip(h) {
+            assert!(
+                (x - y).abs() <= 1e-6 * (1.0 + x.abs()),
+                "tensor {k}: ppo {x} vs happo {y}"
+            );
+        }
+    }
+}
