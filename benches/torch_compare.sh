@@ -12,5 +12,5 @@ for round in 1 2; do
   "$PY" "$TB/torch_mlp.py" 2 4096 0
   "$PY" "$TB/torch_mlp.py" 2 16384 1
   echo "== round $round: zoo"
-  ZOO_BENCH_THREADS=2 cargo bench --bench nn -- --noplot 2>&1 | grep -E "^[a-z_]+/|time:" | paste - - | awk '{print $1, $3, $4, $5, $6, $7}'
+  ZOO_BENCH_THREADS=2 cargo bench --bench nn -- --noplot --output-format bencher 2>/dev/null | grep "^test "
 done

@@ -8,6 +8,7 @@ use zoo_core::burn::tensor::Device;
 use zoo_core::config::table_of;
 use zoo_core::env::Done;
 use zoo_core::{AgentSpec, EnvOut, EnvSpec, MultiAgentEnv, Registry, Space, VecEnv};
+use zoo_plugin_ippo::{Ippo, IppoConfig};
 
 /// Two heterogeneous agents: `mover` (obs 3, Box(2) action) and `chooser` (obs 2, Discrete(3)).
 struct Toy {
@@ -245,4 +246,36 @@ fn happo_with_one_agent_is_ppo() {
             );
         }
     }
+}
+
+/// The ippo plugin trains through the public API and its checkpoints continue exactly.
+#[test]
+fn ippo_plugin_iterates_and_round_trips() {
+    let cfg = IppoConfig {
+        horizon: 16,
+        minibatch_size: 32,
+        hidden: vec![16],
+        ..IppoConfig::default()
+    };
+    let ctx = |spec| AlgoContext {
+        spec,
+        config: table_of(&cfg),
+        device: Device::flex().autodiff(),
+        seed: 2,
+        num_envs: 4,
+        total_steps: 1000,
+    };
+    let (mut ea, mut eb) = (toy_envs(), toy_envs());
+    let mut a = Ippo::new(ctx(ea.spec().clone())).unwrap();
+    let mut b = Ippo::new(ctx(eb.spec().clone())).unwrap();
+    a.iterate(&mut ea, 1).unwrap();
+    let s2 = a.iterate(&mut ea, 2).unwrap();
+    assert!(s2.scalars.iter().all(|s| s.value.is_finite()));
+    b.iterate(&mut eb, 1).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    b.save(dir.path()).unwrap();
+    let mut c = Ippo::new(ctx(eb.spec().clone())).unwrap();
+    c.load(dir.path()).unwrap();
+    let s2c = c.iterate(&mut eb, 2).unwrap();
+    assert_eq!(s2.scalars, s2c.scalars, "a resumed ippo continues exactly");
 }

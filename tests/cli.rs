@@ -50,7 +50,9 @@ fn every_expected_plugin_is_registered() {
     for e in ["cartpole", "pendulum"] {
         assert!(envs.contains(&e), "{envs:?}");
     }
-    assert!(algos.contains(&"ppo"), "{algos:?}");
+    for a in ["happo", "ippo", "mappo", "ppo"] {
+        assert!(algos.contains(&a), "{algos:?}");
+    }
     let mut sorted = envs.clone();
     sorted.sort_unstable();
     assert_eq!(envs, sorted, "registry is sorted by name");

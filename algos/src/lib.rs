@@ -6,5 +6,7 @@
 //!   value loss, bounds loss, KL-adaptive learning rate).
 
 pub mod ma;
-pub mod pieces;
 pub mod ppo;
+
+/// The shared PPO pieces live in `zoo_core::losses` so that plugin algorithms can use them too.
+pub use zoo_core::losses as pieces;

@@ -8,7 +8,7 @@
 //! - [`config`]: TOML configuration with typed defaults and `--set` overrides.
 //! - [`buffer`]: rollout storage and generalised advantage estimation.
 //! - [`nn`]: networks on burn (MLP with D2RL, policy heads, normalisers).
-//! - [`algo`]: the algorithm trait the trainer drives.
+//! - [`algo`]: the algorithm trait the trainer drives; [`losses`]: the PPO-family loss pieces.
 //! - [`metrics`], [`tensorboard`], [`checkpoint`], [`run`]: logging, run directories and resumable training.
 
 pub mod algo;
@@ -17,6 +17,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod env;
 pub mod error;
+pub mod losses;
 pub mod metrics;
 pub mod nn;
 pub mod registry;

@@ -6,7 +6,6 @@
 
 use burn::tensor::{Tensor, activation};
 use serde::{Deserialize, Serialize};
-use zoo_core::burn;
 
 /// The clipped surrogate objective as a loss, per sample `[batch]`:
 /// `max(-A·r, -A·clip(r, 1-ε, 1+ε))`.
