@@ -47,7 +47,7 @@ fn every_expected_plugin_is_registered() {
     let r = Registry::collect().unwrap();
     let envs: Vec<&str> = r.envs().iter().map(|p| p.name).collect();
     let algos: Vec<&str> = r.algos().iter().map(|p| p.name).collect();
-    for e in ["cartpole", "pendulum"] {
+    for e in ["cartpole", "mpe-spread", "pendulum"] {
         assert!(envs.contains(&e), "{envs:?}");
     }
     assert!(algos.contains(&"ppo"), "{algos:?}");
@@ -68,6 +68,18 @@ fn list_and_info() {
     assert_eq!(code, 0);
     assert!(
         out.contains("obs    4") && out.contains("Discrete(2)") && out.contains("500 steps"),
+        "{out}"
+    );
+    let (code, out, _) = zoo(&["info", "--env", "mpe-spread"]);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("agent_2") && out.contains("obs   18") && out.contains("Discrete(5)"),
+        "{out}"
+    );
+    assert!(
+        out.contains("global state: 54")
+            && out.contains("25 steps")
+            && out.contains("local_ratio = 0.5"),
         "{out}"
     );
 }
@@ -176,7 +188,7 @@ fn bad_input_exits_2_with_a_clear_message() {
     let (code, _, err) = zoo(&["train", "--algo", "ppo", "--env", "nope", "--out", s(&run)]);
     assert_eq!(code, 2);
     assert!(
-        err.contains("unknown env `nope`") && err.contains("cartpole, pendulum"),
+        err.contains("unknown env `nope`") && err.contains("cartpole, mpe-spread, pendulum"),
         "{err}"
     );
     let (code, _, err) = zoo(&[
