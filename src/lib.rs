@@ -9,3 +9,4 @@ pub mod presets;
 use zoo_algos as _;
 use zoo_envs as _;
 use zoo_plugin_ippo as _;
+use zoo_plugin_point_goal as _;

@@ -23,7 +23,10 @@ pub const PRESETS: &[(&str, &str, &str, &str)] = &[
 /// The preset for `algo` on `env`, if any: `(path, text)`.
 #[must_use]
 pub fn preset(algo: &str, env: &str) -> Option<(&'static str, &'static str)> {
-    PRESETS.iter().find(|p| p.0 == algo && p.1 == env).map(|p| (p.2, p.3))
+    PRESETS
+        .iter()
+        .find(|p| p.0 == algo && p.1 == env)
+        .map(|p| (p.2, p.3))
 }
 
 #[cfg(test)]
@@ -33,7 +36,10 @@ mod tests {
     fn presets_parse() {
         for (algo, _, path, text) in super::PRESETS {
             let t: toml::Table = text.parse().unwrap_or_else(|e| panic!("{path}: {e}"));
-            assert!(t.keys().all(|k| k == "train" || k == "env" || k == algo), "{path}");
+            assert!(
+                t.keys().all(|k| k == "train" || k == "env" || k == algo),
+                "{path}"
+            );
         }
     }
 }

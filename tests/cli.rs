@@ -190,7 +190,8 @@ fn bad_input_exits_2_with_a_clear_message() {
     let (code, _, err) = zoo(&["train", "--algo", "ppo", "--env", "nope", "--out", s(&run)]);
     assert_eq!(code, 2);
     assert!(
-        err.contains("unknown env `nope`") && err.contains("cartpole, mpe-spread, pendulum"),
+        err.contains("unknown env `nope`")
+            && err.contains("cartpole, mpe-spread, pendulum, point-goal"),
         "{err}"
     );
     let (code, _, err) = zoo(&[
