@@ -8,3 +8,4 @@ pub mod presets;
 // Link the plugin crates: inventory drops registrations of crates that are never named.
 use zoo_algos as _;
 use zoo_envs as _;
+use zoo_plugin_object_spin_penalty as _;

@@ -1,5 +1,13 @@
 //! zoo's environments, each registered as a plugin:
 //!
 //! - [`classic`]: `cartpole` (CartPole-v1) and `pendulum` (Pendulum-v1), faithful to Gymnasium.
+//! - [`bimanual_catch`]: `bimanual-catch` (catcher + thrower) and `bimanual-catch-sa` (catcher alone).
+//!
+//! Support: [`physics`] (URDF -> rapier multibody), [`render`] (scene primitives), [`bench`]
+//! (throughput helpers).
 
+pub mod bench;
+pub mod bimanual_catch;
 pub mod classic;
+pub mod physics;
+pub mod render;

@@ -1,0 +1,830 @@
+//! Correctness tests of the bimanual catch (tracker issue 3, item 4). Run in release.
+
+use super::config::CatchConfig;
+use super::env::{BimanualCatch, GOAL};
+use super::obs::layout;
+use super::sim::{CATCHER_DOFS, GRAVITY, ROBOT_DOFS, TABLE_TOP, staging_position};
+use crate::physics::{RobotOptions, load_robot};
+use rand::{Rng as _, SeedableRng};
+use rapier3d::prelude::PhysicsWorld;
+use std::path::Path;
+use zoo_core::env::{Done, EnvOut};
+use zoo_core::rng::Rng;
+use zoo_core::{MultiAgentEnv, Registry, ZooError};
+
+fn registry() -> Registry {
+    Registry::from_parts(vec![], vec![], vec![]).unwrap()
+}
+
+fn env_with(cfg: CatchConfig, ma: bool) -> BimanualCatch {
+    BimanualCatch::new(&cfg, ma, &registry()).unwrap()
+}
+
+fn env(ma: bool) -> BimanualCatch {
+    env_with(
+        if ma {
+            CatchConfig::default()
+        } else {
+            CatchConfig::single_agent()
+        },
+        ma,
+    )
+}
+
+struct Bufs {
+    obs: Vec<f32>,
+    state: Vec<f32>,
+    rew: Vec<f32>,
+    info: Vec<f32>,
+}
+
+impl Bufs {
+    fn new(e: &BimanualCatch) -> Self {
+        let s = e.spec();
+        Self {
+            obs: vec![0.0; s.total_obs_dim()],
+            state: vec![0.0; s.state.flat_dim()],
+            rew: vec![0.0; s.num_agents()],
+            info: vec![0.0; s.info.len()],
+        }
+    }
+    fn out(&mut self) -> EnvOut<'_> {
+        EnvOut {
+            obs: &mut self.obs,
+            state: &mut self.state,
+            rewards: &mut self.rew,
+            info: &mut self.info,
+        }
+    }
+}
+
+fn info(e: &BimanualCatch, b: &Bufs, name: &str) -> f32 {
+    let i = e
+        .spec()
+        .info
+        .iter()
+        .position(|s| s.name == name)
+        .unwrap_or_else(|| panic!("no info {name}"));
+    b.info[i]
+}
+
+fn near(a: [f32; 3], b: [f32; 3], tol: f32) -> bool {
+    a.iter().zip(&b).all(|(x, y)| (x - y).abs() <= tol)
+}
+
+/// Puts the robots exactly at the default pose (no noise) and parks the object far away at rest.
+fn hold_default(e: &mut BimanualCatch) {
+    let q = e.default_pose();
+    e.sim_mut().reset(&q);
+    e.refresh();
+}
+
+#[test]
+fn forward_kinematics_at_zero_matches_mission() {
+    let mut world = PhysicsWorld::new();
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/urdf/ur3_allegro_left.urdf");
+    let mut robot = load_robot(&mut world, &path, &RobotOptions::default()).unwrap();
+    let n = robot.num_joints();
+    let mut q = vec![0.0; n];
+    // Fingers at 0 where allowed (the thumb's joint_12 is clamped to 0.263 by its limit).
+    robot.set_joint_state(&mut world, &q, &vec![0.0; n]);
+    robot.joint_positions(&world, &mut q);
+    let t = world.bodies[robot.link("left_wrist_3_link").unwrap()].translation();
+    assert!(
+        near([t.x, t.y, t.z], [0.45690, 0.19425, 0.06655], 1e-4),
+        "tool0 at q=0: {t:?}"
+    );
+    assert_eq!(n, ROBOT_DOFS);
+}
+
+#[test]
+fn default_pose_puts_grip_sites_where_the_chain_says() {
+    let mut e = env(true);
+    hold_default(&mut e);
+    let s = e.scene();
+    assert!(
+        near(s.grip_pos[0], [-0.0673, 0.3626, 1.3288], 2e-4),
+        "left grip {:?}",
+        s.grip_pos[0]
+    );
+    assert!(
+        near(s.grip_pos[1], [-0.0851, -0.3524, 1.2743], 2e-4),
+        "right grip {:?}",
+        s.grip_pos[1]
+    );
+    // The thumb rotation joint is clamped into its limit.
+    assert!((s.q[18] - 0.263).abs() < 1e-6 && (s.q[ROBOT_DOFS + 18] - 0.263).abs() < 1e-6);
+}
+
+#[test]
+fn zero_torque_robot_stays_still() {
+    let mut e = env(true);
+    hold_default(&mut e);
+    let q0 = e.scene().q;
+    for _ in 0..120 {
+        e.sim_mut().step(&[0.0; CATCHER_DOFS]);
+    }
+    e.refresh();
+    let drift = e
+        .scene()
+        .q
+        .iter()
+        .zip(&q0)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
+    assert!(drift < 1e-4, "zero-torque drift {drift} rad over 2 s");
+}
+
+#[test]
+fn positive_torque_moves_joint_positively_and_limits_hold() {
+    let mut e = env(true);
+    let (lo, hi) = e.sim().position_limits();
+    let vmax = e.sim().velocity_limits();
+    // Left index flexion (joint_1, catcher index 7), left elbow (2), right wrist_3 (27).
+    for (i, tau) in [(7usize, 0.7f32), (2, 10.0), (27, 6.0)] {
+        hold_default(&mut e);
+        let q0 = e.scene().q[i];
+        let mut t = [0.0; CATCHER_DOFS];
+        t[i] = tau;
+        e.sim_mut().step(&t);
+        e.refresh();
+        assert!(
+            e.scene().q[i] > q0 && e.scene().qd[i] > 0.0,
+            "joint {i} did not move positively"
+        );
+        for _ in 0..240 {
+            e.sim_mut().step(&t);
+            e.refresh();
+            let s = e.scene();
+            // Limits are one-sided constraints: coupled links can push a joint a few mrad past.
+            assert!(
+                s.q[i] <= hi[i] + 5e-3 && s.q[i] >= lo[i] - 5e-3,
+                "joint {i} past its limits: {}",
+                s.q[i]
+            );
+            for k in 0..CATCHER_DOFS {
+                assert!(
+                    s.qd[k].abs() <= vmax[k] * (1.0 + 1e-5),
+                    "joint {k} at {} rad/s > {}",
+                    s.qd[k],
+                    vmax[k]
+                );
+            }
+        }
+        if i == 7 {
+            assert!(
+                (e.scene().q[i] - hi[i]).abs() < 5e-3,
+                "finger should end at its upper limit"
+            );
+        }
+    }
+}
+
+#[test]
+fn velocity_limits_hold_under_random_actions() {
+    let mut e = env(true);
+    let mut b = Bufs::new(&e);
+    let vmax = e.sim().velocity_limits();
+    let mut rng = Rng::seed_from_u64(9);
+    e.reset(Some(1), b.out());
+    let mut act = vec![0.0; 50];
+    let mut at_limit = 0;
+    for _ in 0..600 {
+        act.iter_mut()
+            .for_each(|a| *a = rng.random_range(-1.0..1.0));
+        if e.step(&act, b.out()).any() {
+            e.reset(None, b.out());
+        }
+        for k in 0..CATCHER_DOFS {
+            let v = e.scene().qd[k].abs();
+            assert!(v <= vmax[k] * (1.0 + 1e-5), "joint {k}: {v} rad/s");
+            at_limit += usize::from(v > 0.99 * vmax[k]);
+        }
+    }
+    assert!(
+        at_limit > 0,
+        "random full torques should reach some velocity limit"
+    );
+}
+
+#[test]
+fn thrown_object_follows_the_ballistic_path() {
+    let mut e = env(true);
+    hold_default(&mut e);
+    let (p0, v0) = ([0.58f32, 0.0, 1.5], [-0.5f32, 0.3, 2.0]);
+    e.sim_mut()
+        .activate_object(2, p0, [0.0, 0.0, 0.0, 1.0], v0, [1.0, 2.0, 3.0]);
+    for n in 1..=18 {
+        e.sim_mut().step(&[0.0; CATCHER_DOFS]);
+        e.refresh();
+        let t = n as f32 / 60.0;
+        let want = [
+            p0[0] + v0[0] * t,
+            p0[1] + v0[1] * t,
+            p0[2] + v0[2] * t - 0.5 * GRAVITY * t * t,
+        ];
+        let got = e.scene().obj_pos[2];
+        assert!(
+            near(got, want, 1e-3),
+            "t = {t}: {got:?} vs ballistic {want:?}"
+        );
+    }
+}
+
+#[test]
+fn fingertip_pressed_on_object_registers_contact() {
+    let mut e = env(true);
+    hold_default(&mut e);
+    assert_eq!(e.scene().tip_contacts, [0, 0]);
+    // Press the cube's face 2 mm into the left index fingertip (sphere r 0.012), from above.
+    let tip = e.sim().link_position("left_link_3_tip").unwrap();
+    let c = [tip[0], tip[1], tip[2] + 0.012 + 0.025 - 0.002];
+    e.sim_mut()
+        .activate_object(2, c, [0.0, 0.0, 0.0, 1.0], [0.0; 3], [0.0; 3]);
+    e.sim_mut().step(&[0.0; CATCHER_DOFS]);
+    e.refresh();
+    assert!(
+        e.scene().tip_contacts[0] >= 1,
+        "tip contacts {:?}",
+        e.scene().tip_contacts
+    );
+    assert_eq!(e.scene().tip_contacts[1], 0);
+}
+
+#[test]
+fn arm_arm_contact_registers() {
+    let mut e = env(true);
+    hold_default(&mut e);
+    e.sim_mut().step(&[0.0; CATCHER_DOFS]);
+    e.refresh();
+    assert_eq!(
+        e.scene().arm_contacts,
+        [0, 0],
+        "the default pose touches nothing"
+    );
+    // Swing the left arm, held horizontal, around its base until it hits the right robot.
+    let mut found = false;
+    for k in 0..64 {
+        let mut q = e.default_pose();
+        q[0] = -std::f32::consts::PI + k as f32 * 0.1;
+        q[1] = 0.0;
+        q[2] = 0.0;
+        e.sim_mut().reset(&q);
+        e.sim_mut().step(&[0.0; CATCHER_DOFS]);
+        e.refresh();
+        if e.scene().arm_contacts[0] > 0 && e.scene().arm_contacts[1] > 0 {
+            found = true;
+            break;
+        }
+    }
+    assert!(found, "no arm-arm contact found");
+}
+
+#[test]
+fn dropped_object_terminates_at_its_failure_height() {
+    let mut e = env(true);
+    let mut b = Bufs::new(&e);
+    e.reset(Some(2), b.out());
+    // Past the table's +x edge (0.4025), so the cube falls freely past its failure height.
+    let threshold = e.failure_height(2);
+    hold_default(&mut e);
+    e.sim_mut().activate_object(
+        2,
+        [0.6, 0.0, TABLE_TOP + 0.2],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0; 3],
+        [0.0; 3],
+    );
+    force_object(&mut e, 2);
+    let mut prev = 0.2;
+    for _ in 0..60 {
+        let d: Done = e.step(&[0.0; 50], b.out());
+        let h = e.scene().obj_pos[2][2] - TABLE_TOP;
+        if d.terminated {
+            assert!(
+                h < threshold && prev >= threshold,
+                "terminated at h = {h}, previous {prev}, threshold {threshold}"
+            );
+            assert_eq!(info(&e, &b, "success"), 0.0);
+            return;
+        }
+        assert!(
+            h >= threshold,
+            "h = {h} below {threshold} without termination"
+        );
+        prev = h;
+    }
+    panic!("the dropped cube never terminated the episode");
+}
+
+/// Makes `slot` the episode's object and drops any pending throw (test helper).
+fn force_object(e: &mut BimanualCatch, slot: usize) {
+    e.force_episode_object(slot);
+}
+
+#[test]
+fn observation_slots_carry_the_right_values() {
+    let mut e = env(true);
+    let mut b = Bufs::new(&e);
+    e.reset(Some(5), b.out());
+    let s = e.scene().clone();
+    let o = &b.obs;
+    assert_eq!(o.len(), 253 + 254);
+    assert_eq!(&o[layout::LEFT_ARM_Q..layout::LEFT_ARM_Q + 6], &s.q[0..6]);
+    assert_eq!(
+        &o[layout::RIGHT_ARM_Q..layout::RIGHT_ARM_Q + 6],
+        &s.q[22..28]
+    );
+    assert_eq!(
+        &o[layout::LEFT_FINGER_Q..layout::LEFT_FINGER_Q + 16],
+        &s.q[6..22]
+    );
+    assert_eq!(
+        &o[layout::RIGHT_FINGER_Q..layout::RIGHT_FINGER_Q + 16],
+        &s.q[28..44]
+    );
+    let active = e.object_id();
+    for k in 0..15 {
+        let p = &o[layout::OBJ_POS + 3 * k..layout::OBJ_POS + 3 * k + 3];
+        let q = &o[layout::OBJ_QUAT + 4 * k..layout::OBJ_QUAT + 4 * k + 4];
+        if k == active {
+            assert!(p[2] > TABLE_TOP, "active object above the table");
+        } else {
+            assert_eq!(
+                p,
+                &staging_position(k),
+                "parked slot {k} at its staging pose"
+            );
+            assert_eq!(q, &[0.0, 0.0, 0.0, 1.0]);
+        }
+        for d in 0..3 {
+            assert_eq!(
+                o[layout::OBJ_MINUS_LEFT + 3 * k + d],
+                p[d] - s.grip_pos[0][d]
+            );
+            assert_eq!(
+                o[layout::OBJ_MINUS_RIGHT + 3 * k + d],
+                p[d] - s.grip_pos[1][d]
+            );
+        }
+    }
+    assert_eq!(&o[layout::LEFT_GRIP..layout::LEFT_GRIP + 3], &s.grip_pos[0]);
+    assert_eq!(
+        &o[layout::LEFT_GRIP + 3..layout::LEFT_GRIP + 7],
+        &s.grip_quat[0]
+    );
+    assert_eq!(
+        &o[layout::RIGHT_GRIP..layout::RIGHT_GRIP + 3],
+        &s.grip_pos[1]
+    );
+    assert_eq!(
+        &o[layout::RIGHT_GRIP + 3..layout::RIGHT_GRIP + 7],
+        &s.grip_quat[1]
+    );
+    // Reset noise: every joint within 0.02 rad of the default pose (or clamped at a limit).
+    let d = e.default_pose();
+    assert!(
+        s.q.iter()
+            .zip(&d)
+            .all(|(a, b)| (a - b).abs() <= 0.02 + 1e-6)
+    );
+    // Thrower = catcher + flag; the flag is 1 on the first observation only; state = thrower obs.
+    assert_eq!(&o[253..506], &o[..253]);
+    assert_eq!(o[506], 1.0);
+    assert_eq!(&b.state[..], &o[253..]);
+    e.step(&[0.0; 50], b.out());
+    assert_eq!(b.obs[506], 0.0);
+    // The grip-site quaternion is unit length.
+    let g = &b.obs[layout::LEFT_GRIP + 3..layout::LEFT_GRIP + 7];
+    assert!((g.iter().map(|x| x * x).sum::<f32>() - 1.0).abs() < 1e-5);
+}
+
+fn rollout(e: &mut BimanualCatch, seed: u64, steps: usize) -> Vec<u32> {
+    let mut b = Bufs::new(e);
+    let mut rng = Rng::seed_from_u64(seed);
+    let mut trace = Vec::new();
+    e.reset(Some(seed), b.out());
+    let mut act = vec![0.0; e.spec().total_act_dim()];
+    for _ in 0..steps {
+        act.iter_mut()
+            .for_each(|a| *a = rng.random_range(-1.0..1.0));
+        let d = e.step(&act, b.out());
+        trace.extend(
+            b.obs
+                .iter()
+                .chain(&b.rew)
+                .chain(&b.info)
+                .map(|v| v.to_bits()),
+        );
+        if d.any() {
+            e.reset(None, b.out());
+            trace.extend(b.obs.iter().map(|v| v.to_bits()));
+        }
+    }
+    trace
+}
+
+#[test]
+fn same_seed_gives_bit_identical_trajectories() {
+    let (mut a, mut b) = (env(true), env(true));
+    let ta = rollout(&mut a, 11, 400);
+    assert_eq!(ta, rollout(&mut b, 11, 400), "two envs, same seed");
+    assert_eq!(ta, rollout(&mut a, 11, 400), "the same env reseeded");
+    assert_ne!(ta, rollout(&mut b, 12, 400), "another seed differs");
+}
+
+#[test]
+fn save_and_load_resume_exactly() {
+    let mut e = env(true);
+    let mut b = Bufs::new(&e);
+    let _ = rollout(&mut e, 3, 37);
+    let saved = e.save_state().expect("bimanual-catch saves its state");
+    let mut act = vec![0.0; 50];
+    let mut run = |e: &mut BimanualCatch, b: &mut Bufs| {
+        let mut rng = Rng::seed_from_u64(77);
+        let mut t = Vec::new();
+        for _ in 0..60 {
+            act.iter_mut()
+                .for_each(|a| *a = rng.random_range(-1.0..1.0));
+            if e.step(&act, b.out()).any() {
+                e.reset(None, b.out());
+            }
+            t.extend(b.obs.iter().chain(&b.rew).map(|v| v.to_bits()));
+        }
+        t
+    };
+    let first = run(&mut e, &mut b);
+    let mut other = env(true);
+    other.load_state(&saved).unwrap();
+    assert_eq!(
+        first,
+        run(&mut other, &mut b),
+        "a fresh env loaded from the state continues identically"
+    );
+}
+
+#[test]
+fn specs_of_both_envs() {
+    let e = env(true);
+    let s = e.spec();
+    assert_eq!(s.agents.len(), 2);
+    assert_eq!(
+        (
+            s.agents[0].name.as_str(),
+            s.agents[0].observation.flat_dim(),
+            s.agents[0].action.flat_dim()
+        ),
+        ("catcher", 253, 44)
+    );
+    assert_eq!(
+        (
+            s.agents[1].name.as_str(),
+            s.agents[1].observation.flat_dim(),
+            s.agents[1].action.flat_dim()
+        ),
+        ("thrower", 254, 6)
+    );
+    assert_eq!(s.state.flat_dim(), 254);
+    assert_eq!(s.max_episode_steps, 150);
+    let names: Vec<&str> = s.info.iter().map(|i| i.name.as_str()).collect();
+    for n in [
+        "reward/hand_dist",
+        "reward/goal",
+        "reward/finger_contact",
+        "reward/arm_contact",
+        "reward/catcher_action",
+        "reward/object_velocity",
+        "reward/thrower_action",
+        "success",
+        "object_id",
+    ] {
+        assert!(names.contains(&n), "{n} missing from {names:?}");
+    }
+    let sa = env(false);
+    assert_eq!(sa.spec().agents.len(), 1);
+    assert_eq!(sa.spec().agents[0].observation.flat_dim(), 253);
+    let v = env_with(
+        CatchConfig {
+            obs_velocities: true,
+            ..CatchConfig::default()
+        },
+        true,
+    );
+    assert_eq!(v.spec().agents[0].observation.flat_dim(), 253 + 44 + 90);
+    assert_eq!(v.spec().agents[1].observation.flat_dim(), 253 + 44 + 90 + 1);
+}
+
+#[test]
+fn rewards_combine_with_alpha_and_terms_add_up() {
+    let mut e = env_with(
+        CatchConfig {
+            alpha: 0.6,
+            ..CatchConfig::default()
+        },
+        true,
+    );
+    let mut b = Bufs::new(&e);
+    e.reset(Some(4), b.out());
+    let mut a = vec![0.0; 50];
+    a[44..].copy_from_slice(&[0.5, -0.2, 0.1, 0.3, 0.0, -0.4]);
+    e.step(&a, b.out());
+    let (rc, rt) = (info(&e, &b, "r_catch"), info(&e, &b, "r_throw"));
+    assert!((b.rew[0] - (0.6 * rc + 0.4 * rt)).abs() < 1e-6 && b.rew[0] == b.rew[1]);
+    let sum: f32 = [
+        "hand_dist",
+        "goal",
+        "finger_contact",
+        "arm_contact",
+        "catcher_action",
+    ]
+    .iter()
+    .map(|n| info(&e, &b, &format!("reward/{n}")))
+    .sum();
+    assert!((sum - rc).abs() < 1e-5);
+    // Throwing step: sigma = +1.
+    let ta = 0.5 * (0.5f32 * 0.5 + 0.2 * 0.2 + 0.1 * 0.1).sqrt().tanh()
+        + 0.5 * (0.3f32 * 0.3 + 0.4 * 0.4).sqrt().tanh();
+    assert!((info(&e, &b, "reward/thrower_action") - 0.2 * ta).abs() < 1e-6);
+    e.step(&a, b.out());
+    assert!(
+        (info(&e, &b, "reward/thrower_action") + 0.2 * ta).abs() < 1e-6,
+        "sigma = -1 after the throw"
+    );
+    // Goal and alpha decay.
+    assert_eq!(GOAL, [-0.0375, 0.0, 1.437]);
+    let mut d = env_with(
+        CatchConfig {
+            alpha: 1.0,
+            alpha_final: 0.7,
+            alpha_decay_iterations: 100,
+            ..CatchConfig::default()
+        },
+        true,
+    );
+    d.set_training_iteration(50);
+    assert!((d.alpha() - 0.85).abs() < 1e-6);
+    d.set_training_iteration(500);
+    assert!((d.alpha() - 0.7).abs() < 1e-6);
+}
+
+#[test]
+fn single_agent_env_rewards_r_catch_with_uniform_throws() {
+    let mut e = env(false);
+    let mut b = Bufs::new(&e);
+    e.reset(Some(8), b.out());
+    e.step(&[0.0; 44], b.out());
+    let sum: f32 = e
+        .spec()
+        .info
+        .iter()
+        .zip(&b.info)
+        .filter(|(s, _)| s.name.starts_with("reward/"))
+        .map(|(_, v)| v)
+        .sum();
+    assert!((b.rew[0] - sum).abs() < 1e-5);
+    // The object flies toward the robots (vx <= -1 m/s at the throw).
+    assert!(e.scene().obj_linvel[e.object_id()][0] <= -0.99);
+}
+
+#[test]
+fn enabled_subset_and_episode_success() {
+    let mut e = env_with(
+        CatchConfig {
+            objects: vec!["gymball".into(), "board".into()],
+            max_episode_steps: 5,
+            ..CatchConfig::single_agent()
+        },
+        false,
+    );
+    let mut b = Bufs::new(&e);
+    let mut seen = [false; 15];
+    e.reset(Some(1), b.out());
+    for _ in 0..40 {
+        seen[e.object_id()] = true;
+        // The gymball is never spawned below its failure height.
+        let o = e.object_id();
+        assert!(e.scene().obj_pos[o][2] - TABLE_TOP >= e.failure_height(o));
+        let mut d = Done::default();
+        for _ in 0..5 {
+            d = e.step(&[0.0; 44], b.out());
+            if d.any() {
+                break;
+            }
+        }
+        if d.truncated && !d.terminated {
+            assert_eq!(info(&e, &b, "success"), 1.0);
+        }
+        e.reset(None, b.out());
+    }
+    assert!(
+        seen[0] && seen[3] && seen.iter().filter(|s| **s).count() == 2,
+        "{seen:?}"
+    );
+}
+
+fn build_err(cfg: CatchConfig) -> String {
+    match BimanualCatch::new(&cfg, true, &registry()) {
+        Ok(_) => panic!("expected an error"),
+        Err(e) => {
+            let input = matches!(e, ZooError::Config(_));
+            format!("{}{e}", if input { "config: " } else { "env: " })
+        }
+    }
+}
+
+#[test]
+fn bad_input_gives_clear_errors() {
+    let e = build_err(CatchConfig {
+        objects: vec!["cube".into(), "teapot".into()],
+        ..CatchConfig::default()
+    });
+    assert!(
+        e.starts_with("config:")
+            && e.contains("env.objects")
+            && e.contains("teapot")
+            && e.contains("gymball"),
+        "{e}"
+    );
+    let e = build_err(CatchConfig {
+        alpha: 1.5,
+        ..CatchConfig::default()
+    });
+    assert!(
+        e.starts_with("config:") && e.contains("env.alpha") && e.contains("[0, 1]"),
+        "{e}"
+    );
+    let e = build_err(CatchConfig {
+        alpha_final: -0.1,
+        ..CatchConfig::default()
+    });
+    assert!(e.contains("env.alpha_final"), "{e}");
+
+    let dir = std::env::temp_dir().join(format!("zoo-catch-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let objects = dir.join("objects.toml");
+    std::fs::write(
+        &objects,
+        "[[object]]\nname = \"cube\"\nslot = 2\nmass = \"heavy\"\n",
+    )
+    .unwrap();
+    let e = build_err(CatchConfig {
+        objects_file: objects.display().to_string(),
+        ..CatchConfig::default()
+    });
+    assert!(e.contains("objects.toml") && e.contains("malformed"), "{e}");
+
+    let good = include_str!("../../../assets/urdf/ur3_allegro_left.urdf");
+    let urdf = dir.join("bad.urdf");
+    std::fs::write(
+        &urdf,
+        good.replace(
+            "<parent link=\"left_link_2\"/>",
+            "<parent link=\"left_link_99\"/>",
+        ),
+    )
+    .unwrap();
+    let e = build_err(CatchConfig {
+        urdf_left: urdf.display().to_string(),
+        ..CatchConfig::default()
+    });
+    assert!(
+        e.contains("bad.urdf") && e.contains("left_joint_3") && e.contains("left_link_99"),
+        "{e}"
+    );
+    std::fs::write(
+        &urdf,
+        good.replace(
+            "<capsule radius=\"0.045\" length=\"0.244\"/>",
+            "<mesh filename=\"arm.stl\"/>",
+        ),
+    )
+    .unwrap();
+    let e = build_err(CatchConfig {
+        urdf_left: urdf.display().to_string(),
+        ..CatchConfig::default()
+    });
+    assert!(
+        e.contains("bad.urdf") && e.contains("left_upper_arm_link") && e.contains("mesh"),
+        "{e}"
+    );
+    std::fs::write(&urdf, good.replace("effort=\"28\"", "effort=\"nan\"")).unwrap();
+    let e = build_err(CatchConfig {
+        urdf_left: urdf.display().to_string(),
+        ..CatchConfig::default()
+    });
+    assert!(
+        e.contains("bad.urdf") && e.contains("left_elbow_joint") && e.contains("non-finite"),
+        "{e}"
+    );
+    std::fs::write(&urdf, "<robot name=\"x\"><link name=\"a\"/>").unwrap();
+    let e = build_err(CatchConfig {
+        urdf_left: urdf.display().to_string(),
+        ..CatchConfig::default()
+    });
+    assert!(
+        e.contains("bad.urdf") && e.contains("not a valid URDF"),
+        "{e}"
+    );
+    let e = build_err(CatchConfig {
+        urdf_left: dir.join("missing.urdf").display().to_string(),
+        ..CatchConfig::default()
+    });
+    assert!(
+        e.contains("missing.urdf") && e.contains("cannot read"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn link_torques_and_velocity_constraint_agree_below_the_limit() {
+    // The two actuation mechanisms give the same velocity change for a torque far from the limit.
+    let (mut a, mut b) = (env(true), env(true));
+    hold_default(&mut a);
+    hold_default(&mut b);
+    let mut t = [0.0; CATCHER_DOFS];
+    t[1] = 5.0; // left shoulder_lift
+    a.sim_mut().step_with_link_torques(&t);
+    b.sim_mut().step(&t);
+    a.refresh();
+    b.refresh();
+    let (va, vb) = (a.scene().qd[1], b.scene().qd[1]);
+    assert!(
+        va > 0.0 && (va - vb).abs() <= 0.02 * va.abs(),
+        "link torques {va} vs constraint {vb}"
+    );
+}
+
+#[test]
+fn scene_primitives_cover_table_robots_and_object() {
+    let mut e = env(true);
+    let mut b = Bufs::new(&e);
+    e.reset(Some(1), b.out());
+    let p = e.scene_primitives();
+    let orange = p.iter().filter(|p| p.color == [255, 140, 0]).count();
+    assert!(
+        orange >= 1 && p.len() > 60,
+        "{} primitives, {orange} object parts",
+        p.len()
+    );
+    assert!(
+        p.iter()
+            .all(|p| p.position.iter().chain(&p.rotation).all(|v| v.is_finite()))
+    );
+}
+
+/// 10,000 random-action episodes: no explosion (non-finite state, joint velocity past its limit,
+/// object speed beyond 50 m/s). Long: `cargo test --release -p zoo-envs -- --ignored many_random`.
+#[test]
+#[ignore = "long: 10,000 episodes (about 10 minutes per core)"]
+fn many_random_episodes_do_not_explode() {
+    let episodes: u64 = std::env::var("ZOO_EPISODES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(10_000);
+    let threads = 2;
+    let handles: Vec<_> = (0..threads)
+        .map(|t| {
+            std::thread::spawn(move || {
+                let mut e = env(true);
+                let vmax = e.sim().velocity_limits();
+                let mut b = Bufs::new(&e);
+                let mut rng = Rng::seed_from_u64(1000 + t);
+                let mut act = vec![0.0; 50];
+                let (mut done, mut bad, mut terminated, mut success) = (0u64, 0u64, 0u64, 0u64);
+                e.reset(Some(t), b.out());
+                while done < episodes / threads {
+                    act.iter_mut()
+                        .for_each(|a| *a = rng.random_range(-1.0..1.0));
+                    let d = e.step(&act, b.out());
+                    let s = e.scene();
+                    let o = e.object_id();
+                    let speed = s.obj_linvel[o].iter().map(|v| v * v).sum::<f32>().sqrt();
+                    let fine = b.obs.iter().all(|v| v.is_finite())
+                        && s.qd
+                            .iter()
+                            .zip(&vmax)
+                            .all(|(v, m)| v.abs() <= m * (1.0 + 1e-5))
+                        && speed < 50.0;
+                    if !fine {
+                        bad += 1;
+                    }
+                    if d.any() {
+                        done += 1;
+                        terminated += u64::from(d.terminated);
+                        success += u64::from(d.truncated && !d.terminated);
+                        e.reset(None, b.out());
+                    }
+                }
+                (done, bad, terminated, success)
+            })
+        })
+        .collect();
+    let (mut done, mut bad, mut term, mut succ) = (0, 0, 0, 0);
+    for h in handles {
+        let (d, b, t, s) = h.join().unwrap();
+        (done, bad, term, succ) = (done + d, bad + b, term + t, succ + s);
+    }
+    eprintln!("{done} episodes: {bad} bad steps, {term} terminated, {succ} reached the time limit");
+    assert_eq!(bad, 0, "{bad} steps exploded in {done} episodes");
+}

@@ -1,0 +1,12 @@
+//! Physics helpers on rapier: loading a URDF robot as one reduced-coordinate multibody.
+//!
+//! - [`urdf`]: reads and validates a URDF (urdf-rs), maps it to a rapier multibody with
+//!   `rapier3d-urdf`, and applies what that crate ignores (effort and velocity limits, damping).
+//! - [`robot`]: the loaded robot's joints: set and read positions and velocities, actuation,
+//!   velocity clamping.
+
+pub mod robot;
+pub mod urdf;
+
+pub use robot::{ActuatedJoint, Robot};
+pub use urdf::{RobotOptions, load_robot};

@@ -1,0 +1,255 @@
+//! A robot loaded as one rapier multibody: its moving joints, links and colliders.
+//!
+//! Joint actuation. Multibodies have no joint-torque call. Two equivalent ways to apply a joint
+//! torque τ are offered:
+//! - [`Robot::apply_link_torques`]: τ·axis on the child link and −τ·axis on the parent link (an exact
+//!   generalised force on that DOF), reset by rapier after each world step;
+//! - [`Robot::set_actuation`]: a torque-bounded velocity constraint per DOF (a rapier joint motor
+//!   with target velocity sign(τ)·v_max, stiffness 0, very large damping and maximum force |τ|). Below
+//!   the velocity limit the constraint saturates and applies exactly τ; it never drives the joint
+//!   beyond v_max, and it is solved inside every solver substep. This is how zoo enforces the joint
+//!   velocity limits *within* a substep (MISSION §2: without them a 0.01 kg finger link under
+//!   0.7 N·m gains hundreds of rad/s per 1/120 s substep); [`Robot::clamp_velocities`] then clamps
+//!   what contacts may still push past the limit.
+
+use rapier3d::prelude::*;
+
+/// One moving (revolute) joint of a robot, with the limits zoo reads from the URDF.
+#[derive(Clone, Debug)]
+pub struct ActuatedJoint {
+    /// URDF joint name.
+    pub name: String,
+    /// Lower position limit, rad (−∞ for a continuous joint).
+    pub lower: f32,
+    /// Upper position limit, rad (+∞ for a continuous joint).
+    pub upper: f32,
+    /// Effort limit, N·m.
+    pub effort: f32,
+    /// Velocity limit, rad/s.
+    pub velocity: f32,
+    /// Viscous damping, N·m·s/rad (URDF `<dynamics damping>`, 0 when absent).
+    pub damping: f32,
+    /// Index of the child link in the multibody.
+    pub link_id: usize,
+    /// Index of the DOF in the multibody's generalised coordinates.
+    pub dof: usize,
+    /// Child link body.
+    pub child: RigidBodyHandle,
+    /// Parent link body.
+    pub parent: RigidBodyHandle,
+    /// Joint axis in the child link's frame.
+    pub axis_in_child: Vector,
+}
+
+/// The handles of a robot inserted into a [`PhysicsWorld`].
+#[derive(Clone, Debug)]
+pub struct Robot {
+    name: String,
+    multibody: MultibodyIndex,
+    joints: Vec<ActuatedJoint>,
+    links: Vec<(String, RigidBodyHandle)>,
+    colliders: Vec<(String, ColliderHandle)>,
+    disp: Vec<f32>,
+}
+
+/// The revolute coordinate of a multibody joint (rapier-urdf aligns the joint's local x with the
+/// URDF axis, so the DOF is the angular x coordinate).
+const ANG_X: usize = 3;
+/// Damping of the velocity constraint used by [`Robot::set_actuation`]: large enough that the
+/// constraint is hard (its softness 1/(dt·D) is about 1e-4).
+const MOTOR_DAMPING: f32 = 1.0e6;
+
+impl Robot {
+    pub(crate) fn new(
+        name: String,
+        multibody: MultibodyIndex,
+        joints: Vec<ActuatedJoint>,
+        links: Vec<(String, RigidBodyHandle)>,
+        colliders: Vec<(String, ColliderHandle)>,
+    ) -> Self {
+        Self {
+            name,
+            multibody,
+            disp: Vec::new(),
+            joints,
+            links,
+            colliders,
+        }
+    }
+
+    /// The URDF robot name.
+    #[must_use]
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The moving joints, in URDF order.
+    #[must_use]
+    pub fn joints(&self) -> &[ActuatedJoint] {
+        &self.joints
+    }
+
+    /// Number of moving joints.
+    #[must_use]
+    pub fn num_joints(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// Index of the joint called `name`.
+    #[must_use]
+    pub fn joint_index(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j.name == name)
+    }
+
+    /// The body of the link called `name`.
+    #[must_use]
+    pub fn link(&self, name: &str) -> Option<RigidBodyHandle> {
+        self.links.iter().find(|(n, _)| n == name).map(|(_, h)| *h)
+    }
+
+    /// Every link (name, body), in URDF order.
+    #[must_use]
+    pub fn links(&self) -> &[(String, RigidBodyHandle)] {
+        &self.links
+    }
+
+    /// Every collider with the name of its link.
+    #[must_use]
+    pub fn colliders(&self) -> &[(String, ColliderHandle)] {
+        &self.colliders
+    }
+
+    /// The robot's multibody.
+    #[must_use]
+    pub fn multibody_index(&self) -> MultibodyIndex {
+        self.multibody
+    }
+
+    fn multibody<'a>(&self, world: &'a PhysicsWorld) -> &'a Multibody {
+        &world.multibody_joints[self.multibody]
+    }
+
+    pub(crate) fn apply_damping(&self, world: &mut PhysicsWorld) {
+        let Some(mb) = world.multibody_joints.get_multibody_mut(self.multibody) else {
+            return;
+        };
+        let damping = mb.damping_mut();
+        for j in &self.joints {
+            damping[j.dof] = j.damping;
+        }
+    }
+
+    /// Sets the joint positions (clamped into their limits) and velocities, and moves the links there.
+    ///
+    /// # Panics
+    /// If a slice's length differs from [`Robot::num_joints`].
+    pub fn set_joint_state(&mut self, world: &mut PhysicsWorld, q: &[f32], qd: &[f32]) {
+        assert_eq!(q.len(), self.joints.len(), "one position per joint");
+        assert_eq!(qd.len(), self.joints.len(), "one velocity per joint");
+        let Some(mb) = world.multibody_joints.get_multibody_mut(self.multibody) else {
+            return;
+        };
+        self.disp.clear();
+        self.disp.resize(mb.ndofs(), 0.0);
+        for (j, &target) in self.joints.iter().zip(q) {
+            let current = mb.link(j.link_id).map_or(0.0, |l| l.joint.coords()[ANG_X]);
+            self.disp[j.dof] = target.clamp(j.lower, j.upper) - current;
+        }
+        mb.apply_displacements(&self.disp);
+        {
+            let mut v = mb.generalized_velocity_mut();
+            v.fill(0.0);
+            for (j, &w) in self.joints.iter().zip(qd) {
+                v[j.dof] = w;
+            }
+        }
+        mb.forward_kinematics(&world.bodies, false);
+        mb.update_rigid_bodies(&mut world.bodies, true);
+        for (_, h) in &self.links {
+            if let Some(rb) = world.bodies.get_mut(*h) {
+                rb.set_linvel(Vector::ZERO, false);
+                rb.set_angvel(Vector::ZERO, false);
+                rb.reset_forces(false);
+                rb.reset_torques(false);
+            }
+        }
+    }
+
+    /// Writes the joint positions, rad, into `out`.
+    pub fn joint_positions(&self, world: &PhysicsWorld, out: &mut [f32]) {
+        let mb = self.multibody(world);
+        for (j, o) in self.joints.iter().zip(out.iter_mut()) {
+            *o = mb.link(j.link_id).map_or(0.0, |l| l.joint.coords()[ANG_X]);
+        }
+    }
+
+    /// Writes the joint velocities, rad/s, into `out`.
+    pub fn joint_velocities(&self, world: &PhysicsWorld, out: &mut [f32]) {
+        let v = self.multibody(world).generalized_velocity();
+        for (j, o) in self.joints.iter().zip(out.iter_mut()) {
+            *o = v[j.dof];
+        }
+    }
+
+    /// Actuates every joint with torque `tau[i]` (N·m) as a torque-bounded velocity constraint
+    /// (see the module docs); the torques hold until the next call.
+    ///
+    /// `horizon` is the duration of the coming world step, s: the target velocity is also limited
+    /// so that the joint does not pass its position limit within it (rapier rebuilds joint
+    /// constraints once per world step, not per solver substep).
+    pub fn set_actuation(&self, world: &mut PhysicsWorld, tau: &[f32], horizon: f32) {
+        let Some(mb) = world.multibody_joints.get_multibody_mut(self.multibody) else {
+            return;
+        };
+        for (j, &t) in self.joints.iter().zip(tau) {
+            let Some(link) = mb.link_mut(j.link_id) else {
+                continue;
+            };
+            let q = link.joint.coords()[ANG_X];
+            let data = &mut link.joint.data;
+            let t = if t.is_finite() { t } else { 0.0 };
+            let mut target = t.signum() * j.velocity;
+            if horizon > 0.0 {
+                target = target.clamp(
+                    ((j.lower - q) / horizon).min(0.0),
+                    ((j.upper - q) / horizon).max(0.0),
+                );
+            }
+            data.set_motor_velocity(JointAxis::AngX, target, MOTOR_DAMPING);
+            data.set_motor_max_force(JointAxis::AngX, t.abs());
+        }
+    }
+
+    /// Applies joint torques `tau[i]` (N·m) as τ·axis on each child link and −τ·axis on its parent
+    /// (an exact generalised force; rapier clears user torques after each world step).
+    pub fn apply_link_torques(&self, world: &mut PhysicsWorld, tau: &[f32]) {
+        for (j, &t) in self.joints.iter().zip(tau) {
+            let Some(child) = world.bodies.get(j.child) else {
+                continue;
+            };
+            let axis = *child.rotation() * j.axis_in_child * t;
+            if let Some(c) = world.bodies.get_mut(j.child) {
+                c.add_torque(axis, true);
+            }
+            if let Some(p) = world.bodies.get_mut(j.parent) {
+                p.add_torque(-axis, true);
+            }
+        }
+    }
+
+    /// Clamps every joint velocity into ±its limit; returns the largest excess that was removed.
+    pub fn clamp_velocities(&self, world: &mut PhysicsWorld) -> f32 {
+        let Some(mb) = world.multibody_joints.get_multibody_mut(self.multibody) else {
+            return 0.0;
+        };
+        let mut v = mb.generalized_velocity_mut();
+        let mut excess = 0.0f32;
+        for j in &self.joints {
+            let w = v[j.dof];
+            let c = w.clamp(-j.velocity, j.velocity);
+            excess = excess.max((w - c).abs());
+            v[j.dof] = c;
+        }
+        excess
+    }
+}
