@@ -17,6 +17,8 @@ pub struct BenchResult {
     pub env_steps: u64,
     /// Wall-clock seconds.
     pub seconds: f64,
+    /// CPU seconds of the whole process over the run (all threads; Linux only, else `None`).
+    pub cpu_seconds: Option<f64>,
     /// Episodes finished.
     pub episodes: u64,
     /// Of which terminated (rather than truncated).
@@ -29,6 +31,28 @@ impl BenchResult {
     pub fn steps_per_sec(&self) -> f64 {
         self.env_steps as f64 / self.seconds.max(1e-12)
     }
+
+    /// Env steps per CPU second: the throughput per core, robust to other load on the machine.
+    #[must_use]
+    pub fn steps_per_cpu_sec(&self) -> Option<f64> {
+        self.cpu_seconds
+            .map(|c| self.env_steps as f64 / c.max(1e-12))
+    }
+}
+
+/// CPU time (user + system) of this process so far, s, from `/proc/self/stat` (Linux).
+#[must_use]
+pub fn process_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the command name (which is in parentheses and may hold spaces).
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
+fn cpu_since(start: Option<f64>) -> Option<f64> {
+    Some(process_cpu_seconds()? - start?)
 }
 
 fn random_actions(spaces: &[Space], rng: &mut Rng, out: &mut [f32]) {
@@ -74,7 +98,7 @@ pub fn run_single(env: &mut dyn MultiAgentEnv, steps: u64, seed: u64) -> BenchRe
         },
     );
     let (mut episodes, mut terminated) = (0, 0);
-    let t0 = Instant::now();
+    let (t0, c0) = (Instant::now(), process_cpu_seconds());
     for _ in 0..steps {
         random_actions(&spaces, &mut rng, &mut act);
         let d: Done = env.step(
@@ -104,6 +128,7 @@ pub fn run_single(env: &mut dyn MultiAgentEnv, steps: u64, seed: u64) -> BenchRe
         num_envs: 1,
         env_steps: steps,
         seconds: t0.elapsed().as_secs_f64(),
+        cpu_seconds: cpu_since(c0),
         episodes,
         terminated,
     }
@@ -121,7 +146,7 @@ pub fn run_vec(venv: &mut VecEnv, steps: u64, seed: u64) -> BenchResult {
         .collect();
     venv.reset(seed);
     let (mut episodes, mut terminated) = (0, 0);
-    let t0 = Instant::now();
+    let (t0, c0) = (Instant::now(), process_cpu_seconds());
     for _ in 0..steps {
         for (a, buf) in spec.agents.iter().zip(acts.iter_mut()) {
             let d = a.action.flat_dim();
@@ -144,6 +169,7 @@ pub fn run_vec(venv: &mut VecEnv, steps: u64, seed: u64) -> BenchResult {
         num_envs: n,
         env_steps: steps * n as u64,
         seconds: t0.elapsed().as_secs_f64(),
+        cpu_seconds: cpu_since(c0),
         episodes,
         terminated,
     }

@@ -98,6 +98,9 @@ pub struct PhysicsConfig {
     pub ccd: bool,
     /// Friction coefficient of every collider.
     pub friction: f64,
+    /// Merge the robots' fixed-joint links into their parents (same dynamics, fewer multibody
+    /// links; see [`crate::physics::merge`]).
+    pub merge_fixed_links: bool,
 }
 
 impl Default for PhysicsConfig {
@@ -109,6 +112,7 @@ impl Default for PhysicsConfig {
             prediction_distance: 0.002,
             ccd: true,
             friction: 1.0,
+            merge_fixed_links: true,
         }
     }
 }
@@ -188,7 +192,8 @@ struct Side {
     order: [usize; ROBOT_DOFS],
     tips: [Vec<ColliderHandle>; 4],
     arm: [Vec<ColliderHandle>; 7],
-    grip: RigidBodyHandle,
+    /// The grip site: the body carrying it and its pose there.
+    grip: (RigidBodyHandle, Pose),
     efforts: [f32; ROBOT_DOFS],
     lower: [f32; ROBOT_DOFS],
     upper: [f32; ROBOT_DOFS],
@@ -311,6 +316,7 @@ impl CatchSim {
                 base_pose: base,
                 groups: groups(member),
                 friction,
+                merge_fixed_links: p.merge_fixed_links,
             };
             let robot = urdf::insert_robot(&mut world, &parsed, path, &opts)?;
             sides.push(Self::side(robot, side, path)?);
@@ -405,7 +411,7 @@ impl CatchSim {
         }
         let colliders_of = |link: &str| -> Result<Vec<ColliderHandle>, ZooError> {
             let full = format!("{side}_{link}");
-            robot.link(&full).ok_or_else(|| missing("link", link))?;
+            robot.frame(&full).ok_or_else(|| missing("link", link))?;
             let c: Vec<ColliderHandle> = robot
                 .colliders()
                 .iter()
@@ -429,7 +435,7 @@ impl CatchSim {
             *a = colliders_of(name)?;
         }
         let grip = robot
-            .link(&format!("{side}_grip_site"))
+            .frame(&format!("{side}_grip_site"))
             .ok_or_else(|| missing("link", "grip_site"))?;
         Ok(Side {
             robot,
@@ -548,8 +554,11 @@ impl CatchSim {
     /// World position of the robot link called `name` (e.g. `left_link_3_tip`).
     #[must_use]
     pub fn link_position(&self, name: &str) -> Option<[f32; 3]> {
-        let h = self.sides.iter().find_map(|s| s.robot.link(name))?;
-        let t = self.world.bodies.get(h)?.translation();
+        let p = self
+            .sides
+            .iter()
+            .find_map(|s| s.robot.frame_pose(&self.world, name))?;
+        let t = p.translation;
         Some([t.x, t.y, t.z])
     }
 
@@ -622,9 +631,8 @@ impl CatchSim {
             for (k, &i) in side.order.iter().enumerate() {
                 out.qd[s * ROBOT_DOFS + k] = buf[i];
             }
-            let g = &self.world.bodies[side.grip];
-            let t = g.translation();
-            let r = g.rotation();
+            let g = *self.world.bodies[side.grip.0].position() * side.grip.1;
+            let (t, r) = (g.translation, g.rotation);
             out.grip_pos[s] = [t.x, t.y, t.z];
             out.grip_quat[s] = [r.x, r.y, r.z, r.w];
             out.tip_contacts[s] = side.tips.iter().filter(|c| self.touching(c)).count() as u32;

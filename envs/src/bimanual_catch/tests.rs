@@ -89,7 +89,10 @@ fn forward_kinematics_at_zero_matches_mission() {
     // Fingers at 0 where allowed (the thumb's joint_12 is clamped to 0.263 by its limit).
     robot.set_joint_state(&mut world, &q, &vec![0.0; n]);
     robot.joint_positions(&world, &mut q);
-    let t = world.bodies[robot.link("left_wrist_3_link").unwrap()].translation();
+    let t = robot
+        .frame_pose(&world, "left_wrist_3_link")
+        .unwrap()
+        .translation;
     assert!(
         near([t.x, t.y, t.z], [0.45690, 0.19425, 0.06655], 1e-4),
         "tool0 at q=0: {t:?}"
@@ -827,4 +830,41 @@ fn many_random_episodes_do_not_explode() {
     }
     eprintln!("{done} episodes: {bad} bad steps, {term} terminated, {succ} reached the time limit");
     assert_eq!(bad, 0, "{bad} steps exploded in {done} episodes");
+}
+
+/// Throughput of one env under the physics settings in `ZOO_PHYSICS` (TOML inline table), printed.
+/// `ZOO_PHYSICS='{substeps = 2}' cargo test --release -p zoo-envs -- --ignored --nocapture throughput_probe`
+#[test]
+#[ignore = "measurement, prints env steps per second"]
+fn throughput_probe() {
+    let physics: super::sim::PhysicsConfig = match std::env::var("ZOO_PHYSICS") {
+        Ok(s) => toml::from_str(&format!(
+            "{}",
+            s.trim()
+                .trim_start_matches('{')
+                .trim_end_matches('}')
+                .replace(',', "\n")
+        ))
+        .unwrap(),
+        Err(_) => super::sim::PhysicsConfig::default(),
+    };
+    let steps: u64 = std::env::var("ZOO_STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3000);
+    let mut e = env_with(
+        CatchConfig {
+            physics: physics.clone(),
+            ..CatchConfig::default()
+        },
+        true,
+    );
+    let r = crate::bench::run_single(&mut e, steps, 1);
+    eprintln!(
+        "{physics:?}: {:.0} env steps/s wall, {:.0} per CPU second ({} episodes, {} terminated)",
+        r.steps_per_sec(),
+        r.steps_per_cpu_sec().unwrap_or(0.0),
+        r.episodes,
+        r.terminated
+    );
 }

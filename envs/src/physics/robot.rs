@@ -49,6 +49,7 @@ pub struct Robot {
     joints: Vec<ActuatedJoint>,
     links: Vec<(String, RigidBodyHandle)>,
     colliders: Vec<(String, ColliderHandle)>,
+    frames: Vec<(String, RigidBodyHandle, Pose)>,
     disp: Vec<f32>,
 }
 
@@ -66,6 +67,7 @@ impl Robot {
         joints: Vec<ActuatedJoint>,
         links: Vec<(String, RigidBodyHandle)>,
         colliders: Vec<(String, ColliderHandle)>,
+        frames: Vec<(String, RigidBodyHandle, Pose)>,
     ) -> Self {
         Self {
             name,
@@ -74,7 +76,25 @@ impl Robot {
             joints,
             links,
             colliders,
+            frames,
         }
+    }
+
+    /// The frame of URDF link `name`, as (body carrying it, pose in that body): the link's own body
+    /// with the identity, or for a link merged into its parent the parent's body and the offset.
+    #[must_use]
+    pub fn frame(&self, name: &str) -> Option<(RigidBodyHandle, Pose)> {
+        self.frames
+            .iter()
+            .find(|(n, _, _)| n == name)
+            .map(|(_, h, p)| (*h, *p))
+    }
+
+    /// World pose of URDF link `name` (see [`Robot::frame`]).
+    #[must_use]
+    pub fn frame_pose(&self, world: &PhysicsWorld, name: &str) -> Option<Pose> {
+        let (h, p) = self.frame(name)?;
+        Some(*world.bodies.get(h)?.position() * p)
     }
 
     /// The URDF robot name.
@@ -101,7 +121,7 @@ impl Robot {
         self.joints.iter().position(|j| j.name == name)
     }
 
-    /// The body of the link called `name`.
+    /// The body of the link called `name` (a link that has a body of its own, not a merged one).
     #[must_use]
     pub fn link(&self, name: &str) -> Option<RigidBodyHandle> {
         self.links.iter().find(|(n, _)| n == name).map(|(_, h)| *h)
@@ -113,7 +133,7 @@ impl Robot {
         &self.links
     }
 
-    /// Every collider with the name of its link.
+    /// Every collider with the name of the URDF link it belongs to (merged links keep their names).
     #[must_use]
     pub fn colliders(&self) -> &[(String, ColliderHandle)] {
         &self.colliders

@@ -13,6 +13,7 @@
 //! Robot links get gravity scale 0 (the robots are gravity-free, MISSION §2), the root link is
 //! fixed, self-contacts are off, and every collider gets the caller's collision groups.
 
+use super::merge::{Merged, merge_fixed_links};
 use super::robot::{ActuatedJoint, Robot};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
@@ -30,6 +31,8 @@ pub struct RobotOptions {
     pub groups: InteractionGroups,
     /// Friction coefficient of every collider (default: 1.0).
     pub friction: f32,
+    /// Merge links on fixed joints into their parents (default: true; see [`super::merge`]).
+    pub merge_fixed_links: bool,
 }
 
 impl Default for RobotOptions {
@@ -38,6 +41,7 @@ impl Default for RobotOptions {
             base_pose: Pose::IDENTITY,
             groups: InteractionGroups::all(),
             friction: 1.0,
+            merge_fixed_links: true,
         }
     }
 }
@@ -216,6 +220,20 @@ pub fn insert_robot(
         ..UrdfLoaderOptions::default()
     };
     let mesh_dir = path.parent().unwrap_or_else(|| Path::new("."));
+    let merged = if opts.merge_fixed_links {
+        merge_fixed_links(urdf)
+    } else {
+        Merged {
+            robot: urdf.clone(),
+            frames: Vec::new(),
+            collision_owners: urdf
+                .links
+                .iter()
+                .map(|l| vec![l.name.clone(); l.collision.len()])
+                .collect(),
+        }
+    };
+    let urdf = &merged.robot;
     let loaded = UrdfRobot::from_robot(urdf, options, mesh_dir);
     // Which URDF joint each loaded joint came from, and which URDF link each loaded link is.
     let link_urdf: Vec<usize> = loaded.links.iter().map(|l| l.urdf_link_index).collect();
@@ -235,9 +253,15 @@ pub fn insert_robot(
     let mut colliders = Vec::new();
     for ((lh, &ui), &nc) in handles.links.iter().zip(&link_urdf).zip(&collider_counts) {
         let name = urdf.links[ui].name.clone();
-        debug_assert_eq!(lh.colliders.len(), nc);
-        for c in &lh.colliders {
-            colliders.push((name.clone(), c.handle));
+        let owners = &merged.collision_owners[ui];
+        if lh.colliders.len() != nc || nc != owners.len() {
+            return Err(err(
+                path,
+                format!("link `{name}`: collision shapes did not map one to one"),
+            ));
+        }
+        for (c, owner) in lh.colliders.iter().zip(owners) {
+            colliders.push((owner.clone(), c.handle));
         }
         links.push((name, lh.body));
     }
@@ -299,7 +323,40 @@ pub fn insert_robot(
     let Some(multibody) = multibody else {
         return Err(err(path, "the robot has no moving joint"));
     };
-    let robot = Robot::new(urdf.name.clone(), multibody, joints, links, colliders);
+    let mut frames: Vec<(String, RigidBodyHandle, Pose)> = links
+        .iter()
+        .map(|(n, h)| (n.clone(), *h, Pose::IDENTITY))
+        .collect();
+    for f in &merged.frames {
+        let Some((_, h)) = links.iter().find(|(n, _)| *n == f.link) else {
+            continue;
+        };
+        frames.push((f.name.clone(), *h, urdf_pose(&f.pose)));
+    }
+    let robot = Robot::new(
+        urdf.name.clone(),
+        multibody,
+        joints,
+        links,
+        colliders,
+        frames,
+    );
     robot.apply_damping(world);
     Ok(robot)
+}
+
+/// A URDF `<origin>` as a rapier pose (rpy fixed-axis: R = Rz(yaw) Ry(pitch) Rx(roll)).
+fn urdf_pose(p: &urdf_rs::Pose) -> Pose {
+    let (r, pi, y) = (p.rpy[0] / 2.0, p.rpy[1] / 2.0, p.rpy[2] / 2.0);
+    let (sr, cr, sp, cp, sy, cy) = (r.sin(), r.cos(), pi.sin(), pi.cos(), y.sin(), y.cos());
+    let q = Rotation::from_xyzw(
+        (sr * cp * cy - cr * sp * sy) as f32,
+        (cr * sp * cy + sr * cp * sy) as f32,
+        (cr * cp * sy - sr * sp * cy) as f32,
+        (cr * cp * cy + sr * sp * sy) as f32,
+    );
+    Pose::from_parts(
+        Vector::new(p.xyz[0] as f32, p.xyz[1] as f32, p.xyz[2] as f32),
+        q.normalize(),
+    )
 }
