@@ -852,14 +852,24 @@ fn throughput_probe() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(3000);
-    let mut e = env_with(
-        CatchConfig {
-            physics: physics.clone(),
-            ..CatchConfig::default()
-        },
-        true,
-    );
-    let r = crate::bench::run_single(&mut e, steps, 1);
+    let cfg = CatchConfig {
+        physics: physics.clone(),
+        ..CatchConfig::default()
+    };
+    let n: usize = std::env::var("ZOO_ENVS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    let r = if n > 1 {
+        let envs: Vec<Box<dyn MultiAgentEnv>> = (0..n)
+            .map(|_| Box::new(env_with(cfg.clone(), true)) as Box<dyn MultiAgentEnv>)
+            .collect();
+        let mut v = zoo_core::VecEnv::new(envs, true);
+        crate::bench::run_vec(&mut v, steps / n as u64, 1)
+    } else {
+        let mut e = env_with(cfg, true);
+        crate::bench::run_single(&mut e, steps, 1)
+    };
     eprintln!(
         "{physics:?}: {:.0} env steps/s wall, {:.0} per CPU second ({} episodes, {} terminated)",
         r.steps_per_sec(),

@@ -237,6 +237,14 @@ impl Robot {
             }
             data.set_motor_velocity(JointAxis::AngX, target, MOTOR_DAMPING);
             data.set_motor_max_force(JointAxis::AngX, t.abs());
+            // rapier builds one constraint per limited or motorised DOF every world step (each a
+            // solve with the multibody's mass matrix), and a limit constraint only acts when the
+            // joint is already past its limit at the start of the step (its impulse bounds are 0
+            // otherwise). Keeping the limit bit only for joints past their limits, and the motor
+            // bit only for non-zero torques, is the same dynamics with fewer constraints.
+            data.limit_axes
+                .set(JointAxesMask::ANG_X, q < j.lower || q > j.upper);
+            data.motor_axes.set(JointAxesMask::ANG_X, t != 0.0);
         }
     }
 
