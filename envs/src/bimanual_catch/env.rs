@@ -480,7 +480,7 @@ impl MultiAgentEnv for BimanualCatch {
             .all(|v| v.is_finite());
         let dropped = !(height >= self.failure_height(o));
         let too_high = self.multi_agent && f64::from(height) > self.cfg.max_height;
-        let terminated = dropped || too_high || !finite;
+        let terminated = dropped || too_high || !finite || self.sim.is_unstable();
         let truncated = self.ep.steps >= self.spec.max_episode_steps;
         out.info[k] = if truncated && !terminated { 1.0 } else { 0.0 };
         out.info[k + 1] = o as f32;

@@ -107,7 +107,7 @@ impl Default for PhysicsConfig {
     fn default() -> Self {
         Self {
             substeps: 2,
-            collision_per_substep: false,
+            collision_per_substep: true,
             pgs_iterations: 1,
             prediction_distance: 0.002,
             ccd: true,
@@ -231,6 +231,7 @@ pub struct CatchSim {
     active: Option<usize>,
     physics: PhysicsConfig,
     tau: Vec<f32>,
+    unstable: bool,
 }
 
 fn clone_world(w: &PhysicsWorld) -> PhysicsWorld {
@@ -384,6 +385,7 @@ impl CatchSim {
             active: None,
             physics: p.clone(),
             tau: vec![0.0; ROBOT_DOFS],
+            unstable: false,
         };
         sim.template = clone_world(&sim.world);
         Ok(sim)
@@ -484,6 +486,7 @@ impl CatchSim {
     pub fn reset(&mut self, q: &[f32; CATCHER_DOFS]) {
         self.world = clone_world(&self.template);
         self.active = None;
+        self.unstable = false;
         let zero = [0.0f32; ROBOT_DOFS];
         for (s, side) in self.sides.iter_mut().enumerate() {
             let n = side.robot.num_joints();
@@ -570,6 +573,9 @@ impl CatchSim {
 
     /// Advances 1/60 s with joint torques `tau` (N·m, catcher order), held over the step.
     pub fn step(&mut self, tau: &[f32; CATCHER_DOFS]) {
+        if self.unstable {
+            return;
+        }
         let world_steps = if self.physics.collision_per_substep {
             self.physics.substeps
         } else {
@@ -586,26 +592,65 @@ impl CatchSim {
                 side.robot
                     .set_actuation(&mut self.world, &self.tau, horizon);
             }
-            self.world.step();
+            // A blown-up state can make rapier panic on NaN inside its solver: that, like a
+            // non-finite state, ends the episode instead of the program.
+            let world = &mut self.world;
+            if std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| world.step())).is_err() {
+                self.unstable = true;
+                return;
+            }
             for side in &self.sides {
                 side.robot.clamp_velocities(&mut self.world);
+                side.robot.project_into_limits(&mut self.world);
+            }
+            if !self.state_is_finite() {
+                self.unstable = true;
+                return;
             }
         }
+    }
+
+    fn state_is_finite(&self) -> bool {
+        let object_ok = self.active.is_none_or(|slot| {
+            let rb = &self.world.bodies[self.objects[slot].body];
+            rb.translation().is_finite()
+                && rb.linvel().is_finite()
+                && rb.angvel().is_finite()
+                && rb.is_enabled()
+        });
+        object_ok && self.sides.iter().all(|s| s.robot.is_finite(&self.world))
+    }
+
+    /// Whether the simulation blew up (a non-finite state) since the last reset; it is then no
+    /// longer stepped, and the env ends the episode.
+    #[must_use]
+    pub fn is_unstable(&self) -> bool {
+        self.unstable
     }
 
     /// Applies joint torques as link torques for one world step without the velocity constraint
     /// (tests compare the two actuation mechanisms with this).
     pub fn step_with_link_torques(&mut self, tau: &[f32; CATCHER_DOFS]) {
         let zero = vec![0.0; ROBOT_DOFS];
-        for (s, side) in self.sides.iter().enumerate() {
-            let mut t = vec![0.0; side.robot.num_joints()];
-            for (k, &i) in side.order.iter().enumerate() {
-                t[i] = tau[s * ROBOT_DOFS + k];
+        let world_steps = if self.physics.collision_per_substep {
+            self.physics.substeps
+        } else {
+            1
+        };
+        for _ in 0..world_steps {
+            for (s, side) in self.sides.iter().enumerate() {
+                let mut t = vec![0.0; side.robot.num_joints()];
+                for (k, &i) in side.order.iter().enumerate() {
+                    t[i] = tau[s * ROBOT_DOFS + k];
+                }
+                side.robot.set_actuation(&mut self.world, &zero, 0.0);
+                side.robot.apply_link_torques(&mut self.world, &t);
             }
-            side.robot.set_actuation(&mut self.world, &zero, 0.0);
-            side.robot.apply_link_torques(&mut self.world, &t);
+            self.world.step();
         }
-        self.world.step();
+        for side in &self.sides {
+            side.robot.clear_link_torques(&mut self.world);
+        }
     }
 
     fn touching(&self, colliders: &[ColliderHandle]) -> bool {
@@ -666,6 +711,7 @@ impl CatchSim {
             bincode::deserialize(bytes).map_err(|e| format!("bad physics state: {e}"))?;
         self.world = world;
         self.active = active;
+        self.unstable = false;
         Ok(())
     }
 

@@ -159,9 +159,9 @@ fn positive_torque_moves_joint_positively_and_limits_hold() {
             e.sim_mut().step(&t);
             e.refresh();
             let s = e.scene();
-            // Limits are one-sided constraints: coupled links can push a joint a few mrad past.
+            // Limits are hard: a joint that ends a substep past one is projected back onto it.
             assert!(
-                s.q[i] <= hi[i] + 5e-3 && s.q[i] >= lo[i] - 5e-3,
+                s.q[i] <= hi[i] + 1e-5 && s.q[i] >= lo[i] - 1e-5,
                 "joint {i} past its limits: {}",
                 s.q[i]
             );
@@ -789,7 +789,14 @@ fn many_random_episodes_do_not_explode() {
     let handles: Vec<_> = (0..threads)
         .map(|t| {
             std::thread::spawn(move || {
-                let mut e = env(true);
+                let mut cfg = CatchConfig::default();
+                if let Ok(p) = std::env::var("ZOO_PHYSICS") {
+                    cfg.physics = toml::from_str(&p.trim().trim_start_matches('{').trim_end_matches('}').replace(',', "\n")).unwrap();
+                }
+                if let Ok(o) = std::env::var("ZOO_OBJECTS") {
+                    cfg.objects = o.split(',').map(str::to_string).collect();
+                }
+                let mut e = env_with(cfg, true);
                 let vmax = e.sim().velocity_limits();
                 let mut b = Bufs::new(&e);
                 let mut rng = Rng::seed_from_u64(1000 + t);
@@ -803,14 +810,14 @@ fn many_random_episodes_do_not_explode() {
                     let s = e.scene();
                     let o = e.object_id();
                     let speed = s.obj_linvel[o].iter().map(|v| v * v).sum::<f32>().sqrt();
-                    let fine = b.obs.iter().all(|v| v.is_finite())
-                        && s.qd
-                            .iter()
-                            .zip(&vmax)
-                            .all(|(v, m)| v.abs() <= m * (1.0 + 1e-5))
-                        && speed < 50.0;
-                    if !fine {
+                    let finite = b.obs.iter().all(|v| v.is_finite());
+                    let within = s.qd.iter().zip(&vmax).all(|(v, m)| v.abs() <= m * (1.0 + 1e-5));
+                    if !(finite && within && speed < 50.0) {
                         bad += 1;
+                        eprintln!(
+                            "bad step: object {o} finite {finite} joint velocities within limits {within} speed {speed:.1} m/s, episode end {}",
+                            d.any()
+                        );
                     }
                     if d.any() {
                         done += 1;

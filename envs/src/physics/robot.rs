@@ -3,7 +3,7 @@
 //! Joint actuation. Multibodies have no joint-torque call. Two equivalent ways to apply a joint
 //! torque τ are offered:
 //! - [`Robot::apply_link_torques`]: τ·axis on the child link and −τ·axis on the parent link (an exact
-//!   generalised force on that DOF), reset by rapier after each world step;
+//!   generalised force on that DOF), held until replaced or cleared;
 //! - [`Robot::set_actuation`]: a torque-bounded velocity constraint per DOF (a rapier joint motor
 //!   with target velocity sign(τ)·v_max, stiffness 0, very large damping and maximum force |τ|). Below
 //!   the velocity limit the constraint saturates and applies exactly τ; it never drives the joint
@@ -227,6 +227,12 @@ impl Robot {
             };
             let q = link.joint.coords()[ANG_X];
             let data = &mut link.joint.data;
+            if !q.is_finite() {
+                // A blown-up simulation: no constraint at all (rapier would panic on NaN limits).
+                data.limit_axes.remove(JointAxesMask::ANG_X);
+                data.motor_axes.remove(JointAxesMask::ANG_X);
+                continue;
+            }
             let t = if t.is_finite() { t } else { 0.0 };
             let mut target = t.signum() * j.velocity;
             if horizon > 0.0 {
@@ -249,8 +255,15 @@ impl Robot {
     }
 
     /// Applies joint torques `tau[i]` (N·m) as τ·axis on each child link and −τ·axis on its parent
-    /// (an exact generalised force; rapier clears user torques after each world step).
+    /// (an exact generalised force), replacing any user torques set before; they act on every
+    /// world step until [`Robot::clear_link_torques`] or the next call.
     pub fn apply_link_torques(&self, world: &mut PhysicsWorld, tau: &[f32]) {
+        // rapier keeps user torques until they are reset: start from none.
+        for (_, h) in &self.links {
+            if let Some(rb) = world.bodies.get_mut(*h) {
+                rb.reset_torques(false);
+            }
+        }
         for (j, &t) in self.joints.iter().zip(tau) {
             let Some(child) = world.bodies.get(j.child) else {
                 continue;
@@ -261,6 +274,61 @@ impl Robot {
             }
             if let Some(p) = world.bodies.get_mut(j.parent) {
                 p.add_torque(-axis, true);
+            }
+        }
+    }
+
+    /// Puts every joint that ended a step past a position limit back on it (and removes its velocity
+    /// into the limit), then moves the links there; returns whether any joint was projected.
+    ///
+    /// rapier's multibody limit constraints act only once a joint is past its limit, and coupled
+    /// links can push a joint a few mrad further before they do; this makes the limits hard.
+    pub fn project_into_limits(&self, world: &mut PhysicsWorld) -> bool {
+        let Some(mb) = world.multibody_joints.get_multibody_mut(self.multibody) else {
+            return false;
+        };
+        let mut disp: Option<Vec<f32>> = None;
+        for j in &self.joints {
+            let q = mb.link(j.link_id).map_or(0.0, |l| l.joint.coords()[ANG_X]);
+            let (target, sign) = if q > j.upper {
+                (j.upper, 1.0)
+            } else if q < j.lower {
+                (j.lower, -1.0)
+            } else {
+                continue;
+            };
+            let n = mb.ndofs();
+            disp.get_or_insert_with(|| vec![0.0; n])[j.dof] = target - q;
+            let mut v = mb.generalized_velocity_mut();
+            if v[j.dof] * sign > 0.0 {
+                v[j.dof] = 0.0;
+            }
+        }
+        let Some(disp) = disp else { return false };
+        mb.apply_displacements(&disp);
+        mb.forward_kinematics(&world.bodies, false);
+        mb.update_rigid_bodies(&mut world.bodies, true);
+        true
+    }
+
+    /// Whether every joint position and velocity is finite.
+    #[must_use]
+    pub fn is_finite(&self, world: &PhysicsWorld) -> bool {
+        let mb = self.multibody(world);
+        let v = mb.generalized_velocity();
+        self.joints.iter().all(|j| {
+            v[j.dof].is_finite()
+                && mb
+                    .link(j.link_id)
+                    .is_some_and(|l| l.joint.coords()[ANG_X].is_finite())
+        })
+    }
+
+    /// Removes the user torques [`Robot::apply_link_torques`] left on the links.
+    pub fn clear_link_torques(&self, world: &mut PhysicsWorld) {
+        for (_, h) in &self.links {
+            if let Some(rb) = world.bodies.get_mut(*h) {
+                rb.reset_torques(false);
             }
         }
     }
