@@ -478,7 +478,8 @@ impl MultiAgentEnv for BimanualCatch {
             .chain(&self.scene.qd)
             .chain(&self.scene.obj_pos[o])
             .all(|v| v.is_finite());
-        let dropped = !(height >= self.failure_height(o));
+        // A NaN height counts as dropped.
+        let dropped = height.is_nan() || height < self.failure_height(o);
         let too_high = self.multi_agent && f64::from(height) > self.cfg.max_height;
         let terminated = dropped || too_high || !finite || self.sim.is_unstable();
         let truncated = self.ep.steps >= self.spec.max_episode_steps;

@@ -5,15 +5,16 @@
 //! of `f32`), which is all that observations, rewards and throws see. A second physics backend
 //! would replace this file only.
 //!
-//! Stepping. One env step is 1/60 s of physics in `substeps` solver substeps (default 2 x 1/120 s).
-//! By default that is one rapier world step of 1/60 s with `num_solver_iterations = substeps`:
-//! rapier's solver is a substepping (TGS-soft) solver, each "solver iteration" integrates the
-//! velocities and positions over dt/substeps, so the dynamics are the same as two 1/120 s steps;
-//! collision detection runs once per env step (with speculative contacts and CCD on the thrown
-//! object covering the motion). `collision_per_substep = true` runs one world step per substep
-//! instead. The joint velocity limits hold inside every substep (a torque-bounded velocity
-//! constraint per joint, see [`crate::physics::robot`]) and joint velocities are hard-clamped after
-//! every world step.
+//! Stepping. One env step is 1/60 s of physics in `substeps` substeps (default 2 x 1/120 s). By
+//! default (`collision_per_substep = true`) each substep is one rapier world step (collision
+//! detection, constraints with 1 PGS iteration, integration), after which joint velocities are
+//! hard-clamped to their limits and joints past a position limit are projected back onto it.
+//! `collision_per_substep = false` makes the env step a single world step of 1/60 s with
+//! `num_solver_iterations = substeps` (rapier's TGS-soft solver integrates each of those over
+//! dt/substeps): about 8% faster here, but with one collision pass per 1/60 s the 18 kg board
+//! blew up in random-action episodes, so it is not the default. Within a substep the joint
+//! velocity limits hold through the actuation itself (a torque-bounded velocity constraint per
+//! joint, see [`crate::physics::robot`]).
 //!
 //! Parked objects (the 14 not in play) are disabled rigid bodies at fixed staging poses: they are
 //! outside the simulation (no broad phase, no contacts, not integrated) and their observed poses

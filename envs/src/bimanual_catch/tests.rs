@@ -165,13 +165,8 @@ fn positive_torque_moves_joint_positively_and_limits_hold() {
                 "joint {i} past its limits: {}",
                 s.q[i]
             );
-            for k in 0..CATCHER_DOFS {
-                assert!(
-                    s.qd[k].abs() <= vmax[k] * (1.0 + 1e-5),
-                    "joint {k} at {} rad/s > {}",
-                    s.qd[k],
-                    vmax[k]
-                );
+            for (k, (v, m)) in s.qd.iter().zip(&vmax).enumerate() {
+                assert!(v.abs() <= m * (1.0 + 1e-5), "joint {k} at {v} rad/s > {m}");
             }
         }
         if i == 7 {
@@ -198,10 +193,9 @@ fn velocity_limits_hold_under_random_actions() {
         if e.step(&act, b.out()).any() {
             e.reset(None, b.out());
         }
-        for k in 0..CATCHER_DOFS {
-            let v = e.scene().qd[k].abs();
-            assert!(v <= vmax[k] * (1.0 + 1e-5), "joint {k}: {v} rad/s");
-            at_limit += usize::from(v > 0.99 * vmax[k]);
+        for (k, (v, m)) in e.scene().qd.iter().zip(&vmax).enumerate() {
+            assert!(v.abs() <= m * (1.0 + 1e-5), "joint {k}: {v} rad/s");
+            at_limit += usize::from(v.abs() > 0.99 * m);
         }
     }
     assert!(
@@ -789,10 +783,7 @@ fn many_random_episodes_do_not_explode() {
     let handles: Vec<_> = (0..threads)
         .map(|t| {
             std::thread::spawn(move || {
-                let mut cfg = CatchConfig::default();
-                if let Ok(p) = std::env::var("ZOO_PHYSICS") {
-                    cfg.physics = toml::from_str(&p.trim().trim_start_matches('{').trim_end_matches('}').replace(',', "\n")).unwrap();
-                }
+                let mut cfg = CatchConfig { physics: physics_from_env(), ..CatchConfig::default() };
                 if let Ok(o) = std::env::var("ZOO_OBJECTS") {
                     cfg.objects = o.split(',').map(str::to_string).collect();
                 }
@@ -844,17 +835,7 @@ fn many_random_episodes_do_not_explode() {
 #[test]
 #[ignore = "measurement, prints env steps per second"]
 fn throughput_probe() {
-    let physics: super::sim::PhysicsConfig = match std::env::var("ZOO_PHYSICS") {
-        Ok(s) => toml::from_str(&format!(
-            "{}",
-            s.trim()
-                .trim_start_matches('{')
-                .trim_end_matches('}')
-                .replace(',', "\n")
-        ))
-        .unwrap(),
-        Err(_) => super::sim::PhysicsConfig::default(),
-    };
+    let physics = physics_from_env();
     let steps: u64 = std::env::var("ZOO_STEPS")
         .ok()
         .and_then(|s| s.parse().ok())
@@ -884,4 +865,19 @@ fn throughput_probe() {
         r.episodes,
         r.terminated
     );
+}
+
+/// Physics settings from `ZOO_PHYSICS` (an inline TOML table such as `{substeps = 4}`), else the
+/// defaults.
+fn physics_from_env() -> super::sim::PhysicsConfig {
+    match std::env::var("ZOO_PHYSICS") {
+        Ok(s) => toml::from_str(
+            &s.trim()
+                .trim_start_matches('{')
+                .trim_end_matches('}')
+                .replace(',', "\n"),
+        )
+        .expect("ZOO_PHYSICS: a table of [env.physics] keys"),
+        Err(_) => super::sim::PhysicsConfig::default(),
+    }
 }

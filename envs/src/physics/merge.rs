@@ -199,7 +199,7 @@ mod tests {
         );
         assert!(
             (m.frames[0].pose.xyz[2] - 0.3).abs() < 1e-12
-                && (m.frames[0].pose.rpy[2] - 1.5707963267948966).abs() < 1e-12
+                && (m.frames[0].pose.rpy[2] - std::f64::consts::FRAC_PI_2).abs() < 1e-12
         );
     }
 }

@@ -267,15 +267,13 @@ pub fn insert_robot(
     }
     // The multibody's root starts as a free joint; forward kinematics turns it into the fixed root
     // (and shifts every DOF index), so run it before reading the DOF layout.
-    if let Some(first) = handles
+    let first = handles
         .joints
         .iter()
-        .find_map(|j| world.multibody_joints.rigid_body_link(j.link2).copied())
-    {
-        if let Some(mb) = world.multibody_joints.get_multibody_mut(first.multibody) {
-            mb.forward_kinematics(&world.bodies, true);
-            mb.update_rigid_bodies(&mut world.bodies, true);
-        }
+        .find_map(|j| world.multibody_joints.rigid_body_link(j.link2).copied());
+    if let Some(mb) = first.and_then(|f| world.multibody_joints.get_multibody_mut(f.multibody)) {
+        mb.forward_kinematics(&world.bodies, true);
+        mb.update_rigid_bodies(&mut world.bodies, true);
     }
     let mut joints = Vec::new();
     let mut multibody = None;
