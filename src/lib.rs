@@ -9,4 +9,5 @@ pub mod presets;
 use zoo_algos as _;
 use zoo_envs as _;
 use zoo_plugin_ippo as _;
+use zoo_plugin_object_spin_penalty as _;
 use zoo_plugin_point_goal as _;
