@@ -41,6 +41,36 @@ pub enum Command {
     },
     /// Train an algorithm on an env into a run directory.
     Train(TrainArgs),
+    /// Render one bimanual-catch episode (random actions, or a run's policy) as a GIF, or one frame as a PNG.
+    Replay {
+        /// `bimanual-catch` or `bimanual-catch-sa` (without --run).
+        #[arg(long, default_value = "bimanual-catch")]
+        env: String,
+        /// Run directory whose latest checkpoint acts (deterministic actions).
+        #[arg(long)]
+        run: Option<PathBuf>,
+        /// Output file (`.gif`, or `.png` with --frame).
+        #[arg(long)]
+        out: PathBuf,
+        /// Write only frame K (0 = the reset state) as a PNG.
+        #[arg(long)]
+        frame: Option<usize>,
+        /// Episode seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// Measure an env's throughput (env steps per second, and per CPU second).
+    Bench {
+        /// Env name.
+        #[arg(long)]
+        env: String,
+        /// Parallel envs (1 = one env stepped directly).
+        #[arg(long, default_value_t = 1)]
+        num_envs: usize,
+        /// Env steps per env.
+        #[arg(long, default_value_t = 3000)]
+        steps: u64,
+    },
     /// Evaluate a run's latest checkpoint with deterministic actions; writes `eval.json`.
     Eval {
         /// Run directory.
@@ -119,6 +149,51 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
         }
         Command::Info { env } => info(&registry, &env),
         Command::Train(args) => train_cmd(&registry, cli.backend, args),
+        Command::Replay {
+            env,
+            run,
+            out,
+            frame,
+            seed,
+        } => {
+            if frame.is_some() != crate::replay::is_png(&out) {
+                return Err(ZooError::Config(ConfigError::Invalid {
+                    key: "--out".into(),
+                    reason: "use a .png file with --frame K, and a .gif file for the whole episode"
+                        .into(),
+                }));
+            }
+            set_threads(0);
+            crate::replay::replay(
+                &registry,
+                &cli.backend.device(),
+                &crate::replay::ReplayArgs {
+                    env,
+                    run,
+                    out,
+                    frame,
+                    seed,
+                },
+            )
+        }
+        Command::Bench {
+            env,
+            num_envs,
+            steps,
+        } => {
+            set_threads(0);
+            let r = zoo_envs::bench::bench_env(&registry, &env, None, num_envs, steps, 1)?;
+            let per_cpu = r
+                .steps_per_cpu_sec()
+                .map_or_else(|| "n/a".to_string(), |v| format!("{v:.0}"));
+            println!(
+                "{env}: {} envs x {steps} steps: {:.0} env steps/s wall, {per_cpu} env steps per CPU second, {} episodes",
+                num_envs,
+                r.steps_per_sec(),
+                r.episodes
+            );
+            Ok(())
+        }
         Command::Eval {
             run,
             episodes,
@@ -190,7 +265,8 @@ fn info(registry: &Registry, env: &str) -> Result<(), ZooError> {
     Ok(())
 }
 
-fn read_run_config(dir: &Path) -> Result<Config, ZooError> {
+/// Reads a run directory's resolved `config.toml`.
+pub fn read_run_config(dir: &Path) -> Result<Config, ZooError> {
     let path = dir.join("config.toml");
     let text = std::fs::read_to_string(&path).map_err(|e| ZooError::Checkpoint {
         path: path.clone(),

@@ -4,6 +4,7 @@
 pub mod backend;
 pub mod cli;
 pub mod presets;
+pub mod replay;
 
 // Link the plugin crates: inventory drops registrations of crates that are never named.
 use zoo_algos as _;
