@@ -4,9 +4,9 @@
 setup:
 	@scripts/setup.sh
 
-# The main job: a short training run on the default env.
+# The main job: a short run of the paper's method (HAPPO, catcher + thrower) on the catch env.
 run: setup
-	cargo run --release -- train --algo ppo --env cartpole --steps 20000
+	cargo run --release -- train --algo happo --env bimanual-catch --steps 4096
 
 # The test suite (release: tests simulate and train).
 test: setup
