@@ -1,10 +1,9 @@
 //! A reward-term plugin for the bimanual catch, written only against zoo's public API.
 //!
-//! `object_spin_penalty` = |ω| of the active object (rad/s). Registered for `bimanual-catch` (the
-//! catcher's `[env.rewards]`; the single-agent `bimanual-catch-sa` picks it up too) with weight 0 by
-//! default; enable it with a negative weight to penalise spin, e.g.
-//! `--set env.rewards.object_spin_penalty=-0.1`. (The weight carries the sign, as for
-//! `arm_contact`.)
+//! `object_spin_penalty` = −|ω| of the active object (rad/s): a penalty, so a positive weight
+//! penalises spin. Registered for `bimanual-catch` (the catcher's `[env.rewards]`; the
+//! single-agent `bimanual-catch-sa` picks it up too) with weight 0 by default; enable it with e.g.
+//! `--set env.rewards.object_spin_penalty=0.1`.
 
 use zoo_core::RewardTermPlugin;
 use zoo_core::reward::{FnTerm, RewardTerm};
@@ -13,14 +12,14 @@ use zoo_envs::bimanual_catch::CatchCtx;
 /// The term's name (its weight key in `[env.rewards]`).
 pub const NAME: &str = "object_spin_penalty";
 
-/// The active object's angular speed |ω|, rad/s.
+/// Minus the active object's angular speed, −|ω|, rad/s.
 #[must_use]
-pub fn object_spin(c: &CatchCtx) -> f32 {
-    c.object_angvel.iter().map(|w| w * w).sum::<f32>().sqrt()
+pub fn object_spin_penalty(c: &CatchCtx) -> f32 {
+    -c.object_angvel.iter().map(|w| w * w).sum::<f32>().sqrt()
 }
 
 fn build() -> Box<dyn std::any::Any + Send> {
-    let term: Box<dyn RewardTerm<CatchCtx>> = Box::new(FnTerm::new(NAME, object_spin));
+    let term: Box<dyn RewardTerm<CatchCtx>> = Box::new(FnTerm::new(NAME, object_spin_penalty));
     Box::new(term)
 }
 
@@ -28,7 +27,7 @@ inventory::submit! {
     RewardTermPlugin {
         env: zoo_envs::bimanual_catch::NAME,
         name: NAME,
-        about: "angular speed |w| of the caught object (rad/s); give it a negative weight to penalise spin",
+        about: "minus the angular speed |w| of the caught object (rad/s): a positive weight penalises spin",
         build,
     }
 }
@@ -57,7 +56,7 @@ mod tests {
             "weight 0 by default"
         );
         let overlay: zoo_core::toml::Table =
-            "rewards = { object_spin_penalty = -0.1 }".parse().unwrap();
+            "rewards = { object_spin_penalty = 0.1 }".parse().unwrap();
         merge_checked(&mut table, overlay, "env").unwrap();
         let mut env = (plugin.build)(&table, &registry).unwrap();
         let spec = env.spec().clone();
