@@ -485,7 +485,19 @@ impl CatchSim {
     /// Starts over from the scene as built: every object parked, the robots at `q` (catcher order,
     /// clamped into the limits) with zero velocity.
     pub fn reset(&mut self, q: &[f32; CATCHER_DOFS]) {
-        self.world = clone_world(&self.template);
+        // The pipelines are workspaces (buffers the solver reuses), not state: keep them, so a
+        // reset does not reallocate and regrow them.
+        let mut fresh = clone_world(&self.template);
+        std::mem::swap(
+            &mut fresh.physics_pipeline,
+            &mut self.world.physics_pipeline,
+        );
+        std::mem::swap(
+            &mut fresh.collision_pipeline,
+            &mut self.world.collision_pipeline,
+        );
+        std::mem::swap(&mut fresh.ccd_solver, &mut self.world.ccd_solver);
+        self.world = fresh;
         self.active = None;
         self.unstable = false;
         let zero = [0.0f32; ROBOT_DOFS];

@@ -881,3 +881,12 @@ fn physics_from_env() -> super::sim::PhysicsConfig {
         Err(_) => super::sim::PhysicsConfig::default(),
     }
 }
+
+#[test]
+#[ignore = "measurement, prints the size of a saved state"]
+fn saved_state_size() {
+    let mut e = env(true);
+    let _ = rollout(&mut e, 3, 20);
+    let s = e.save_state().unwrap();
+    eprintln!("saved state: {} bytes", s.len());
+}
