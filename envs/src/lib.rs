@@ -3,7 +3,7 @@
 //! - [`classic`]: `cartpole` (CartPole-v1) and `pendulum` (Pendulum-v1), faithful to Gymnasium.
 //! - [`bimanual_catch`]: `bimanual-catch` (catcher + thrower) and `bimanual-catch-sa` (catcher alone).
 //!
-//! Support: [`physics`] (URDF -> rapier multibody), [`render`] (scene primitives), [`bench`]
+//! Support: [`physics`] (URDF -> rapier multibody), [`render`] (scene primitives), [`bench`](mod@bench)
 //! (throughput helpers).
 
 pub mod bench;

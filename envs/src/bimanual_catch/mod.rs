@@ -5,9 +5,28 @@
 //!   both agents rewarded `alpha·r_catch + (1 − alpha)·r_throw`;
 //! - `bimanual-catch-sa`: the catcher alone, uniform throws, reward r_catch.
 //!
+//! Choices where MISSION leaves room (all documented where they are made):
+//! - Actuation: arm torque = action x effort; finger torque = action clamped to ±0.7 N·m (the
+//!   URDF effort). Each joint is a torque-bounded velocity constraint (rapier joint motor, target
+//!   sign(τ)·v_max, max force |τ|), which applies τ below the velocity limit and holds the limit
+//!   inside every substep; velocities are hard-clamped and position limits projected after each
+//!   1/120 s world step ([`crate::physics::robot`], [`sim`]).
+//! - Contacts: a link touches when a contact point is within 1 mm ([`sim::TOUCH_DISTANCE`]),
+//!   from the narrow phase of the last substep; friction 1.0 everywhere, no restitution.
+//! - The throw's velocity is set as the leapfrog half-step velocity (v − g·h/2), so free flight
+//!   lies on the exact ballistic path; reported object velocities are those half-step values.
+//! - The first episode after construction or `reset(Some(seed))` of `bimanual-catch` throws
+//!   uniformly (MISSION §7's "first multi-agent reset"); the thrower's action counts on the first
+//!   step of an episode (the throwing step) only.
+//! - Masses of the object parts follow their volumes; parked objects sit at
+//!   [`sim::staging_position`] with identity orientation and zero velocity.
+//! - The global state is the thrower's observation (catcher's + flag); the height termination
+//!   (> 3 m above the table) applies to the two-agent env only.
+//! - Robots' fixed-joint links are merged into their parents for speed (same dynamics).
+//!
 //! Modules: [`config`] (the `[env]` section), [`objects`] (`objects.toml`), [`throw`], [`obs`],
 //! [`reward`] (terms over the public [`CatchCtx`]), [`sim`] (all the physics: nothing else here
-//! names rapier) and [`env`] (episodes).
+//! names rapier) and [`env`](mod@env) (episodes).
 
 pub mod config;
 pub mod env;
@@ -70,6 +89,16 @@ fn build_sa(table: &Table, registry: &Registry) -> Result<Box<dyn MultiAgentEnv>
         }
     }
     let mut cfg: CatchConfig = from_table(table, "env")?;
+    if cfg.throw != "uniform" {
+        return Err(zoo_core::ConfigError::Invalid {
+            key: "env.throw".into(),
+            reason: format!(
+                "`{NAME_SA}` has no thrower: its throws are \"uniform\", got \"{}\"",
+                cfg.throw
+            ),
+        }
+        .into());
+    }
     cfg.thrower_rewards.clear();
     Ok(Box::new(BimanualCatch::new(&cfg, false, registry)?))
 }
