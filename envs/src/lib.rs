@@ -4,7 +4,7 @@
 //! - [`mpe`]: `mpe-spread` (PettingZoo / MPE2 `simple_spread_v3`), cooperative navigation for N agents.
 //! - [`bimanual_catch`]: `bimanual-catch` (catcher + thrower) and `bimanual-catch-sa` (catcher alone).
 //!
-//! Support: [`physics`] (URDF -> rapier multibody), [`render`] (scene primitives), [`bench`]
+//! Support: [`physics`] (URDF -> rapier multibody), [`render`] (scene primitives), [`bench`](mod@bench)
 //! (throughput helpers).
 
 pub mod bench;
