@@ -10,14 +10,20 @@
 //! - `policy_forward/b4096`: acting on 4096 observations (253) with the reference actor (forward +
 //!   Gaussian sampling), what one rollout step of 4096 envs costs.
 //!
+//! - `ma_iteration/{happo,mappo}`: one iteration of HAPPO and of MAPPO on the same batch (16 envs x
+//!   256 steps of a trivial two-agent env with the catch task's spaces, 253 -> 44 and 254 -> 6, state
+//!   254; [256, 256] ELU nets, 5 epochs, minibatch 4096): the update throughput of the two.
+//!
 //! Threads: `ZOO_BENCH_THREADS` (default 2). Backend: `ZOO_BENCH_BACKEND` = `ndarray` (default) or `flex`.
 
 use criterion::{Criterion, Throughput, criterion_main};
 use rand::{Rng as _, SeedableRng};
 use std::hint::black_box;
 use zoo::backend::{Backend, set_threads};
+use zoo_algos::ma::{MaConfig, MultiAgentPpo, Variant};
 use zoo_algos::ppo::{Minibatch, Ppo, PpoConfig};
 use zoo_core::algo::AlgoContext;
+use zoo_core::algo::Algorithm;
 use zoo_core::burn::tensor::{Device, Tensor, TensorData};
 use zoo_core::config::table_of;
 use zoo_core::nn::fused::{FusedMlp, Workspace};
@@ -64,6 +70,60 @@ fn reference_ppo(device: &Device) -> Ppo {
         total_steps: 1 << 40,
     })
     .expect("reference PPO")
+}
+
+/// A trivial env with the catch task's spaces, so a multi-agent iteration is all update.
+struct Shapes {
+    spec: EnvSpec,
+    t: usize,
+}
+
+impl zoo_core::MultiAgentEnv for Shapes {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+    fn reset(&mut self, _seed: Option<u64>, out: zoo_core::EnvOut<'_>) {
+        out.obs.fill(0.1);
+        out.state.fill(0.1);
+    }
+    fn step(&mut self, a: &[f32], out: zoo_core::EnvOut<'_>) -> zoo_core::env::Done {
+        self.t += 1;
+        let r = -a.iter().map(|x| x * x).sum::<f32>() / a.len() as f32;
+        out.obs
+            .iter_mut()
+            .enumerate()
+            .for_each(|(i, o)| *o = ((self.t + i) % 7) as f32 * 0.1);
+        out.state
+            .iter_mut()
+            .enumerate()
+            .for_each(|(i, o)| *o = ((self.t + i) % 5) as f32 * 0.1);
+        out.rewards.fill(r);
+        zoo_core::env::Done {
+            terminated: false,
+            truncated: self.t.is_multiple_of(150),
+        }
+    }
+}
+
+fn shapes_spec() -> EnvSpec {
+    EnvSpec {
+        name: "shapes".into(),
+        agents: vec![
+            AgentSpec {
+                name: "catcher".into(),
+                observation: Space::unbounded(253),
+                action: Space::uniform_box(44, -1.0, 1.0),
+            },
+            AgentSpec {
+                name: "thrower".into(),
+                observation: Space::unbounded(254),
+                action: Space::uniform_box(6, -1.0, 1.0),
+            },
+        ],
+        state: Space::unbounded(254),
+        max_episode_steps: 150,
+        info: vec![],
+    }
 }
 
 fn benches(c: &mut Criterion) {
@@ -168,6 +228,46 @@ fn benches(c: &mut Criterion) {
         g.bench_function("b4096", |bench| {
             bench.iter(|| ppo.act_batch(black_box(&obs), n, &mut acts, &mut lp))
         });
+        g.finish();
+    }
+    // HAPPO vs MAPPO: one iteration each on the same batch.
+    {
+        let mut g = c.benchmark_group("ma_iteration");
+        g.sample_size(10).throughput(Throughput::Elements(16 * 256));
+        for (name, variant) in [("happo", Variant::Happo), ("mappo", Variant::Mappo)] {
+            let cfg = MaConfig {
+                hidden: vec![256, 256],
+                horizon: 256,
+                minibatch_size: 4096,
+                ..MaConfig::default()
+            };
+            let ctx = AlgoContext {
+                spec: shapes_spec(),
+                config: table_of(&cfg),
+                device: device.clone(),
+                seed: 0,
+                num_envs: 16,
+                total_steps: 1 << 40,
+            };
+            let mut algo = MultiAgentPpo::new(variant, ctx).expect("builds");
+            let envs: Vec<Box<dyn zoo_core::MultiAgentEnv>> = (0..16)
+                .map(|_| {
+                    Box::new(Shapes {
+                        spec: shapes_spec(),
+                        t: 0,
+                    }) as Box<dyn zoo_core::MultiAgentEnv>
+                })
+                .collect();
+            let mut venv = zoo_core::VecEnv::new(envs, false);
+            venv.reset(0);
+            let mut it = 0;
+            g.bench_function(name, |bench| {
+                bench.iter(|| {
+                    it += 1;
+                    black_box(algo.iterate(&mut venv, it).expect("finite"))
+                });
+            });
+        }
         g.finish();
     }
 }

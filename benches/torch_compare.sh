@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${1:-python3}
 TB=${2:-../shared/bench/torch}
-for round in 1 2; do
+for round in 1; do
   echo "== round $round: PyTorch"
   "$PY" "$TB/torch_mlp.py" 2 4096 0
   "$PY" "$TB/torch_mlp.py" 2 16384 1
