@@ -670,7 +670,6 @@ impl Algorithm for MultiAgentPpo {
         let mut last_val = self.values(envs.state(), n);
 
         // ---- Advantages: GAE on the team reward with the centralised critic. ----
-        let old_values_norm = val.clone();
         self.denorm(&mut val);
         self.denorm(&mut final_val);
         self.denorm(&mut last_val);
@@ -695,6 +694,15 @@ impl Algorithm for MultiAgentPpo {
             ret.iter_mut()
                 .for_each(|r| *r = self.value_rms.normalize_scalar(*r));
         }
+        // The rollout-time values for value clipping, on the same (updated) scale as the returns
+        // (as rl_games normalises both with the new statistics).
+        let old_values_norm: Vec<f32> = if cfg.normalize_value {
+            val.iter()
+                .map(|x| self.value_rms.normalize_scalar(*x))
+                .collect()
+        } else {
+            val.clone()
+        };
         if cfg.normalize_advantage {
             normalize_in_place(&mut adv);
         }

@@ -700,7 +700,6 @@ impl Algorithm for Ppo {
         self.values_norm(&x, n, &mut last_val);
 
         // ---- Advantages: GAE on denormalised values. ----
-        let old_values_norm = val_buf.clone();
         self.denorm_values(&mut val_buf);
         self.denorm_values(&mut final_val);
         self.denorm_values(&mut last_val);
@@ -725,6 +724,16 @@ impl Algorithm for Ppo {
             ret.iter_mut()
                 .for_each(|r| *r = self.value_rms.normalize_scalar(*r));
         }
+        // The rollout-time values for value clipping, on the same (updated) scale as the returns
+        // (as rl_games normalises both with the new statistics).
+        let old_values_norm: Vec<f32> = if cfg.normalize_value {
+            val_buf
+                .iter()
+                .map(|x| self.value_rms.normalize_scalar(*x))
+                .collect()
+        } else {
+            val_buf.clone()
+        };
         if cfg.normalize_advantage {
             normalize_in_place(&mut adv);
         }
