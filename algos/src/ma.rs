@@ -28,7 +28,7 @@ use zoo_core::algo::{AlgoContext, Algorithm, IterStats, Scalar};
 use zoo_core::buffer::{all_finite, gae, normalize_in_place};
 use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{ConfigError, from_table};
-use zoo_core::nn::fused::{FusedMlp, Workspace};
+use zoo_core::nn::fused::{FusedMlp, FusedNet};
 use zoo_core::nn::{
     Activation, ActorConfig, Adam, AdamState, CriticConfig, FlatParams, Init, MlpConfig,
     RunningMeanStd, params_of, sample_actions,
@@ -185,35 +185,25 @@ impl Factor {
     }
 }
 
-/// A network with its flat parameters, optimiser and buffers.
+/// A network with its learning rate and input normaliser.
 #[derive(Clone, Debug)]
 struct Net {
-    mlp: FusedMlp,
-    /// MLP tensors, then the log-std for a Gaussian actor.
-    params: FlatParams,
-    adam_state: AdamState,
+    /// Shape, flat parameters (MLP tensors, then the log-std for a Gaussian actor), Adam, buffers.
+    f: FusedNet,
     lr: f64,
-    ws: Workspace,
     input_rms: RunningMeanStd,
 }
 
 impl Net {
-    fn n_mlp(&self) -> usize {
-        self.mlp.num_tensors()
-    }
-
     fn forward(&mut self, x: &[f32], n: usize) -> &[f32] {
-        let k = self.n_mlp();
-        self.mlp.forward(&self.params[..k], x, n, &mut self.ws);
-        &self.ws.out[..n * self.mlp.d_output]
+        self.f.forward(x, n)
     }
 
     fn log_std(&self) -> Option<&[f32]> {
-        self.params.get(self.n_mlp()).map(Vec::as_slice)
+        self.f.log_std()
     }
 
-    /// Backward from output gradients (plus a log-std gradient), then one Adam step; returns the
-    /// gradient norm or `None` if a gradient is not finite.
+    /// Backward and one Adam step at this net's learning rate (see [`FusedNet::step`]).
     fn step(
         &mut self,
         adam: &Adam,
@@ -222,28 +212,7 @@ impl Net {
         d_out: &[f32],
         d_log_std: Option<&[f32]>,
     ) -> Option<f32> {
-        let k = self.n_mlp();
-        let mut grads: FlatParams = self.params.iter().map(|p| vec![0.0; p.len()]).collect();
-        self.mlp.backward(
-            &self.params[..k],
-            x,
-            n,
-            &mut self.ws,
-            d_out,
-            &mut grads[..k],
-        );
-        if let Some(d) = d_log_std {
-            grads[k].copy_from_slice(d);
-        }
-        if !grads.iter().all(|g| all_finite(g)) {
-            return None;
-        }
-        Some(adam.step(
-            &mut self.adam_state,
-            &mut self.params,
-            &grads,
-            self.lr as f32,
-        ))
+        self.f.step(adam, x, n, d_out, d_log_std, self.lr as f32)
     }
 }
 
@@ -379,11 +348,11 @@ impl MultiAgentPpo {
                 }
                 .init(&ctx.device, &mut init_rng);
                 Net {
-                    mlp: mlp_of(&cfg, od, agent.action.param_dim()),
-                    params: params_of(&actor),
-                    adam_state: AdamState::default(),
+                    f: FusedNet::new(
+                        mlp_of(&cfg, od, agent.action.param_dim()),
+                        params_of(&actor),
+                    ),
                     lr: cfg.lr,
-                    ws: Workspace::default(),
                     input_rms: RunningMeanStd::new(od),
                 }
             })
@@ -398,11 +367,8 @@ impl MultiAgentPpo {
         }
         .init(&ctx.device, &mut init_rng);
         let critic = Net {
-            mlp: mlp_of(&cfg, sd, 1),
-            params: params_of(&critic_module),
-            adam_state: AdamState::default(),
+            f: FusedNet::new(mlp_of(&cfg, sd, 1), params_of(&critic_module)),
             lr: cfg.critic_lr,
-            ws: Workspace::default(),
             input_rms: RunningMeanStd::new(sd),
         };
         Ok(Self {
@@ -483,7 +449,7 @@ impl MultiAgentPpo {
                 let ad_ = gather(adv, 1, chunk);
                 let w = weights.map(|w| gather(w, 1, chunk));
                 let actor = &mut self.actors[net];
-                let p = actor.mlp.d_output;
+                let p = actor.f.mlp.d_output;
                 let out = actor.forward(&x, chunk.len()).to_vec();
                 let g = policy_loss_grads(
                     &out,
@@ -541,13 +507,13 @@ impl MultiAgentPpo {
     /// The flat parameters of agent `agent`'s actor (MLP tensors, then the log-std if Gaussian).
     #[must_use]
     pub fn actor_params(&self, agent: usize) -> &FlatParams {
-        &self.actors[self.actor_of[agent]].params
+        &self.actors[self.actor_of[agent]].f.params
     }
 
     /// The flat parameters of the critic.
     #[must_use]
     pub fn critic_params(&self) -> &FlatParams {
-        &self.critic.params
+        &self.critic.f.params
     }
 
     /// Log-probabilities of `actions` under actor `net` now, over a whole batch.
@@ -559,7 +525,7 @@ impl MultiAgentPpo {
         n: usize,
     ) -> Vec<f32> {
         let actor = &mut self.actors[net];
-        let p = actor.mlp.d_output;
+        let p = actor.f.mlp.d_output;
         let out = actor.forward(obs, n).to_vec();
         log_probs(&out, actor.log_std(), p, actions)
     }
@@ -617,12 +583,15 @@ impl Algorithm for MultiAgentPpo {
                 let net = self.actor_of[a];
                 let x = self.normalize(&self.actors[net].input_rms, raw);
                 let actor = &mut self.actors[net];
-                let p = actor.mlp.d_output;
-                let k = actor.n_mlp();
-                actor.mlp.forward(&actor.params[..k], &x, n, &mut actor.ws);
-                let log_std = actor.params.get(k).map(Vec::as_slice);
+                let p = actor.f.mlp.d_output;
+                let k = actor.f.n_mlp();
+                actor
+                    .f
+                    .mlp
+                    .forward(&actor.f.params[..k], &x, n, &mut actor.f.ws);
+                let log_std = actor.f.params.get(k).map(Vec::as_slice);
                 sample_actions(
-                    &actor.ws.out[..n * p],
+                    &actor.f.ws.out[..n * p],
                     log_std,
                     n,
                     false,
@@ -849,13 +818,16 @@ impl Algorithm for MultiAgentPpo {
         let net = self.actor_of[agent];
         let x = self.normalize(&self.actors[net].input_rms, obs);
         let actor = &mut self.actors[net];
-        let p = actor.mlp.d_output;
-        let k = actor.n_mlp();
-        actor.mlp.forward(&actor.params[..k], &x, n, &mut actor.ws);
+        let p = actor.f.mlp.d_output;
+        let k = actor.f.n_mlp();
+        actor
+            .f
+            .mlp
+            .forward(&actor.f.params[..k], &x, n, &mut actor.f.ws);
         let mut lp = vec![0.0; n];
         sample_actions(
-            &actor.ws.out[..n * p],
-            actor.params.get(k).map(Vec::as_slice),
+            &actor.f.ws.out[..n * p],
+            actor.f.params.get(k).map(Vec::as_slice),
             n,
             deterministic,
             &mut self.rng,
@@ -874,13 +846,13 @@ impl Algorithm for MultiAgentPpo {
             .map(|(i, a)| (format!("actor{i}"), a))
             .chain([("critic".to_string(), &self.critic)])
         {
-            for (i, p) in net.params.iter().enumerate() {
+            for (i, p) in net.f.params.iter().enumerate() {
                 arrays.push((format!("{name}/param{i}"), p));
             }
-            for (i, m) in net.adam_state.m.iter().enumerate() {
+            for (i, m) in net.f.adam.m.iter().enumerate() {
                 arrays.push((format!("{name}/adam_m{i}"), m));
             }
-            for (i, v) in net.adam_state.v.iter().enumerate() {
+            for (i, v) in net.f.adam.v.iter().enumerate() {
                 arrays.push((format!("{name}/adam_v{i}"), v));
             }
         }
@@ -891,8 +863,8 @@ impl Algorithm for MultiAgentPpo {
                 format: 1,
                 actor_lrs: self.actors.iter().map(|a| a.lr).collect(),
                 critic_lr: self.critic.lr,
-                actor_steps: self.actors.iter().map(|a| a.adam_state.step).collect(),
-                critic_step: self.critic.adam_state.step,
+                actor_steps: self.actors.iter().map(|a| a.f.adam.step).collect(),
+                critic_step: self.critic.f.adam.step,
                 env_steps: self.env_steps,
                 rng: self.rng.clone(),
                 actor_rms: self.actors.iter().map(|a| a.input_rms.clone()).collect(),
@@ -939,10 +911,10 @@ impl Algorithm for MultiAgentPpo {
             } else {
                 &self.critic
             };
-            if params.len() != net.params.len()
+            if params.len() != net.f.params.len()
                 || params
                     .iter()
-                    .zip(&net.params)
+                    .zip(&net.f.params)
                     .any(|(a, b)| a.len() != b.len())
             {
                 return Err(ZooError::Checkpoint {
@@ -966,16 +938,16 @@ impl Algorithm for MultiAgentPpo {
             } else {
                 &mut self.critic
             };
-            net.params = params;
-            net.adam_state = AdamState { m, v, step: 0 };
+            net.f.params = params;
+            net.f.adam = AdamState { m, v, step: 0 };
         }
         for (i, a) in self.actors.iter_mut().enumerate() {
             a.lr = state.actor_lrs[i];
-            a.adam_state.step = state.actor_steps[i];
+            a.f.adam.step = state.actor_steps[i];
             a.input_rms = state.actor_rms[i].clone();
         }
         self.critic.lr = state.critic_lr;
-        self.critic.adam_state.step = state.critic_step;
+        self.critic.f.adam.step = state.critic_step;
         self.critic.input_rms = state.state_rms;
         self.value_rms = state.value_rms;
         self.env_steps = state.env_steps;

@@ -10,7 +10,9 @@
 //! weight row-major `[d_in, d_out]` (burn's `Linear` layout, `y = x W + b`). The tests check it
 //! against burn's autodiff.
 
+use super::adam::{Adam, AdamState};
 use super::mlp::{Activation, MlpConfig};
+use super::params::FlatParams;
 use rayon::prelude::*;
 use std::ffi::c_int;
 
@@ -313,6 +315,84 @@ impl FusedMlp {
         }
         ws.grad_a = cur;
         ws.grad_b = next;
+    }
+}
+
+/// An MLP's fused passes together with its flat parameters (MLP tensors, then optionally one more
+/// tensor such as a Gaussian policy's log-std), its Adam state and its buffers: what an algorithm
+/// trains per network.
+#[derive(Clone, Debug)]
+pub struct FusedNet {
+    /// The network's shape.
+    pub mlp: FusedMlp,
+    /// MLP tensors in [`super::params_of`] order, then the log-std of a Gaussian actor if any.
+    pub params: FlatParams,
+    /// Adam's moments and step count.
+    pub adam: AdamState,
+    /// Pass buffers.
+    pub ws: Workspace,
+}
+
+impl FusedNet {
+    /// A network of shape `mlp` with parameters `params`, fresh optimiser state.
+    #[must_use]
+    pub fn new(mlp: FusedMlp, params: FlatParams) -> Self {
+        Self {
+            mlp,
+            params,
+            adam: AdamState::default(),
+            ws: Workspace::default(),
+        }
+    }
+
+    /// Number of MLP tensors (the index of the log-std, when there is one).
+    #[must_use]
+    pub fn n_mlp(&self) -> usize {
+        self.mlp.num_tensors()
+    }
+
+    /// Forward pass of `n` rows; returns the outputs `[n][d_output]`.
+    pub fn forward(&mut self, x: &[f32], n: usize) -> &[f32] {
+        let k = self.n_mlp();
+        self.mlp.forward(&self.params[..k], x, n, &mut self.ws);
+        &self.ws.out[..n * self.mlp.d_output]
+    }
+
+    /// The extra tensor after the MLP (a Gaussian actor's log-std), if any.
+    #[must_use]
+    pub fn log_std(&self) -> Option<&[f32]> {
+        self.params.get(self.n_mlp()).map(Vec::as_slice)
+    }
+
+    /// Backward from output gradients after [`FusedNet::forward`] on the same `x` (plus the extra
+    /// tensor's gradient), then one Adam step at `lr`. Returns the gradient norm, or `None` (and
+    /// leaves the parameters as they were) if a gradient is not finite.
+    pub fn step(
+        &mut self,
+        adam: &Adam,
+        x: &[f32],
+        n: usize,
+        d_out: &[f32],
+        d_log_std: Option<&[f32]>,
+        lr: f32,
+    ) -> Option<f32> {
+        let k = self.n_mlp();
+        let mut grads: FlatParams = self.params.iter().map(|p| vec![0.0; p.len()]).collect();
+        self.mlp.backward(
+            &self.params[..k],
+            x,
+            n,
+            &mut self.ws,
+            d_out,
+            &mut grads[..k],
+        );
+        if let Some(d) = d_log_std {
+            grads[k].copy_from_slice(d);
+        }
+        if !grads.iter().all(|g| g.iter().all(|v| v.is_finite())) {
+            return None;
+        }
+        Some(adam.step(&mut self.adam, &mut self.params, &grads, lr))
     }
 }
 

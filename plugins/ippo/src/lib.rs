@@ -13,7 +13,7 @@ use zoo_core::buffer::{all_finite, gae, normalize_in_place};
 use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{from_table, table_of};
 use zoo_core::losses::{PolicyLoss, PolicySamples, approx_kl, policy_loss_grads, value_loss_grads};
-use zoo_core::nn::fused::{FusedMlp, Workspace};
+use zoo_core::nn::fused::{FusedMlp, FusedNet};
 use zoo_core::nn::{
     Activation, ActorConfig, Adam, AdamState, CriticConfig, FlatParams, Init, MlpConfig,
     RunningMeanStd, params_of, sample_actions,
@@ -70,55 +70,10 @@ impl Default for IppoConfig {
     }
 }
 
-/// One network: shape, flat parameters (MLP tensors, then a log-std for Gaussian actors), Adam.
-struct Net {
-    mlp: FusedMlp,
-    params: FlatParams,
-    adam: AdamState,
-    ws: Workspace,
-}
-
-impl Net {
-    fn forward(&mut self, x: &[f32], n: usize) -> Vec<f32> {
-        let k = self.mlp.num_tensors();
-        self.mlp.forward(&self.params[..k], x, n, &mut self.ws);
-        self.ws.out[..n * self.mlp.d_output].to_vec()
-    }
-
-    fn step(
-        &mut self,
-        adam: &Adam,
-        x: &[f32],
-        n: usize,
-        d_out: &[f32],
-        d_log_std: Option<&[f32]>,
-        lr: f64,
-    ) -> bool {
-        let k = self.mlp.num_tensors();
-        let mut grads: FlatParams = self.params.iter().map(|p| vec![0.0; p.len()]).collect();
-        self.mlp.backward(
-            &self.params[..k],
-            x,
-            n,
-            &mut self.ws,
-            d_out,
-            &mut grads[..k],
-        );
-        if let Some(d) = d_log_std {
-            grads[k].copy_from_slice(d);
-        }
-        if !grads.iter().all(|g| all_finite(g)) {
-            return false;
-        }
-        adam.step(&mut self.adam, &mut self.params, &grads, lr as f32);
-        true
-    }
-}
-
 /// One learner per agent.
 struct Learner {
-    actor: Net,
-    critic: Net,
+    actor: FusedNet,
+    critic: FusedNet,
     rms: RunningMeanStd,
 }
 
@@ -171,12 +126,7 @@ impl Ippo {
                     init: Init::Orthogonal,
                 }
                 .init(&ctx.device, &mut rng);
-                let net = |m: MlpConfig, params| Net {
-                    mlp: FusedMlp::of(&m),
-                    params,
-                    adam: AdamState::default(),
-                    ws: Workspace::default(),
-                };
+                let net = |m: MlpConfig, params| FusedNet::new(FusedMlp::of(&m), params);
                 Learner {
                     actor: net(mlp(&cfg, od, a.action.param_dim()), params_of(&actor)),
                     critic: net(mlp(&cfg, od, 1), params_of(&critic)),
@@ -248,7 +198,7 @@ impl Algorithm for Ippo {
                 }
                 let x = self.norm(a, envs.obs(a));
                 let l = &mut self.learners[a];
-                let out = l.actor.forward(&x, n);
+                let out = l.actor.forward(&x, n).to_vec();
                 let (mut act, mut lp) = (vec![0.0; n * dims[a]], vec![0.0; n]);
                 let k = l.actor.mlp.num_tensors();
                 sample_actions(
@@ -260,7 +210,7 @@ impl Algorithm for Ippo {
                     &mut act,
                     &mut lp,
                 );
-                vals[a].extend(l.critic.forward(&x, n));
+                vals[a].extend_from_slice(l.critic.forward(&x, n));
                 raw[a].extend_from_slice(envs.obs(a));
                 obs[a].extend(x);
                 acts[a].extend_from_slice(&act);
@@ -294,7 +244,7 @@ impl Algorithm for Ippo {
         };
         for a in 0..na {
             let x = self.norm(a, envs.obs(a));
-            let last = self.learners[a].critic.forward(&x, n);
+            let last = self.learners[a].critic.forward(&x, n).to_vec();
             let (mut adv, mut ret) = (vec![0.0; batch], vec![0.0; batch]);
             gae(
                 n,
@@ -319,7 +269,7 @@ impl Algorithm for Ippo {
                     let (xo, xa) = (gather(&obs[a], od, chunk), gather(&acts[a], ad, chunk));
                     let (olp, xadv) = (gather(&lps[a], 1, chunk), gather(&adv, 1, chunk));
                     let l = &mut self.learners[a];
-                    let out = l.actor.forward(&xo, chunk.len());
+                    let out = l.actor.forward(&xo, chunk.len()).to_vec();
                     let k = l.actor.mlp.num_tensors();
                     let samples = PolicySamples {
                         actions: &xa,
@@ -335,17 +285,20 @@ impl Algorithm for Ippo {
                         &loss,
                     );
                     let has_std = l.actor.params.len() > k;
-                    if !l.actor.step(
-                        &self.adam,
-                        &xo,
-                        chunk.len(),
-                        &g.d_out,
-                        has_std.then_some(g.d_log_std.as_slice()),
-                        cfg.lr,
-                    ) {
+                    if l.actor
+                        .step(
+                            &self.adam,
+                            &xo,
+                            chunk.len(),
+                            &g.d_out,
+                            has_std.then_some(g.d_log_std.as_slice()),
+                            cfg.lr as f32,
+                        )
+                        .is_none()
+                    {
                         return Err(nf(format!("gradient of actor {a}")));
                     }
-                    let v = l.critic.forward(&xo, chunk.len());
+                    let v = l.critic.forward(&xo, chunk.len()).to_vec();
                     let (dv, lv) = value_loss_grads(
                         &v,
                         &gather(&vals[a], 1, chunk),
@@ -353,9 +306,9 @@ impl Algorithm for Ippo {
                         None,
                         0.5,
                     );
-                    if !l
-                        .critic
-                        .step(&self.adam, &xo, chunk.len(), &dv, None, cfg.lr)
+                    if l.critic
+                        .step(&self.adam, &xo, chunk.len(), &dv, None, cfg.lr as f32)
+                        .is_none()
                     {
                         return Err(nf(format!("gradient of critic {a}")));
                     }
@@ -395,7 +348,7 @@ impl Algorithm for Ippo {
     ) {
         let x = self.norm(agent, obs);
         let l = &mut self.learners[agent];
-        let out = l.actor.forward(&x, n);
+        let out = l.actor.forward(&x, n).to_vec();
         let k = l.actor.mlp.num_tensors();
         let mut lp = vec![0.0; n];
         sample_actions(
