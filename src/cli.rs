@@ -1,4 +1,4 @@
-//! The command line: `zoo list | info | train | eval`.
+//! The command line: `zoo list | info | train | pbt | eval | replay | bench`.
 //!
 //! Thin by design: parse, resolve the config, choose the backend, call the library, print. Errors
 //! are printed as one chain; bad input exits with code 2, other failures with 1.
@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 use zoo_core::checkpoint::write_json;
-use zoo_core::run::{Progress, TrainSettings, default_config, evaluate_run, holds_run, train};
+use zoo_core::run::{Progress, TrainSettings, default_config, evaluate_run, holds_run, train_with};
 use zoo_core::{Config, ConfigError, Registry, ZooError};
 
 /// zoo: multi-agent reinforcement learning in Rust.
@@ -41,6 +41,9 @@ pub enum Command {
     },
     /// Train an algorithm on an env into a run directory.
     Train(TrainArgs),
+    /// Population-based training (DexPBT rule): launch and supervise N member processes sharing a
+    /// workspace, or `--report DIR` on one.
+    Pbt(PbtArgs),
     /// Render one bimanual-catch episode (random actions, or a run's policy) as a GIF, or one frame as a PNG.
     Replay {
         /// `bimanual-catch` or `bimanual-catch-sa` (without --run).
@@ -115,6 +118,59 @@ pub struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Train as a member of the population-based training population in this shared workspace
+    /// (see `zoo pbt`): the run directory is `DIR/K/run`, resumed automatically when it holds a
+    /// checkpoint (so a restarted cluster job continues), and the `[pbt]` section applies.
+    #[arg(long, value_name = "DIR", requires = "pbt_member", conflicts_with = "out")]
+    pub pbt_workspace: Option<PathBuf>,
+    /// This member's number K (0-based) in the population (with `--pbt-workspace`).
+    #[arg(long, value_name = "K", requires = "pbt_workspace")]
+    pub pbt_member: Option<usize>,
+}
+
+/// Arguments of `zoo pbt`.
+#[derive(clap::Args, Debug)]
+pub struct PbtArgs {
+    /// Algorithm of every member.
+    #[arg(long, required_unless_present = "report")]
+    pub algo: Option<String>,
+    /// Env of every member.
+    #[arg(long, required_unless_present = "report")]
+    pub env: Option<String>,
+    /// Number of members.
+    #[arg(long, required_unless_present = "report")]
+    pub population: Option<usize>,
+    /// Members running at the same time (default: all).
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// The shared workspace folder.
+    #[arg(long, value_name = "DIR", required_unless_present = "report")]
+    pub workspace: Option<PathBuf>,
+    /// Env-step budget per member.
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// A TOML file layered over the defaults for every member.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Override one config value for every member, e.g. `--set pbt.interval_steps=20000`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Override one config value for member K only, e.g. `--member-set 3:ppo.lr=0`.
+    #[arg(long = "member-set", value_name = "K:KEY=VALUE")]
+    pub member_sets: Vec<String>,
+    /// Population seed (member K's seed derives from it and K).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Restarts allowed per member after abnormal exits.
+    #[arg(long, default_value_t = 3)]
+    pub max_restarts: u32,
+    /// Print the population table of this workspace, write `report.csv`, `objectives.csv` and a
+    /// plot of the objectives over env steps, and exit.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["algo", "env", "population", "workspace"])]
+    pub report: Option<PathBuf>,
+    /// Supervisor messages only on errors.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Runs the CLI on `args` and returns the exit code.
@@ -149,6 +205,7 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
         }
         Command::Info { env } => info(&registry, &env),
         Command::Train(args) => train_cmd(&registry, cli.backend, args),
+        Command::Pbt(args) => pbt_cmd(&registry, cli.backend, args),
         Command::Replay {
             env,
             run,
@@ -292,8 +349,49 @@ fn default_out(algo: &str, env: &str, seed: u64) -> PathBuf {
         .expect("some free name")
 }
 
-fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(), ZooError> {
-    let (mut config, resume_dir) = match &args.resume {
+/// A resolved `zoo train` command line: the config, the run directory, and whether it resumes.
+pub struct ResolvedTrain {
+    /// The whole config.
+    pub config: Config,
+    /// Its `[train]` section.
+    pub settings: TrainSettings,
+    /// The run directory.
+    pub out: PathBuf,
+    /// Whether the run continues from its latest checkpoint.
+    pub resume: bool,
+}
+
+/// Resolves `zoo train`'s arguments into a config and run directory, checking everything (names,
+/// keys, types, the `[pbt]` section for a member) before anything is written.
+pub fn resolve_train(
+    registry: &Registry,
+    device: &zoo_core::burn::tensor::Device,
+    args: &TrainArgs,
+) -> Result<ResolvedTrain, ZooError> {
+    let member = args
+        .pbt_workspace
+        .as_ref()
+        .zip(args.pbt_member)
+        .map(|(w, k)| (w.clone(), k));
+    let mut resume_dir = args.resume.clone();
+    if let Some((ws, k)) = &member
+        && resume_dir.is_none()
+    {
+        let run = zoo_core::pbt::member_run_dir(ws, *k);
+        if zoo_core::checkpoint::CheckpointDir::of_run(&run)
+            .latest()
+            .is_ok()
+        {
+            if !args.quiet {
+                eprintln!(
+                    "pbt member {k}: {} holds a checkpoint: resuming it (its config.toml applies; --config is ignored)",
+                    run.display()
+                );
+            }
+            resume_dir = Some(run);
+        }
+    }
+    let (mut config, resume_dir) = match &resume_dir {
         Some(dir) => (read_run_config(dir)?, Some(dir.clone())),
         None => {
             let (algo, env) = (
@@ -313,13 +411,38 @@ fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(
                     eprintln!("preset: {path}");
                 }
             }
-            if let Some(f) = &args.config {
+            if let Some(f) = &args.config
+                && member.is_none()
+            {
                 c.overlay_file(f)?;
+            } else if let Some(f) = &args.config {
+                // A member's file may hold a [pbt] section: layer it after adding the defaults.
+                let text = std::fs::read_to_string(f).map_err(|e| ConfigError::File {
+                    path: f.display().to_string(),
+                    message: e.to_string(),
+                })?;
+                let mut table: toml::Table =
+                    text.parse().map_err(|e: toml::de::Error| ConfigError::File {
+                        path: f.display().to_string(),
+                        message: e.to_string(),
+                    })?;
+                let pbt = table.remove("pbt");
+                c.overlay(table, &f.display().to_string())?;
+                if let Some(p) = pbt {
+                    zoo_core::pbt::add_default_section(registry, device, &mut c)?;
+                    let mut t = toml::Table::new();
+                    t.insert("pbt".into(), p);
+                    c.overlay(t, &f.display().to_string())?;
+                }
             }
             (c, None)
         }
     };
-    for s in &args.sets {
+    let (pbt_sets, sets): (Vec<&String>, Vec<&String>) = args
+        .sets
+        .iter()
+        .partition(|s| s.trim_start().starts_with("pbt."));
+    for s in &sets {
         config.set(s)?;
     }
     if let Some(seed) = args.seed {
@@ -327,6 +450,12 @@ fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(
     }
     if let Some(steps) = args.steps {
         config.set(&format!("train.steps={steps}"))?;
+    }
+    if member.is_some() {
+        zoo_core::pbt::add_default_section(registry, device, &mut config)?;
+    }
+    for s in &pbt_sets {
+        config.set(s)?;
     }
     let settings: TrainSettings = config.typed("train")?;
     for (flag, given, resolved) in [
@@ -343,25 +472,73 @@ fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(
         }
     }
     zoo_core::run::validate(registry, &config)?;
+    if member.is_some() {
+        // Check the [pbt] section against the algorithm now (exit code 2), not at its first use.
+        let envs = zoo_core::run::build_envs(registry, &config, 1, false)?;
+        let algo = zoo_core::run::build_algo(registry, &config, device, &envs)?;
+        let pbt: zoo_core::pbt::PbtConfig = config.typed("pbt")?;
+        pbt.validate(&settings.algo, &algo.hyperparams())?;
+        zoo_core::pbt::Objective::parse(&pbt.objective)
+            .and_then(|o| o.resolve(envs.spec()))
+            .map_err(|reason| ConfigError::Invalid {
+                key: "pbt.objective".into(),
+                reason,
+            })?;
+    }
+    let out = match (&resume_dir, &args.out, &member) {
+        (Some(d), _, _) => d.clone(),
+        (None, _, Some((ws, k))) => zoo_core::pbt::member_run_dir(ws, *k),
+        (None, Some(o), None) => o.clone(),
+        (None, None, None) => default_out(&settings.algo, &settings.env, settings.seed),
+    };
+    Ok(ResolvedTrain {
+        config,
+        settings,
+        out,
+        resume: resume_dir.is_some(),
+    })
+}
+
+fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(), ZooError> {
+    let device = backend.device();
+    let ResolvedTrain {
+        config,
+        settings,
+        out,
+        resume,
+    } = resolve_train(registry, &device, &args)?;
     set_threads(if settings.deterministic {
         1
     } else {
         settings.threads
     });
-    let out = match (&resume_dir, &args.out) {
-        (Some(d), _) => d.clone(),
-        (None, Some(o)) => o.clone(),
-        (None, None) => default_out(&settings.algo, &settings.env, settings.seed),
+    let mut member = match (&args.pbt_workspace, args.pbt_member) {
+        (Some(ws), Some(k)) => {
+            if !resume && holds_run(&out) {
+                // A member that died before its first checkpoint left nothing worth keeping.
+                if !args.quiet {
+                    eprintln!(
+                        "pbt member {k}: {} holds no checkpoint: starting it afresh",
+                        out.display()
+                    );
+                }
+                std::fs::remove_dir_all(&out).map_err(|e| ZooError::io(&out, e))?;
+            }
+            Some(zoo_core::pbt::PbtMember::new(&config, ws, k, args.quiet)?)
+        }
+        _ => None,
     };
-    let device = backend.device();
     let mut bar = ProgressReporter::new(settings.steps, args.quiet);
-    let summary = train(
+    let summary = train_with(
         registry,
         &device,
         &config,
         &out,
-        resume_dir.is_some(),
+        resume,
         &mut |p| bar.update(p),
+        member
+            .as_mut()
+            .map(|m| m as &mut dyn zoo_core::run::TrainHook),
     )?;
     bar.finish();
     println!(
@@ -376,6 +553,63 @@ fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(
         summary.eval_return_std
     );
     println!("run directory: {}", out.display());
+    Ok(())
+}
+
+fn pbt_cmd(registry: &Registry, backend: Backend, args: PbtArgs) -> Result<(), ZooError> {
+    if let Some(dir) = &args.report {
+        let (table, files) = crate::pbt::report(dir)?;
+        print!("{table}");
+        for f in files {
+            println!("wrote {}", f.display());
+        }
+        return Ok(());
+    }
+    let population = args.population.unwrap_or_default();
+    let mut member_sets: std::collections::BTreeMap<usize, Vec<String>> = Default::default();
+    for m in &args.member_sets {
+        let (k, set) = crate::pbt::parse_member_set(m)?;
+        member_sets.entry(k).or_default().push(set);
+    }
+    let spec = crate::pbt::PopulationSpec {
+        algo: args.algo.clone().unwrap_or_default(),
+        env: args.env.clone().unwrap_or_default(),
+        population,
+        workers: args.workers.unwrap_or(population).max(1),
+        workspace: args.workspace.clone().unwrap_or_default(),
+        steps: args.steps,
+        config: args.config.clone(),
+        sets: args.sets.clone(),
+        member_sets,
+        seed: args.seed,
+        max_restarts: args.max_restarts,
+        exe: None,
+        quiet: args.quiet,
+    };
+    // Check every member's command line here (bad keys exit with code 2 before anything starts).
+    let device = backend.device();
+    for k in 0..population {
+        let argv = std::iter::once(OsString::from("zoo"))
+            .chain(crate::pbt::member_args(&spec, k))
+            .chain([OsString::from("--quiet")]);
+        let cli = Cli::try_parse_from(argv).map_err(|e| {
+            ZooError::Config(ConfigError::Invalid {
+                key: format!("member {k}"),
+                reason: e.to_string(),
+            })
+        })?;
+        if let Command::Train(t) = cli.command {
+            resolve_train(registry, &device, &t)?;
+        }
+    }
+    let outcome = crate::pbt::run_population(&spec)?;
+    let (table, _) = crate::pbt::report(&spec.workspace)?;
+    print!("{table}");
+    let restarts: u32 = outcome.iter().map(|o| o.restarts).sum();
+    println!(
+        "population of {population} finished ({restarts} restarts); workspace {}",
+        spec.workspace.display()
+    );
     Ok(())
 }
 

@@ -3,6 +3,7 @@
 
 pub mod backend;
 pub mod cli;
+pub mod pbt;
 pub mod presets;
 pub mod replay;
 

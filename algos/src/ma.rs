@@ -24,7 +24,9 @@ use crate::pieces::{
 use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use zoo_core::algo::{AlgoContext, Algorithm, IterStats, Scalar};
+use zoo_core::algo::{
+    AlgoContext, Algorithm, IterStats, Scalar, bad_hyperparam, unknown_hyperparam,
+};
 use zoo_core::buffer::{all_finite, gae, normalize_in_place};
 use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{ConfigError, from_table};
@@ -254,6 +256,24 @@ struct SavedState {
     actor_rms: Vec<RunningMeanStd>,
     state_rms: RunningMeanStd,
     value_rms: RunningMeanStd,
+    /// The mutable hyperparameters (absent in checkpoints written before PBT existed).
+    #[serde(default)]
+    hyper: Option<MaHyper>,
+}
+
+/// The hyperparameters PBT may change, as saved in a checkpoint (the live learning rates are in
+/// `SavedState::actor_lrs` / `critic_lr`; these are the schedules' bases).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct MaHyper {
+    lr_base: f64,
+    critic_lr_base: f64,
+    gamma: f64,
+    gae_lambda: f64,
+    clip: f64,
+    epochs: usize,
+    critic_epochs: usize,
+    entropy_coef: f64,
+    kl_threshold: f64,
 }
 
 fn non_finite(quantity: String, iteration: u64) -> ZooError {
@@ -870,6 +890,17 @@ impl Algorithm for MultiAgentPpo {
                 actor_rms: self.actors.iter().map(|a| a.input_rms.clone()).collect(),
                 state_rms: self.critic.input_rms.clone(),
                 value_rms: self.value_rms.clone(),
+                hyper: Some(MaHyper {
+                    lr_base: self.cfg.lr,
+                    critic_lr_base: self.cfg.critic_lr,
+                    gamma: self.cfg.gamma,
+                    gae_lambda: self.cfg.gae_lambda,
+                    clip: self.cfg.clip,
+                    epochs: self.cfg.epochs,
+                    critic_epochs: self.cfg.critic_epochs,
+                    entropy_coef: self.cfg.entropy_coef,
+                    kl_threshold: self.cfg.kl_threshold,
+                }),
             },
         )
     }
@@ -952,6 +983,108 @@ impl Algorithm for MultiAgentPpo {
         self.value_rms = state.value_rms;
         self.env_steps = state.env_steps;
         self.rng = state.rng;
+        if let Some(h) = state.hyper {
+            self.cfg.lr = h.lr_base;
+            self.cfg.critic_lr = h.critic_lr_base;
+            self.cfg.gamma = h.gamma;
+            self.cfg.gae_lambda = h.gae_lambda;
+            self.cfg.clip = h.clip;
+            self.cfg.epochs = h.epochs;
+            self.cfg.critic_epochs = h.critic_epochs;
+            self.cfg.entropy_coef = h.entropy_coef;
+            self.cfg.kl_threshold = h.kl_threshold;
+        }
+        Ok(())
+    }
+
+    /// `lr` is the actors' learning rate: one value for all actors (setting it sets every
+    /// actor's); reading it gives the mean over actors, which differ only when the adaptive-KL
+    /// schedule has moved them apart.
+    fn hyperparams(&self) -> Vec<(String, f64)> {
+        let lr = self.actors.iter().map(|a| a.lr).sum::<f64>() / self.actors.len().max(1) as f64;
+        [
+            ("lr", lr),
+            ("critic_lr", self.critic.lr),
+            ("gamma", self.cfg.gamma),
+            ("gae_lambda", self.cfg.gae_lambda),
+            ("clip", self.cfg.clip),
+            ("epochs", self.cfg.epochs as f64),
+            ("critic_epochs", self.cfg.critic_epochs as f64),
+            ("entropy_coef", self.cfg.entropy_coef),
+            ("kl_threshold", self.cfg.kl_threshold),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
+    }
+
+    fn set_hyperparam(&mut self, name: &str, value: f64) -> zoo_core::error::Result<()> {
+        let algo = match self.variant {
+            Variant::Happo => "happo",
+            Variant::Mappo => "mappo",
+        };
+        let bad = |range: &str| Err(bad_hyperparam(algo, name, value, range));
+        let finite_nonneg = value.is_finite() && value >= 0.0;
+        // The schedule's base moves with a learning rate, so the next iteration continues from it.
+        let frac = 1.0 - (self.env_steps as f64 / self.total_steps.max(1) as f64).min(1.0);
+        let base = |v: f64, schedule: LrSchedule| {
+            if schedule == LrSchedule::Linear && frac > 0.0 {
+                v / frac
+            } else {
+                v
+            }
+        };
+        match name {
+            "lr" | "critic_lr" => {
+                if !finite_nonneg {
+                    return bad("a finite number >= 0");
+                }
+                if name == "lr" {
+                    self.actors.iter_mut().for_each(|a| a.lr = value);
+                    self.cfg.lr = base(value, self.cfg.lr_schedule);
+                } else {
+                    self.critic.lr = value;
+                    self.cfg.critic_lr = base(value, self.cfg.lr_schedule);
+                }
+            }
+            "gamma" | "gae_lambda" => {
+                if !(0.0..=1.0).contains(&value) {
+                    return bad("in [0, 1]");
+                }
+                if name == "gamma" {
+                    self.cfg.gamma = value;
+                } else {
+                    self.cfg.gae_lambda = value;
+                }
+            }
+            "clip" | "kl_threshold" => {
+                if !(value.is_finite() && value > 0.0) {
+                    return bad("> 0");
+                }
+                if name == "clip" {
+                    self.cfg.clip = value;
+                } else {
+                    self.cfg.kl_threshold = value;
+                }
+            }
+            "epochs" | "critic_epochs" => {
+                if !(value.is_finite() && value.round() >= 1.0) {
+                    return bad("an integer >= 1");
+                }
+                if name == "epochs" {
+                    self.cfg.epochs = value.round() as usize;
+                } else {
+                    self.cfg.critic_epochs = value.round() as usize;
+                }
+            }
+            "entropy_coef" => {
+                if !finite_nonneg {
+                    return bad("a finite number >= 0");
+                }
+                self.cfg.entropy_coef = value;
+            }
+            _ => return Err(unknown_hyperparam(algo, name, &self.hyperparams())),
+        }
         Ok(())
     }
 }

@@ -18,7 +18,9 @@ use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use toml::Table;
-use zoo_core::algo::{AlgoContext, Algorithm, IterStats, Scalar};
+use zoo_core::algo::{
+    AlgoContext, Algorithm, IterStats, Scalar, bad_hyperparam, unknown_hyperparam,
+};
 use zoo_core::buffer::{all_finite, gae, normalize_in_place};
 use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{from_table, table_of};
@@ -194,6 +196,22 @@ struct PpoState {
     rng: Rng,
     obs_count: f64,
     value_count: f64,
+    /// The mutable hyperparameters (absent in checkpoints written before PBT existed).
+    #[serde(default)]
+    hyper: Option<PpoHyper>,
+}
+
+/// The hyperparameters PBT may change, as saved in a checkpoint (the live learning rate is
+/// `PpoState::lr`; `lr_base` is the schedule's base).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct PpoHyper {
+    lr_base: f64,
+    gamma: f64,
+    gae_lambda: f64,
+    clip: f64,
+    epochs: usize,
+    entropy_coef: f64,
+    kl_threshold: f64,
 }
 
 /// Host state of the fused kernels: the two networks' shapes and their buffers.
@@ -862,6 +880,15 @@ impl Algorithm for Ppo {
                 rng: self.rng.clone(),
                 obs_count: self.obs_rms.count,
                 value_count: self.value_rms.count,
+                hyper: Some(PpoHyper {
+                    lr_base: self.cfg.lr,
+                    gamma: self.cfg.gamma,
+                    gae_lambda: self.cfg.gae_lambda,
+                    clip: self.cfg.clip,
+                    epochs: self.cfg.epochs,
+                    entropy_coef: self.cfg.entropy_coef,
+                    kl_threshold: self.cfg.kl_threshold,
+                }),
             },
         )
     }
@@ -923,7 +950,89 @@ impl Algorithm for Ppo {
         self.lr = state.lr;
         self.env_steps = state.env_steps;
         self.rng = state.rng;
+        if let Some(h) = state.hyper {
+            self.cfg.lr = h.lr_base;
+            self.cfg.gamma = h.gamma;
+            self.cfg.gae_lambda = h.gae_lambda;
+            self.cfg.clip = h.clip;
+            self.cfg.epochs = h.epochs;
+            self.cfg.entropy_coef = h.entropy_coef;
+            self.cfg.kl_threshold = h.kl_threshold;
+        }
         self.sync_model()
+    }
+
+    fn hyperparams(&self) -> Vec<(String, f64)> {
+        [
+            ("lr", self.lr),
+            ("gamma", self.cfg.gamma),
+            ("gae_lambda", self.cfg.gae_lambda),
+            ("clip", self.cfg.clip),
+            ("epochs", self.cfg.epochs as f64),
+            ("entropy_coef", self.cfg.entropy_coef),
+            ("kl_threshold", self.cfg.kl_threshold),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
+    }
+
+    fn set_hyperparam(&mut self, name: &str, value: f64) -> zoo_core::error::Result<()> {
+        let bad = |range: &str| Err(bad_hyperparam("ppo", name, value, range));
+        let finite_nonneg = value.is_finite() && value >= 0.0;
+        match name {
+            "lr" => {
+                if !finite_nonneg {
+                    return bad("a finite number >= 0");
+                }
+                self.lr = value;
+                // The schedule's base moves with it, so the next iteration continues from `value`.
+                self.cfg.lr = match self.cfg.lr_schedule {
+                    LrSchedule::Linear => {
+                        let frac =
+                            1.0 - (self.env_steps as f64 / self.total_steps.max(1) as f64).min(1.0);
+                        if frac > 0.0 { value / frac } else { value }
+                    }
+                    _ => value,
+                };
+            }
+            "gamma" | "gae_lambda" => {
+                if !(0.0..=1.0).contains(&value) {
+                    return bad("in [0, 1]");
+                }
+                if name == "gamma" {
+                    self.cfg.gamma = value;
+                } else {
+                    self.cfg.gae_lambda = value;
+                }
+            }
+            "clip" => {
+                if !(value.is_finite() && value > 0.0) {
+                    return bad("> 0");
+                }
+                self.cfg.clip = value;
+            }
+            "epochs" => {
+                if !(value.is_finite() && value.round() >= 1.0) {
+                    return bad("an integer >= 1");
+                }
+                self.cfg.epochs = value.round() as usize;
+            }
+            "entropy_coef" => {
+                if !finite_nonneg {
+                    return bad("a finite number >= 0");
+                }
+                self.cfg.entropy_coef = value;
+            }
+            "kl_threshold" => {
+                if !(value.is_finite() && value > 0.0) {
+                    return bad("> 0");
+                }
+                self.cfg.kl_threshold = value;
+            }
+            _ => return Err(unknown_hyperparam("ppo", name, &self.hyperparams())),
+        }
+        Ok(())
     }
 }
 

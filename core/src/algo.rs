@@ -80,4 +80,48 @@ pub trait Algorithm: Send {
 
     /// Restores a state written by [`Algorithm::save`].
     fn load(&mut self, dir: &Path) -> Result<()>;
+
+    /// The hyperparameters that may change during training (population-based training mutates
+    /// them), by name, with their current values: e.g. `lr`, `gamma`, `gae_lambda`, `clip`,
+    /// `epochs`, `entropy_coef`. Integer-valued ones (`epochs`) are reported as floats. The
+    /// default exposes none.
+    fn hyperparams(&self) -> Vec<(String, f64)> {
+        Vec::new()
+    }
+
+    /// Sets hyperparameter `name` (one of [`Algorithm::hyperparams`]) to `value`, effective from
+    /// the next iteration and kept by [`Algorithm::save`] / [`Algorithm::load`]. Integer-valued
+    /// ones are rounded. An unknown name or an out-of-range value is a config error naming it.
+    fn set_hyperparam(&mut self, name: &str, value: f64) -> Result<()> {
+        let _ = value;
+        Err(crate::ZooError::Config(crate::ConfigError::Invalid {
+            key: name.to_string(),
+            reason: "this algorithm exposes no mutable hyperparameters (it does not implement `Algorithm::hyperparams` / `set_hyperparam`)".into(),
+        }))
+    }
+}
+
+/// The error for a hyperparameter name an algorithm does not have, listing the ones it has.
+#[must_use]
+pub fn unknown_hyperparam(algo: &str, name: &str, known: &[(String, f64)]) -> crate::ZooError {
+    crate::ZooError::Config(crate::ConfigError::Invalid {
+        key: name.to_string(),
+        reason: format!(
+            "`{algo}` has no hyperparameter of that name; its hyperparameters: {}",
+            known
+                .iter()
+                .map(|(k, _)| k.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    })
+}
+
+/// The error for a hyperparameter value out of its range.
+#[must_use]
+pub fn bad_hyperparam(algo: &str, name: &str, value: f64, range: &str) -> crate::ZooError {
+    crate::ZooError::Config(crate::ConfigError::Invalid {
+        key: format!("{algo}.{name}"),
+        reason: format!("{value} is out of range: must be {range}"),
+    })
 }

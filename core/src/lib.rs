@@ -10,6 +10,7 @@
 //! - [`nn`]: networks on burn (MLP with D2RL, policy heads, normalisers).
 //! - [`algo`]: the algorithm trait the trainer drives; [`losses`]: the PPO-family loss pieces.
 //! - [`metrics`], [`tensorboard`], [`checkpoint`], [`run`]: logging, run directories and resumable training.
+//! - [`pbt`]: population-based training (DexPBT's decentralised rule over a shared workspace).
 
 pub mod algo;
 pub mod buffer;
@@ -20,6 +21,7 @@ pub mod error;
 pub mod losses;
 pub mod metrics;
 pub mod nn;
+pub mod pbt;
 pub mod registry;
 pub mod reward;
 pub mod rng;

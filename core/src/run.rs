@@ -169,6 +169,42 @@ pub fn holds_run(dir: &Path) -> bool {
     dir.join("config.toml").exists() || dir.join("checkpoints").exists()
 }
 
+/// What a [`TrainHook`] sees at an iteration boundary.
+pub struct HookContext<'a> {
+    /// Iterations done (1-based number of the iteration just finished).
+    pub iteration: u64,
+    /// Env steps done.
+    pub env_steps: u64,
+    /// Episodes finished in this iteration.
+    pub episodes: &'a [EpisodeStats],
+    /// The env's specification (agents, info scalars).
+    pub spec: &'a crate::env::EnvSpec,
+    /// The algorithm, which the hook may change (load other weights, set hyperparameters).
+    pub algo: &'a mut dyn Algorithm,
+}
+
+/// Code run inside the training loop of [`train_with`] (population-based training is one).
+///
+/// Its state travels with the run's checkpoints: [`TrainHook::save`] writes it into every
+/// checkpoint folder, and [`TrainHook::start`] gets the folder a run resumes from.
+pub trait TrainHook {
+    /// Called once before the first iteration of this session, after the algorithm is built (and
+    /// loaded from `resumed_from`, the checkpoint folder, when the run resumes).
+    fn start(
+        &mut self,
+        algo: &mut dyn Algorithm,
+        spec: &crate::env::EnvSpec,
+        resumed_from: Option<&Path>,
+    ) -> Result<()>;
+
+    /// Called after every iteration (after its metrics row is written). Returns whether a
+    /// checkpoint must be written now (e.g. because the hook changed the algorithm's state).
+    fn after_iteration(&mut self, ctx: HookContext<'_>) -> Result<bool>;
+
+    /// Writes the hook's state into checkpoint folder `dir` (being committed).
+    fn save(&self, dir: &Path) -> Result<()>;
+}
+
 /// Trains the configured run into `run_dir`, resuming from its latest checkpoint if `resume`.
 pub fn train(
     registry: &Registry,
@@ -177,6 +213,19 @@ pub fn train(
     run_dir: &Path,
     resume: bool,
     progress: &mut dyn FnMut(&Progress),
+) -> Result<Summary> {
+    train_with(registry, device, config, run_dir, resume, progress, None)
+}
+
+/// [`train`] with a [`TrainHook`] called at every iteration boundary.
+pub fn train_with(
+    registry: &Registry,
+    device: &Device,
+    config: &Config,
+    run_dir: &Path,
+    resume: bool,
+    progress: &mut dyn FnMut(&Progress),
+    mut hook: Option<&mut dyn TrainHook>,
 ) -> Result<Summary> {
     let settings = validate(registry, config)?;
     let ckpts = CheckpointDir::of_run(run_dir);
@@ -229,6 +278,14 @@ pub fn train(
         config.to_toml_string().as_bytes(),
     )?;
     let mut metrics = MetricsWriter::open(run_dir, resume_from.as_ref().map(|(_, s)| s.iteration))?;
+    if let Some(h) = hook.as_deref_mut() {
+        let spec = envs.spec().clone();
+        h.start(
+            algo.as_mut(),
+            &spec,
+            resume_from.as_ref().map(|(d, _)| d.as_path()),
+        )?;
+    }
     let start = Instant::now();
     let mut last = Instant::now();
     let info_names: Vec<String> = envs.spec().info.iter().map(|i| i.name.clone()).collect();
@@ -275,7 +332,20 @@ pub fn train(
             return_mean,
             wall_s: wall,
         });
-        if iteration % settings.checkpoint_every == 0 || env_steps >= settings.steps {
+        let forced = match hook.as_deref_mut() {
+            Some(h) => {
+                let spec = envs.spec().clone();
+                h.after_iteration(HookContext {
+                    iteration,
+                    env_steps,
+                    episodes: &stats.episodes,
+                    spec: &spec,
+                    algo: algo.as_mut(),
+                })?
+            }
+            None => false,
+        };
+        if forced || iteration % settings.checkpoint_every == 0 || env_steps >= settings.steps {
             let state = TrainerState {
                 format: 1,
                 iteration,
@@ -291,6 +361,9 @@ pub fn train(
                     algo.save(&dir.join("algo"))?;
                     if let Some(bytes) = &env_state {
                         write_atomic(&dir.join("envs.bin"), bytes)?;
+                    }
+                    if let Some(h) = hook.as_deref() {
+                        h.save(dir)?;
                     }
                     write_json(&dir.join("trainer.json"), &state)
                 },
