@@ -8,7 +8,9 @@
 use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use zoo_core::algo::{AlgoContext, Algorithm, IterStats, Scalar};
+use zoo_core::algo::{
+    AlgoContext, Algorithm, IterStats, Scalar, bad_hyperparam, unknown_hyperparam,
+};
 use zoo_core::buffer::{all_finite, gae, normalize_in_place};
 use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{from_table, table_of};
@@ -383,7 +385,12 @@ impl Algorithm for Ippo {
             .map(|l| (l.actor.adam.step, l.critic.adam.step))
             .collect();
         let rms: Vec<&RunningMeanStd> = self.learners.iter().map(|l| &l.rms).collect();
-        write_json(&dir.join("state.json"), &(steps, rms, &self.rng))
+        write_json(&dir.join("state.json"), &(steps, rms, &self.rng))?;
+        // The mutable hyperparameters, beside the state (PBT may have changed them).
+        write_json(
+            &dir.join("hyper.json"),
+            &self.hyperparams().into_iter().collect::<Vec<_>>(),
+        )
     }
 
     fn load(&mut self, dir: &Path) -> zoo_core::error::Result<()> {
@@ -439,6 +446,51 @@ impl Algorithm for Ippo {
             l.rms = rms[a].clone();
         }
         self.rng = rng;
+        let hyper = dir.join("hyper.json");
+        if hyper.exists() {
+            let hp: Vec<(String, f64)> = read_json(&hyper)?;
+            for (k, v) in hp {
+                self.set_hyperparam(&k, v)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn hyperparams(&self) -> Vec<(String, f64)> {
+        let c = &self.cfg;
+        [
+            ("lr", c.lr),
+            ("gamma", c.gamma),
+            ("gae_lambda", c.gae_lambda),
+            ("clip", c.clip),
+            ("epochs", c.epochs as f64),
+            ("entropy_coef", c.entropy_coef),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
+    }
+
+    fn set_hyperparam(&mut self, name: &str, value: f64) -> zoo_core::error::Result<()> {
+        let bad = |range: &str| Err(bad_hyperparam("ippo", name, value, range));
+        let c = &mut self.cfg;
+        match name {
+            "lr" | "entropy_coef" if !(value.is_finite() && value >= 0.0) => {
+                return bad("a finite number >= 0");
+            }
+            "gamma" | "gae_lambda" if !(0.0..=1.0).contains(&value) => return bad("in [0, 1]"),
+            "clip" if !(value.is_finite() && value > 0.0) => return bad("> 0"),
+            "epochs" if !(value.is_finite() && value.round() >= 1.0) => {
+                return bad("an integer >= 1");
+            }
+            "lr" => c.lr = value,
+            "entropy_coef" => c.entropy_coef = value,
+            "gamma" => c.gamma = value,
+            "gae_lambda" => c.gae_lambda = value,
+            "clip" => c.clip = value,
+            "epochs" => c.epochs = value.round() as usize,
+            _ => return Err(unknown_hyperparam("ippo", name, &self.hyperparams())),
+        }
         Ok(())
     }
 }
