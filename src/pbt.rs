@@ -145,7 +145,7 @@ impl Supervisor<'_> {
         let _ = self.log.write_all(line.as_bytes());
         let _ = self.log.flush();
         if !self.spec.quiet {
-            eprint!("pbt: {msg}\n");
+            eprintln!("pbt: {msg}");
         }
     }
 

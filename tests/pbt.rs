@@ -2,7 +2,7 @@
 //! member, a member killed with SIGKILL and restarted, bad input, and corrupt records.
 //! Run in release: `cargo test --release --test pbt`.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use zoo_core::checkpoint::read_arrays;
@@ -388,5 +388,4 @@ fn corrupt_records_of_others_are_skipped_with_a_warning() {
     let h = read_history(&ws, 0).unwrap();
     assert!(h.iter().all(|e| e.kind != "replaced"), "{h:?}");
     assert!(member_run_dir(&ws, 0).join("summary.json").exists());
-    let _: PathBuf = ws;
 }

@@ -657,8 +657,8 @@ pub struct Event {
     pub kind: String,
     /// The member whose weights it took.
     pub source: Option<usize>,
-    /// Its objective before.
-    pub objective: f64,
+    /// Its objective before (none for the start mutation).
+    pub objective: Option<f64>,
     /// The source's objective.
     pub source_objective: Option<f64>,
     /// Whether it took the source's hyperparameters.
@@ -922,7 +922,7 @@ impl PbtMember {
             env_steps,
             kind: kind.into(),
             source: src_record.as_ref().map(|r| r.member),
-            objective,
+            objective: Some(objective),
             source_objective: src_record.as_ref().map(|r| r.objective),
             inherited: inherit && src_record.is_some(),
             mutations,
@@ -1008,7 +1008,7 @@ impl TrainHook for PbtMember {
                     env_steps: 0,
                     kind: "start".into(),
                     source: None,
-                    objective: f64::NAN,
+                    objective: None,
                     source_objective: None,
                     inherited: false,
                     mutations,
