@@ -121,7 +121,12 @@ pub struct TrainArgs {
     /// Train as a member of the population-based training population in this shared workspace
     /// (see `zoo pbt`): the run directory is `DIR/K/run`, resumed automatically when it holds a
     /// checkpoint (so a restarted cluster job continues), and the `[pbt]` section applies.
-    #[arg(long, value_name = "DIR", requires = "pbt_member", conflicts_with = "out")]
+    #[arg(
+        long,
+        value_name = "DIR",
+        requires = "pbt_member",
+        conflicts_with = "out"
+    )]
     pub pbt_workspace: Option<PathBuf>,
     /// This member's number K (0-based) in the population (with `--pbt-workspace`).
     #[arg(long, value_name = "K", requires = "pbt_workspace")]
@@ -422,10 +427,11 @@ pub fn resolve_train(
                     message: e.to_string(),
                 })?;
                 let mut table: toml::Table =
-                    text.parse().map_err(|e: toml::de::Error| ConfigError::File {
-                        path: f.display().to_string(),
-                        message: e.to_string(),
-                    })?;
+                    text.parse()
+                        .map_err(|e: toml::de::Error| ConfigError::File {
+                            path: f.display().to_string(),
+                            message: e.to_string(),
+                        })?;
                 let pbt = table.remove("pbt");
                 c.overlay(table, &f.display().to_string())?;
                 if let Some(p) = pbt {

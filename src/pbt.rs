@@ -90,14 +90,20 @@ pub fn member_args(spec: &PopulationSpec, k: usize) -> Vec<OsString> {
         a.extend(["--config".into(), c.clone().into_os_string()]);
     }
     let mut sets = spec.sets.clone();
-    if !sets.iter().any(|s| s.trim_start().starts_with("train.threads")) {
+    if !sets
+        .iter()
+        .any(|s| s.trim_start().starts_with("train.threads"))
+    {
         let cores = std::thread::available_parallelism().map_or(1, usize::from);
         sets.push(format!(
             "train.threads={}",
             (cores / spec.workers.clamp(1, spec.population.max(1))).max(1)
         ));
     }
-    if !sets.iter().any(|s| s.trim_start().starts_with("pbt.population")) {
+    if !sets
+        .iter()
+        .any(|s| s.trim_start().starts_with("pbt.population"))
+    {
         sets.push(format!("pbt.population={}", spec.population));
     }
     sets.extend(spec.member_sets.get(&k).cloned().unwrap_or_default());
@@ -241,10 +247,7 @@ pub fn run_population(spec: &PopulationSpec) -> Result<Vec<MemberOutcome>, ZooEr
         std::thread::sleep(Duration::from_millis(200));
         let mut i = 0;
         while i < running.len() {
-            let status = running[i]
-                .1
-                .try_wait()
-                .map_err(|e| ZooError::io(&exe, e))?;
+            let status = running[i].1.try_wait().map_err(|e| ZooError::io(&exe, e))?;
             let Some(status) = status else {
                 i += 1;
                 continue;

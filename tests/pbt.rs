@@ -144,7 +144,10 @@ fn crippled_member_is_rescued_by_a_leader() {
         .iter()
         .filter(|r| r.iteration <= first.iteration)
         .collect();
-    assert!(before.iter().all(|r| r.hyperparams["lr"] == 0.0), "{before:?}");
+    assert!(
+        before.iter().all(|r| r.hyperparams["lr"] == 0.0),
+        "{before:?}"
+    );
     let stuck = before.iter().map(|r| r.objective).fold(f64::MIN, f64::max);
     let last = crippled.last().unwrap();
     assert!(
@@ -156,16 +159,26 @@ fn crippled_member_is_rescued_by_a_leader() {
     // The others were never replaced by it, and every member finished its budget.
     for k in 0..4 {
         let h = read_history(&ws, k).unwrap();
-        assert!(h.iter().all(|e| e.source != Some(3) || k == 3), "{k}: {h:?}");
+        assert!(
+            h.iter().all(|e| e.source != Some(3) || k == 3),
+            "{k}: {h:?}"
+        );
         assert!(member_run_dir(&ws, k).join("summary.json").exists());
     }
     assert!(check_all_files_parse(&ws) > 20);
     let (code, out, err) = zoo(&["pbt", "--report", s(&ws)]);
     assert_eq!(code, 0, "{err}");
     let lines: Vec<&str> = out.lines().collect();
-    assert!(lines[0].contains("member") && lines[0].contains("objective"), "{out}");
     assert!(
-        lines.iter().filter(|l| l.starts_with(char::is_numeric)).count() == 4,
+        lines[0].contains("member") && lines[0].contains("objective"),
+        "{out}"
+    );
+    assert!(
+        lines
+            .iter()
+            .filter(|l| l.starts_with(char::is_numeric))
+            .count()
+            == 4,
         "{out}"
     );
     let csv = std::fs::read_to_string(ws.join("report.csv")).unwrap();
@@ -258,7 +271,10 @@ fn killed_member_resumes_from_its_checkpoint() {
     let its: Vec<u64> = after.iter().map(|r| r.iteration).collect();
     assert_eq!(its, (1..=its.len() as u64).collect::<Vec<_>>(), "{its:?}");
     let resumed_at: u64 = latest.trim().trim_start_matches("iter-").parse().unwrap();
-    assert!(resumed_at >= 8, "the first PBT iteration forced a checkpoint: {latest}");
+    assert!(
+        resumed_at >= 8,
+        "the first PBT iteration forced a checkpoint: {latest}"
+    );
     check_all_files_parse(&ws);
 }
 

@@ -419,10 +419,7 @@ pub fn decide(me: &Me, population: &[Option<Record>], cfg: &PbtConfig, rng: &mut
             me.best_objective
         ));
     }
-    let present: Vec<f64> = (0..n)
-        .map(objective_of)
-        .filter(|o| o.is_finite())
-        .collect();
+    let present: Vec<f64> = (0..n).map(objective_of).filter(|o| o.is_finite()).collect();
     if present.len() <= 2.max(n / 2) {
         return Decision::Continue(format!(
             "records from only {} of {n} members",
@@ -477,7 +474,11 @@ pub struct Mutation {
 /// Mutates one value by `rule` (see [`Rule`]), then clamps it to the rule's bounds.
 pub fn mutate_value(x: f64, rule: &MutationRule, cfg: &PbtConfig, rng: &mut Rng) -> f64 {
     let scale = |x: f64, lo: f64, hi: f64, rng: &mut Rng| {
-        let f = if hi > lo { rng.random_range(lo..hi) } else { lo };
+        let f = if hi > lo {
+            rng.random_range(lo..hi)
+        } else {
+            lo
+        };
         if rng.random::<f64>() < 0.5 {
             x / f
         } else {
@@ -508,7 +509,8 @@ pub fn mutate_value(x: f64, rule: &MutationRule, cfg: &PbtConfig, rng: &mut Rng)
 
 /// Mutates each hyperparameter of `hyperparams` that has a rule in `cfg.mutate` with probability
 /// `cfg.mutation_probability` (in key order, so the result is reproducible from the generator).
-/// Returns the new values and the changes made.
+/// Returns the new values and the changes made (a draw that leaves a value as it was, such as
+/// scaling 0 or pushing a value against its bound, is not listed).
 pub fn mutate(
     hyperparams: &BTreeMap<String, f64>,
     cfg: &PbtConfig,
@@ -524,6 +526,9 @@ pub fn mutate(
             continue;
         }
         let to = mutate_value(x, rule, cfg, rng);
+        if to == x {
+            continue; // e.g. 0 scaled, or a value clamped at its bound: nothing changed
+        }
         out.insert(key.clone(), to);
         changes.push(Mutation {
             key: key.clone(),
@@ -1117,8 +1122,8 @@ mod tests {
             }
         }
         // Members outside the bottom continue.
-        for m in 0..3 {
-            let o = pop[m].as_ref().unwrap().objective;
+        for (m, r) in pop.iter().enumerate().take(3) {
+            let o = r.as_ref().unwrap().objective;
             assert!(matches!(
                 decide(&me(m, o), &pop, &cfg(), &mut rng(1)),
                 Decision::Continue(_)
@@ -1148,14 +1153,28 @@ mod tests {
             ..c
         };
         let d = decide(&me(3, 90.0), &pop, &c, &mut rng(0));
-        assert!(matches!(d, Decision::Evolve { source: Some(_), .. }), "{d:?}");
+        assert!(
+            matches!(
+                d,
+                Decision::Evolve {
+                    source: Some(_),
+                    ..
+                }
+            ),
+            "{d:?}"
+        );
     }
 
     #[test]
     fn relative_threshold_blocks_small_gaps() {
         // Objectives 1000, 1000, 1000, 960: std ~17, 0.5 std ~ 8.7 < 40 = the gap, but 5% of
         // 1000 = 50 > 40: no replacement.
-        let pop = vec![rec(0, 1000.0), rec(1, 1000.0), rec(2, 1000.0), rec(3, 960.0)];
+        let pop = vec![
+            rec(0, 1000.0),
+            rec(1, 1000.0),
+            rec(2, 1000.0),
+            rec(3, 960.0),
+        ];
         let d = decide(&me(3, 960.0), &pop, &cfg(), &mut rng(0));
         assert!(matches!(d, Decision::Evolve { source: None, .. }), "{d:?}");
         let loose = PbtConfig {
@@ -1163,7 +1182,16 @@ mod tests {
             ..cfg()
         };
         let d = decide(&me(3, 960.0), &pop, &loose, &mut rng(0));
-        assert!(matches!(d, Decision::Evolve { source: Some(_), .. }), "{d:?}");
+        assert!(
+            matches!(
+                d,
+                Decision::Evolve {
+                    source: Some(_),
+                    ..
+                }
+            ),
+            "{d:?}"
+        );
     }
 
     #[test]
@@ -1187,11 +1215,17 @@ mod tests {
         m.steps_at_change = 1000;
         assert!(matches!(
             decide(&m, &pop, &c, &mut rng(0)),
-            Decision::Evolve { source: Some(_), .. }
+            Decision::Evolve {
+                source: Some(_),
+                ..
+            }
         ));
         // A member whose best objective of the interval reached the top keeps training.
         m.best_objective = 480.0;
-        assert!(matches!(decide(&m, &pop, &c, &mut rng(0)), Decision::Continue(_)));
+        assert!(matches!(
+            decide(&m, &pop, &c, &mut rng(0)),
+            Decision::Continue(_)
+        ));
     }
 
     #[test]
@@ -1215,7 +1249,10 @@ mod tests {
         pop8[4] = rec(4, 470.0);
         assert!(matches!(
             decide(&me(3, 10.0), &pop8, &c, &mut rng(0)),
-            Decision::Evolve { source: Some(_), .. }
+            Decision::Evolve {
+                source: Some(_),
+                ..
+            }
         ));
     }
 
@@ -1235,7 +1272,16 @@ mod tests {
             ..cfg()
         };
         let d = decide(&me(3, 100.0), &pop, &c, &mut rng(0));
-        assert!(matches!(d, Decision::Evolve { source: Some(_), .. }), "{d:?}");
+        assert!(
+            matches!(
+                d,
+                Decision::Evolve {
+                    source: Some(_),
+                    ..
+                }
+            ),
+            "{d:?}"
+        );
         let c = PbtConfig {
             std_outlier_fraction: 0.0,
             ..c
@@ -1313,7 +1359,8 @@ mod tests {
             let g = mutate_value(0.99, &r, &c, &mut rng(s));
             let f = (1.0 - g) / 0.01;
             assert!(
-                (1.1 - 1e-9..=1.2 + 1e-9).contains(&f) || (1.0 / 1.2 - 1e-9..=1.0 / 1.1 + 1e-9).contains(&f),
+                (1.1 - 1e-9..=1.2 + 1e-9).contains(&f)
+                    || (1.0 / 1.2 - 1e-9..=1.0 / 1.1 + 1e-9).contains(&f),
                 "gamma {g}: factor {f}"
             );
             assert!(g < 1.0);
@@ -1355,10 +1402,15 @@ mod tests {
     fn each_key_mutates_with_probability_0_15_and_off_keys_never() {
         let mut c = cfg();
         c.mutate.get_mut("clip").unwrap().rule = Rule::Off;
-        let hp: BTreeMap<String, f64> = [("lr", 1e-3), ("gamma", 0.99), ("clip", 0.2), ("epochs", 5.0)]
-            .into_iter()
-            .map(|(k, v)| (k.to_string(), v))
-            .collect();
+        let hp: BTreeMap<String, f64> = [
+            ("lr", 1e-3),
+            ("gamma", 0.99),
+            ("clip", 0.2),
+            ("epochs", 5.0),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
         let n = 4000;
         let mut count: BTreeMap<String, usize> = BTreeMap::new();
         for s in 0..n {
@@ -1390,13 +1442,26 @@ mod tests {
         bad.mutate
             .insert("momentum".into(), MutationRule::default_for("momentum"));
         let e = bad.validate("ppo", &known).unwrap_err().to_string();
-        assert!(e.contains("pbt.mutate.momentum") && e.contains("lr, gamma"), "{e}");
+        assert!(
+            e.contains("pbt.mutate.momentum") && e.contains("lr, gamma"),
+            "{e}"
+        );
         let mut bad = c.clone();
         bad.top_fraction = 1.5;
-        assert!(bad.validate("ppo", &known).unwrap_err().to_string().contains("pbt.top_fraction"));
+        assert!(
+            bad.validate("ppo", &known)
+                .unwrap_err()
+                .to_string()
+                .contains("pbt.top_fraction")
+        );
         let mut bad = c;
         bad.objective = "reward".into();
-        assert!(bad.validate("ppo", &known).unwrap_err().to_string().contains("pbt.objective"));
+        assert!(
+            bad.validate("ppo", &known)
+                .unwrap_err()
+                .to_string()
+                .contains("pbt.objective")
+        );
     }
 
     #[test]
@@ -1429,7 +1494,10 @@ mod tests {
         assert_eq!(got.iteration, 2);
         assert_eq!(w.len(), 1, "{w:?}");
         assert!(w[0].contains("000003.json"), "{w:?}");
-        assert_eq!(latest_record(ws, 1, 9, &mut Vec::new()).unwrap().iteration, 4);
+        assert_eq!(
+            latest_record(ws, 1, 9, &mut Vec::new()).unwrap().iteration,
+            4
+        );
         // A member with no folder at all: no record, no panic.
         assert!(latest_record(ws, 7, 9, &mut w).is_none());
     }
