@@ -72,16 +72,41 @@ pub enum Command {
         steps: u64,
     },
     /// Evaluate a run's latest checkpoint with deterministic actions; writes `eval.json`.
+    ///
+    /// With `--noise-scales` (bimanual-catch runs): the paper's protocol — uniform throws at each
+    /// noise scale, alpha ignored, each episode scored by its sum of r_catch — writing
+    /// `eval/ns{X}.csv` (one row per episode) and `eval.json` (statistics, per-object means).
     Eval {
         /// Run directory.
         #[arg(long)]
         run: PathBuf,
-        /// Episodes.
+        /// Episodes (per noise scale).
         #[arg(long, default_value_t = 20)]
         episodes: usize,
         /// Seed of the evaluation envs.
         #[arg(long, default_value_t = 12345)]
         seed: u64,
+        /// Noise scales of uniform throws, e.g. `1.0,1.2,1.5` (bimanual-catch envs).
+        #[arg(long, value_delimiter = ',')]
+        noise_scales: Vec<f64>,
+        /// Parallel envs of the noise-scale evaluation.
+        #[arg(long, default_value_t = 64)]
+        num_envs: usize,
+    },
+    /// Train, evaluate and report the arms of a comparison spec (e.g. assets/experiments/cpu.toml).
+    ///
+    /// Runs that exist are resumed or reused, evaluations that exist are reused; the report
+    /// (report.md, summary.csv, figures/*.png|svg) goes to `OUT/report/`.
+    Compare {
+        /// The spec file.
+        #[arg(long)]
+        spec: PathBuf,
+        /// Output folder (default: `runs/compare-<spec file stem>`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Only the report and errors.
+        #[arg(long)]
+        quiet: bool,
     },
 }
 
@@ -194,10 +219,47 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
             );
             Ok(())
         }
+        Command::Compare { spec, out, quiet } => {
+            set_threads(0);
+            let out = out.unwrap_or_else(|| {
+                let stem = spec
+                    .file_stem()
+                    .map_or_else(|| "spec".into(), |s| s.to_string_lossy().to_string());
+                PathBuf::from("runs").join(format!("compare-{stem}"))
+            });
+            let dir = crate::experiment::compare::compare(
+                &registry,
+                &cli.backend.device(),
+                &spec,
+                &out,
+                quiet,
+            )?;
+            println!("wrote {}", dir.join("report.md").display());
+            Ok(())
+        }
         Command::Eval {
             run,
             episodes,
             seed,
+            noise_scales,
+            num_envs,
+        } if !noise_scales.is_empty() => {
+            set_threads(0);
+            eval_noise_scales(
+                &registry,
+                &cli.backend.device(),
+                &run,
+                episodes,
+                seed,
+                &noise_scales,
+                num_envs,
+            )
+        }
+        Command::Eval {
+            run,
+            episodes,
+            seed,
+            ..
         } => {
             set_threads(0);
             let report = evaluate_run(&registry, &cli.backend.device(), &run, episodes, seed)?;
@@ -207,6 +269,87 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
             Ok(())
         }
     }
+}
+
+fn eval_noise_scales(
+    registry: &Registry,
+    device: &burn::tensor::Device,
+    run: &Path,
+    episodes: usize,
+    seed: u64,
+    noise_scales: &[f64],
+    num_envs: usize,
+) -> Result<(), ZooError> {
+    use crate::experiment::eval;
+    let config = read_run_config(run)?;
+    zoo_core::run::validate(registry, &config)?;
+    for &ns in noise_scales {
+        eval::uniform_throws(&config, ns)?;
+    }
+    let envs = zoo_core::run::build_envs(registry, &config, 1, false)?;
+    let mut algo = zoo_core::run::build_algo(registry, &config, device, &envs)?;
+    algo.load(
+        &zoo_core::checkpoint::CheckpointDir::of_run(run)
+            .latest()?
+            .join("algo"),
+    )?;
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let b = ProgressBar::new((episodes * noise_scales.len()) as u64);
+        b.set_style(
+            ProgressStyle::with_template("{bar:30} {pos}/{len} episodes | {msg} | ETA {eta}")
+                .expect("valid template"),
+        );
+        b
+    });
+    let mut last = (f64::NAN, 0usize);
+    let report = eval::evaluate_noise_scales(
+        registry,
+        &config,
+        &mut eval::Deterministic(algo.as_mut()),
+        episodes,
+        noise_scales,
+        seed,
+        num_envs,
+        run,
+        &mut |ns, done, total| {
+            let k = noise_scales.iter().position(|x| *x == ns).unwrap_or(0);
+            if let Some(b) = &bar {
+                b.set_position((k * total + done) as u64);
+                b.set_message(format!("ns {ns:?}"));
+            } else if last.0 != ns || done == total || done >= last.1 + 200 {
+                last = (ns, done);
+                eprintln!("ns {ns:?}: {done}/{total} episodes");
+            }
+        },
+    )?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    println!(
+        "{:<8} {:>9} {:>10} {:>9} {:>9} {:>9} {:>9} {:>9}",
+        "ns", "episodes", "mean", "std", "median", "q1", "q3", "success"
+    );
+    for r in &report.noise_scales {
+        let d = &r.catch_reward;
+        println!(
+            "{:<8} {:>9} {:>10.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.3}",
+            format!("{:?}", r.noise_scale),
+            d.n,
+            d.mean,
+            d.std,
+            d.median,
+            d.q1,
+            d.q3,
+            r.success_rate
+        );
+    }
+    println!(
+        "score: {}; wrote {} and {}",
+        report.metric,
+        run.join("eval").display(),
+        run.join("eval.json").display()
+    );
+    Ok(())
 }
 
 fn list(registry: &Registry) {
@@ -292,36 +435,57 @@ fn default_out(algo: &str, env: &str, seed: u64) -> PathBuf {
         .expect("some free name")
 }
 
-fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(), ZooError> {
-    let (mut config, resume_dir) = match &args.resume {
-        Some(dir) => (read_run_config(dir)?, Some(dir.clone())),
-        None => {
-            let (algo, env) = (
-                args.algo.as_deref().unwrap_or_default(),
-                args.env.as_deref().unwrap_or_default(),
-            );
-            let mut c = default_config(registry, algo, env)?;
-            if let Some((path, text)) = preset(algo, env) {
-                let table = text
-                    .parse()
-                    .map_err(|e: toml::de::Error| ConfigError::File {
-                        path: path.into(),
-                        message: e.to_string(),
-                    })?;
-                c.overlay(table, path)?;
-                if !args.quiet {
-                    eprintln!("preset: {path}");
-                }
-            }
-            if let Some(f) = &args.config {
-                c.overlay_file(f)?;
-            }
-            (c, None)
+/// The config of a fresh `zoo train`: the plugins' defaults, the built-in preset of `algo` on
+/// `env` (if any), the `file`, then each `KEY=VALUE` of `sets`, in that order.
+pub fn resolve_train_config(
+    registry: &Registry,
+    algo: &str,
+    env: &str,
+    file: Option<&Path>,
+    sets: &[String],
+    quiet: bool,
+) -> Result<Config, ZooError> {
+    let mut c = default_config(registry, algo, env)?;
+    if let Some((path, text)) = preset(algo, env) {
+        let table = text
+            .parse()
+            .map_err(|e: toml::de::Error| ConfigError::File {
+                path: path.into(),
+                message: e.to_string(),
+            })?;
+        c.overlay(table, path)?;
+        if !quiet {
+            eprintln!("preset: {path}");
         }
-    };
-    for s in &args.sets {
-        config.set(s)?;
     }
+    if let Some(f) = file {
+        c.overlay_file(f)?;
+    }
+    for s in sets {
+        c.set(s)?;
+    }
+    Ok(c)
+}
+
+fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(), ZooError> {
+    let mut config = match &args.resume {
+        Some(dir) => {
+            let mut c = read_run_config(dir)?;
+            for s in &args.sets {
+                c.set(s)?;
+            }
+            c
+        }
+        None => resolve_train_config(
+            registry,
+            args.algo.as_deref().unwrap_or_default(),
+            args.env.as_deref().unwrap_or_default(),
+            args.config.as_deref(),
+            &args.sets,
+            args.quiet,
+        )?,
+    };
+    let resume_dir = args.resume.clone();
     if let Some(seed) = args.seed {
         config.set(&format!("train.seed={seed}"))?;
     }
@@ -379,14 +543,15 @@ fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(
     Ok(())
 }
 
-struct ProgressReporter {
+/// Training progress: a bar on a terminal, a plain line every 10 s otherwise.
+pub(crate) struct ProgressReporter {
     bar: Option<ProgressBar>,
     quiet: bool,
     last_line: Instant,
 }
 
 impl ProgressReporter {
-    fn new(total: u64, quiet: bool) -> Self {
+    pub(crate) fn new(total: u64, quiet: bool) -> Self {
         let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
             let b = ProgressBar::new(total);
             b.set_style(
@@ -402,7 +567,7 @@ impl ProgressReporter {
         }
     }
 
-    fn update(&mut self, p: &Progress) {
+    pub(crate) fn update(&mut self, p: &Progress) {
         let msg = format!(
             "{:.0} steps/s | return {:.2} | iter {}",
             p.steps_per_s, p.return_mean, p.iteration
@@ -421,7 +586,7 @@ impl ProgressReporter {
         }
     }
 
-    fn finish(&self) {
+    pub(crate) fn finish(&self) {
         if let Some(b) = &self.bar {
             b.finish_and_clear();
         }

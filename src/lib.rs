@@ -3,6 +3,8 @@
 
 pub mod backend;
 pub mod cli;
+pub mod experiment;
+pub mod plot;
 pub mod presets;
 pub mod replay;
 

@@ -1,0 +1,468 @@
+//! `zoo compare`: trains the arms of a spec (resuming unfinished runs), evaluates every run with
+//! the paper's protocol ([`super::eval`]), and writes a report (tables and figures).
+//!
+//! Layout of the output folder:
+//!
+//! ```text
+//! OUT/spec.toml                         the spec as run
+//! OUT/runs/<arm>/seed<S>/               ordinary run directories (+ eval/ns{X}.csv, eval.json)
+//! OUT/reference/{still,random}/         the two untrained reference policies' evaluations
+//! OUT/report/report.md                  tables (recomputable from the CSVs) and figure links
+//! OUT/report/summary.csv                one row per arm and noise scale
+//! OUT/report/figures/*.png|svg          box plots, alpha sweep, noise scales, objects, curves
+//! ```
+
+use super::eval::{self, Deterministic, EpisodeRecord, NoiseEval, Policy, Still, Uniform};
+use super::report;
+use crate::cli::{ProgressReporter, read_run_config, resolve_train_config};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use zoo_core::checkpoint::{CheckpointDir, read_json, write_atomic};
+use zoo_core::config::table_of;
+use zoo_core::run::{Summary, TrainSettings, build_algo, build_envs, holds_run, train};
+use zoo_core::{Config, ConfigError, Registry, ZooError};
+
+/// A comparison spec (`assets/experiments/*.toml`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Spec {
+    /// Settings shared by every arm.
+    pub compare: Settings,
+    /// Which arms each figure shows.
+    #[serde(default)]
+    pub figures: Figures,
+    /// The trained arms (`[[arm]]` tables), in report order.
+    #[serde(rename = "arm")]
+    pub arms: Vec<Arm>,
+}
+
+/// The `[compare]` table.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Settings {
+    /// Report title.
+    pub title: String,
+    /// Free text printed under the title (e.g. how the preset was scaled and why).
+    #[serde(default)]
+    pub description: String,
+    /// Training seeds of every arm (an arm may override).
+    pub seeds: Vec<u64>,
+    /// Env-step budget of every run (an arm may override).
+    pub steps: u64,
+    /// Evaluation episodes per run and noise scale (MISSION §12: 1000).
+    pub episodes: usize,
+    /// Noise scales of the uniform evaluation throws (MISSION §12: 1.0, 1.2, 1.5).
+    pub noise_scales: Vec<f64>,
+    /// Seed of the evaluation envs: every policy meets the same throws.
+    #[serde(default = "default_eval_seed")]
+    pub eval_seed: u64,
+    /// Parallel envs of the evaluation.
+    #[serde(default = "default_eval_envs")]
+    pub eval_envs: usize,
+    /// `KEY=VALUE` overrides applied to every arm before its own (as `zoo train --set`).
+    #[serde(default)]
+    pub set: Vec<String>,
+    /// The arm the others are compared with; `still` and `random` run in its env and config.
+    #[serde(default = "default_baseline")]
+    pub baseline: String,
+}
+
+fn default_eval_seed() -> u64 {
+    12_345
+}
+fn default_eval_envs() -> usize {
+    64
+}
+fn default_baseline() -> String {
+    "SA".into()
+}
+
+/// The `[figures]` table: arm names per figure (empty = every trained arm).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Figures {
+    /// Fig. 5: catcher-reward box plots of single-agent vs adversarial-cooperative arms (the
+    /// `still` and `random` references are added).
+    #[serde(default)]
+    pub sa_vs_ha: Vec<String>,
+    /// Fig. 6: the alpha sweep.
+    #[serde(default)]
+    pub alpha_sweep: Vec<String>,
+    /// Fig. 7: arms compared at every noise scale.
+    #[serde(default)]
+    pub noise: Vec<String>,
+    /// Fig. 8: per-object mean catcher reward.
+    #[serde(default)]
+    pub objects: Vec<String>,
+}
+
+/// One `[[arm]]`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Arm {
+    /// Name in tables and figures (also its folder name: letters, digits, `-`, `_`, `.`).
+    pub name: String,
+    /// Algorithm plugin.
+    pub algo: String,
+    /// Env plugin.
+    pub env: String,
+    /// `KEY=VALUE` overrides of this arm (after the shared ones).
+    #[serde(default)]
+    pub set: Vec<String>,
+    /// Seeds (default: `[compare] seeds`).
+    #[serde(default)]
+    pub seeds: Option<Vec<u64>>,
+    /// Budget in env steps (default: `[compare] steps`).
+    #[serde(default)]
+    pub steps: Option<u64>,
+}
+
+/// The two untrained reference policies, always evaluated.
+pub const REFERENCES: [&str; 2] = ["still", "random"];
+
+impl Spec {
+    /// Reads and checks a spec file.
+    pub fn load(path: &Path) -> Result<Self, ZooError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ZooError::io(path, e))?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Parses and checks a spec; `source` names it in errors.
+    pub fn parse(text: &str, source: &str) -> Result<Self, ZooError> {
+        let spec: Spec = toml::from_str(text).map_err(|e| ConfigError::File {
+            path: source.into(),
+            message: e.to_string(),
+        })?;
+        let invalid = |key: &str, reason: String| {
+            ZooError::Config(ConfigError::Invalid {
+                key: format!("{source}: {key}"),
+                reason,
+            })
+        };
+        if spec.arms.is_empty() {
+            return Err(invalid("arm", "declare at least one [[arm]]".into()));
+        }
+        if spec.compare.noise_scales.is_empty() || spec.compare.episodes == 0 {
+            return Err(invalid(
+                "compare",
+                "needs at least one noise scale and one episode".into(),
+            ));
+        }
+        let mut names: Vec<&str> = REFERENCES.to_vec();
+        for arm in &spec.arms {
+            if arm.name.is_empty()
+                || !arm
+                    .name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+            {
+                return Err(invalid(
+                    "arm.name",
+                    format!("`{}`: use letters, digits, `-`, `_` and `.` only", arm.name),
+                ));
+            }
+            if names.contains(&arm.name.as_str()) {
+                return Err(invalid(
+                    "arm.name",
+                    format!("`{}` is used twice (or is a reference arm)", arm.name),
+                ));
+            }
+            names.push(&arm.name);
+            if arm.seeds.as_ref().unwrap_or(&spec.compare.seeds).is_empty() {
+                return Err(invalid(
+                    &format!("arm `{}` seeds", arm.name),
+                    "needs at least one seed".into(),
+                ));
+            }
+        }
+        let f = &spec.figures;
+        for (fig, list) in [
+            ("sa_vs_ha", &f.sa_vs_ha),
+            ("alpha_sweep", &f.alpha_sweep),
+            ("noise", &f.noise),
+            ("objects", &f.objects),
+        ] {
+            for n in list {
+                if !names.contains(&n.as_str()) {
+                    return Err(invalid(
+                        &format!("figures.{fig}"),
+                        format!("no arm named `{n}`; arms: {}", names.join(", ")),
+                    ));
+                }
+            }
+        }
+        Ok(spec)
+    }
+
+    /// The baseline arm (the named one, else the first).
+    #[must_use]
+    pub fn baseline(&self) -> &Arm {
+        self.arms
+            .iter()
+            .find(|a| a.name == self.compare.baseline)
+            .unwrap_or(&self.arms[0])
+    }
+
+    /// The seeds of `arm`.
+    #[must_use]
+    pub fn seeds<'a>(&'a self, arm: &'a Arm) -> &'a [u64] {
+        arm.seeds.as_deref().unwrap_or(&self.compare.seeds)
+    }
+
+    /// The `KEY=VALUE` overrides of one run of `arm` (shared, the arm's, seed and budget).
+    #[must_use]
+    pub fn run_sets(&self, arm: &Arm, seed: u64) -> Vec<String> {
+        let mut sets = self.compare.set.clone();
+        sets.extend(arm.set.iter().cloned());
+        sets.push(format!("train.seed={seed}"));
+        sets.push(format!(
+            "train.steps={}",
+            arm.steps.unwrap_or(self.compare.steps)
+        ));
+        sets
+    }
+}
+
+/// Where one run of an arm lives.
+#[must_use]
+pub fn run_dir(out: &Path, arm: &str, seed: u64) -> PathBuf {
+    out.join("runs").join(arm).join(format!("seed{seed}"))
+}
+
+/// Where a reference policy's evaluation lives.
+#[must_use]
+pub fn reference_dir(out: &Path, name: &str) -> PathBuf {
+    out.join("reference").join(name)
+}
+
+/// The `zoo train` command line equivalent to one run.
+#[must_use]
+pub fn train_command(arm: &Arm, sets: &[String], dir: &Path) -> String {
+    let mut s = format!("zoo train --algo {} --env {}", arm.algo, arm.env);
+    for set in sets {
+        s.push_str(&format!(" --set '{set}'"));
+    }
+    s.push_str(&format!(" --out {}", dir.display()));
+    s
+}
+
+/// Runs the whole comparison: train what is missing, evaluate what is not evaluated, report.
+pub fn compare(
+    registry: &Registry,
+    device: &burn::tensor::Device,
+    spec_path: &Path,
+    out: &Path,
+    quiet: bool,
+) -> Result<PathBuf, ZooError> {
+    let started = Instant::now();
+    let text = std::fs::read_to_string(spec_path).map_err(|e| ZooError::io(spec_path, e))?;
+    let spec = Spec::parse(&text, &spec_path.display().to_string())?;
+    // Resolve every run's config before training anything, so a bad key fails at once.
+    let mut runs: Vec<(usize, u64, Config, PathBuf)> = Vec::new();
+    for (i, arm) in spec.arms.iter().enumerate() {
+        for &seed in spec.seeds(arm) {
+            let sets = spec.run_sets(arm, seed);
+            let config = resolve_train_config(registry, &arm.algo, &arm.env, None, &sets, true)?;
+            zoo_core::run::validate(registry, &config)?;
+            runs.push((i, seed, config, run_dir(out, &arm.name, seed)));
+        }
+    }
+    std::fs::create_dir_all(out).map_err(|e| ZooError::io(out, e))?;
+    write_atomic(&out.join("spec.toml"), text.as_bytes())?;
+    let say = |s: String| {
+        if !quiet {
+            eprintln!("{s}");
+        }
+    };
+    let total = runs.len();
+    for (k, (i, seed, config, dir)) in runs.iter().enumerate() {
+        let arm = &spec.arms[*i];
+        let tag = format!("[{}/{total}] {} seed {seed}", k + 1, arm.name);
+        if dir.join("summary.json").exists() {
+            check_same_config(dir, config)?;
+            say(format!("{tag}: trained"));
+            continue;
+        }
+        let resume = CheckpointDir::of_run(dir).latest().is_ok();
+        if resume {
+            check_same_config(dir, config)?;
+            say(format!("{tag}: resuming {}", dir.display()));
+        } else {
+            if holds_run(dir) {
+                // Started but never checkpointed: nothing to keep.
+                std::fs::remove_dir_all(dir).map_err(|e| ZooError::io(dir, e))?;
+            }
+            say(format!("{tag}: training into {}", dir.display()));
+        }
+        let settings: TrainSettings = config.typed("train")?;
+        let mut bar = ProgressReporter::new(settings.steps, quiet);
+        let s = train(registry, device, config, dir, resume, &mut |p| {
+            bar.update(p)
+        })?;
+        bar.finish();
+        say(format!(
+            "{tag}: {} env steps in {:.0} s",
+            s.env_steps, s.wall_s
+        ));
+    }
+    let c = &spec.compare;
+    let eval_bar = |label: &str, ns: f64, done: usize| {
+        if !quiet && (done == c.episodes || done.is_multiple_of(100)) {
+            eprintln!("  eval {label} ns {ns:?}: {done}/{} episodes", c.episodes);
+        }
+    };
+    for (i, seed, config, dir) in &runs {
+        let arm = &spec.arms[*i];
+        if evaluated(dir, c)? {
+            continue;
+        }
+        say(format!("evaluating {} seed {seed}", arm.name));
+        let envs = build_envs(registry, config, 1, false)?;
+        let mut algo = build_algo(registry, config, device, &envs)?;
+        algo.load(&CheckpointDir::of_run(dir).latest()?.join("algo"))?;
+        let label = format!("{} seed {seed}", arm.name);
+        eval::evaluate_noise_scales(
+            registry,
+            config,
+            &mut Deterministic(algo.as_mut()),
+            c.episodes,
+            &c.noise_scales,
+            c.eval_seed,
+            c.eval_envs,
+            dir,
+            &mut |ns, d, _| eval_bar(&label, ns, d),
+        )?;
+    }
+    let base = spec.baseline();
+    let base_config = &runs
+        .iter()
+        .find(|r| spec.arms[r.0].name == base.name)
+        .expect("the baseline arm has a run")
+        .2;
+    let ref_config = reference_config(registry, base_config)?;
+    for name in REFERENCES {
+        let dir = reference_dir(out, name);
+        if evaluated(&dir, c)? {
+            continue;
+        }
+        say(format!("evaluating reference `{name}` on {}", base.env));
+        let envs = build_envs(registry, &ref_config, 1, false)?;
+        let spaces = envs
+            .spec()
+            .agents
+            .iter()
+            .map(|a| a.action.clone())
+            .collect();
+        let mut still = Still;
+        let mut random = Uniform::new(spaces, c.eval_seed);
+        let policy: &mut dyn Policy = if name == "still" {
+            &mut still
+        } else {
+            &mut random
+        };
+        eval::evaluate_noise_scales(
+            registry,
+            &ref_config,
+            policy,
+            c.episodes,
+            &c.noise_scales,
+            c.eval_seed,
+            c.eval_envs,
+            &dir,
+            &mut |ns, d, _| eval_bar(name, ns, d),
+        )?;
+    }
+    let report_dir = out.join("report");
+    report::write(
+        &spec,
+        spec_path,
+        out,
+        &report_dir,
+        started.elapsed().as_secs_f64(),
+    )?;
+    say(format!(
+        "report: {}",
+        report_dir.join("report.md").display()
+    ));
+    Ok(report_dir)
+}
+
+/// The config `still` and `random` run in: the baseline run's `[train]` and `[env]`.
+fn reference_config(registry: &Registry, base: &Config) -> Result<Config, ZooError> {
+    let mut t = toml::Table::new();
+    let train: TrainSettings = base.typed("train")?;
+    registry.env(&train.env)?;
+    t.insert("train".into(), toml::Value::Table(table_of(&train)));
+    t.insert(
+        "env".into(),
+        toml::Value::Table(base.section("env")?.clone()),
+    );
+    Ok(Config::new(t))
+}
+
+/// Whether `dir` holds an evaluation with this spec's episodes, seed and noise scales.
+fn evaluated(dir: &Path, c: &Settings) -> Result<bool, ZooError> {
+    let path = dir.join("eval.json");
+    if !path.exists() {
+        return Ok(false);
+    }
+    let Ok(e) = read_json::<NoiseEval>(&path) else {
+        return Ok(false);
+    };
+    let same = e.episodes == c.episodes
+        && e.seed == c.eval_seed
+        && e.noise_scales.len() == c.noise_scales.len()
+        && e.noise_scales
+            .iter()
+            .zip(&c.noise_scales)
+            .all(|(r, ns)| r.noise_scale == *ns && dir.join(&r.csv).exists());
+    Ok(same)
+}
+
+/// Refuses to continue a run whose stored config differs from what the spec now resolves to.
+fn check_same_config(dir: &Path, config: &Config) -> Result<(), ZooError> {
+    let stored = read_run_config(dir)?;
+    if stored.to_toml_string() != config.to_toml_string() {
+        return Err(ZooError::Checkpoint {
+            path: dir.into(),
+            reason: "this run was made with a different config than the spec now gives; \
+                     restore the spec, or move the run away to train it afresh"
+                .into(),
+        });
+    }
+    Ok(())
+}
+
+/// The pooled evaluation episodes of one arm (every seed, or the reference) at `ns`.
+pub fn arm_records(
+    spec: &Spec,
+    out: &Path,
+    arm: &str,
+    ns: f64,
+) -> Result<Vec<Vec<EpisodeRecord>>, ZooError> {
+    let dirs: Vec<PathBuf> = if REFERENCES.contains(&arm) {
+        vec![reference_dir(out, arm)]
+    } else {
+        let a = spec
+            .arms
+            .iter()
+            .find(|a| a.name == arm)
+            .expect("arm names are checked");
+        spec.seeds(a)
+            .iter()
+            .map(|s| run_dir(out, arm, *s))
+            .collect()
+    };
+    dirs.iter()
+        .map(|d| eval::read_csv(&d.join("eval").join(eval::csv_name(ns))))
+        .collect()
+}
+
+/// The training summaries of one arm's runs.
+pub fn arm_summaries(spec: &Spec, out: &Path, arm: &Arm) -> Result<Vec<Summary>, ZooError> {
+    spec.seeds(arm)
+        .iter()
+        .map(|s| read_json(&run_dir(out, &arm.name, *s).join("summary.json")))
+        .collect()
+}

@@ -1,0 +1,257 @@
+//! `zoo compare` and `zoo eval --noise-scales` end to end through the binary (release:
+//! `cargo test --release --workspace`). The smoke spec trains two tiny arms; the test checks every
+//! report file and recomputes the report's tables from the evaluation CSVs with its own code.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+
+fn zoo(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("zoo runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// numpy-style linear percentile, written independently of zoo's.
+fn pct(v: &[f64], q: f64) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let h = (s.len() - 1) as f64 * q;
+    let (i, f) = (h.floor() as usize, h - h.floor());
+    if i + 1 < s.len() {
+        s[i] * (1.0 - f) + s[i + 1] * f
+    } else {
+        s[i]
+    }
+}
+
+/// `(catch_reward, success)` of every episode in an `eval/ns{X}.csv`.
+fn read_eval_csv(path: &Path) -> Vec<(f64, f64)> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("episode,catch_reward,success,object_id,length")
+    );
+    lines
+        .map(|l| {
+            let f: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            assert_eq!(f.len(), 5, "{l}");
+            assert!(f[4] >= 1.0 && f[4] <= 60.0, "episode length {l}");
+            (f[1], f[2])
+        })
+        .collect()
+}
+
+/// The rows of the report's "Results at ns = X" table: arm -> cells.
+fn results_table(md: &str, ns: &str) -> BTreeMap<String, Vec<String>> {
+    let head = format!("## Results at ns = {ns}");
+    let start = md
+        .find(&head)
+        .unwrap_or_else(|| panic!("no `{head}` in report"));
+    md[start..]
+        .lines()
+        .skip(4)
+        .take_while(|l| l.starts_with('|'))
+        .map(|l| {
+            let cells: Vec<String> = l
+                .trim_matches('|')
+                .split('|')
+                .map(|c| c.trim().to_string())
+                .collect();
+            (cells[0].clone(), cells[1..].to_vec())
+        })
+        .collect()
+}
+
+#[test]
+fn smoke_comparison_writes_every_file_and_its_tables_match_the_csvs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cmp");
+    let out_s = out.to_str().unwrap();
+    let (code, stdout, stderr) = zoo(&[
+        "compare",
+        "--spec",
+        "assets/experiments/smoke.toml",
+        "--out",
+        out_s,
+    ]);
+    assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
+    let report = out.join("report");
+    let mut expected = vec!["report.md".to_string(), "summary.csv".to_string()];
+    for f in [
+        "fig5_sa_vs_ha",
+        "fig6_alpha_sweep",
+        "fig7_noise_scales",
+        "fig8_per_object",
+        "learning_curves",
+    ] {
+        expected.push(format!("figures/{f}.png"));
+        expected.push(format!("figures/{f}.svg"));
+    }
+    for f in &expected {
+        let p = report.join(f);
+        let bytes = std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        assert!(bytes.len() > 100, "{} is nearly empty", p.display());
+        if f.ends_with(".png") {
+            assert_eq!(&bytes[1..4], b"PNG", "{f}");
+        }
+    }
+    let md = std::fs::read_to_string(report.join("report.md")).unwrap();
+    assert!(md.contains("zoo compare --spec assets/experiments/smoke.toml"));
+    let dirs = [
+        ("SA", out.join("runs/SA/seed1")),
+        ("HA-fixed-0.7", out.join("runs/HA-fixed-0.7/seed1")),
+        ("still", out.join("reference/still")),
+        ("random", out.join("reference/random")),
+    ];
+    for ns in ["1.0", "1.5"] {
+        let table = results_table(&md, ns);
+        assert_eq!(table.len(), 4, "{table:?}");
+        for (arm, d) in &dirs {
+            let eps = read_eval_csv(&d.join(format!("eval/ns{ns}.csv")));
+            assert_eq!(eps.len(), 12, "{arm}: episodes");
+            let r: Vec<f64> = eps.iter().map(|e| e.0).collect();
+            let n = r.len() as f64;
+            let mean = r.iter().sum::<f64>() / n;
+            let std = (r.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+            let success = eps.iter().map(|e| e.1).sum::<f64>() / n;
+            let want = vec![
+                "1".to_string(),
+                "12".to_string(),
+                format!("{mean:.2} ± {std:.2}"),
+                format!("{:.2}", pct(&r, 0.5)),
+                format!("{:.2} – {:.2}", pct(&r, 0.25), pct(&r, 0.75)),
+                format!("{success:.3}"),
+                format!("{mean:.2}"),
+            ];
+            assert_eq!(table[*arm], want, "{arm} at ns {ns}");
+        }
+    }
+    // The still reference applies zero actions: its episodes must differ from random's.
+    assert_ne!(
+        read_eval_csv(&out.join("reference/still/eval/ns1.0.csv")),
+        read_eval_csv(&out.join("reference/random/eval/ns1.0.csv"))
+    );
+    // Learning curves come from the runs' metrics; the summary CSV has a row per arm and ns.
+    let summary = std::fs::read_to_string(report.join("summary.csv")).unwrap();
+    assert_eq!(summary.lines().count(), 1 + 4 * 2);
+
+    // A second invocation reuses every run and evaluation and reproduces the same tables.
+    let (code, _, stderr) = zoo(&[
+        "compare",
+        "--spec",
+        "assets/experiments/smoke.toml",
+        "--out",
+        out_s,
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stderr.contains("SA seed 1: trained"), "{stderr}");
+    assert!(!stderr.contains("evaluating"), "{stderr}");
+    let md2 = std::fs::read_to_string(report.join("report.md")).unwrap();
+    for ns in ["1.0", "1.5"] {
+        assert_eq!(results_table(&md, ns), results_table(&md2, ns));
+    }
+
+    // `zoo eval --noise-scales` on one of the runs writes the same protocol's files.
+    let run = out.join("runs/HA-fixed-0.7/seed1");
+    let (code, stdout, stderr) = zoo(&[
+        "eval",
+        "--run",
+        run.to_str().unwrap(),
+        "--episodes",
+        "12",
+        "--noise-scales",
+        "1.2",
+        "--num-envs",
+        "6",
+    ]);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    assert_eq!(read_eval_csv(&run.join("eval/ns1.2.csv")).len(), 12);
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("eval.json")).unwrap()).unwrap();
+    assert_eq!(json["noise_scales"][0]["noise_scale"], 1.2);
+    assert_eq!(json["noise_scales"][0]["catch_reward"]["n"], 12);
+}
+
+#[test]
+fn bad_specs_and_noise_scales_on_other_envs_are_input_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("bad.toml");
+    let smoke = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/experiments/smoke.toml"),
+    )
+    .unwrap();
+    std::fs::write(
+        &spec,
+        smoke.replace(
+            "alpha_sweep = [\"HA-fixed-0.7\"]",
+            "alpha_sweep = [\"HA-0.3\"]",
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("o");
+    let (code, _, stderr) = zoo(&[
+        "compare",
+        "--spec",
+        spec.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains("figures.alpha_sweep") && stderr.contains("HA-0.3"),
+        "{stderr}"
+    );
+    assert!(!out.exists(), "nothing is written for a bad spec");
+
+    std::fs::write(
+        &spec,
+        smoke.replace("\"ppo.horizon=16\"", "\"ppo.horizn=16\""),
+    )
+    .unwrap();
+    let (code, _, stderr) = zoo(&[
+        "compare",
+        "--spec",
+        spec.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("ppo.horizn"), "{stderr}");
+
+    // Noise scales on an env without throws.
+    let run = dir.path().join("cp");
+    let (code, _, stderr) = zoo(&[
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--steps",
+        "256",
+        "--quiet",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let (code, _, stderr) = zoo(&[
+        "eval",
+        "--run",
+        run.to_str().unwrap(),
+        "--noise-scales",
+        "1.0",
+    ]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains("--noise-scales") && stderr.contains("cartpole"),
+        "{stderr}"
+    );
+}
