@@ -275,6 +275,12 @@ fn draw_lines<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &LineChart) 
                 .zip(s.y.iter().copied())
                 .filter(|(x, y)| x.is_finite() && y.is_finite())
                 .collect();
+        if pts.len() < 3 {
+            // Too short for a visible line: mark the points.
+            chart
+                .draw_series(pts.iter().map(|p| Circle::new(*p, 4, col.filled())))
+                .map_err(err)?;
+        }
         chart
             .draw_series(LineSeries::new(pts, col.stroke_width(2)))
             .map_err(err)?
