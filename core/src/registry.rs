@@ -129,6 +129,18 @@ impl Registry {
         &self.reward_terms
     }
 
+    /// Adds a weight of 0 for every plugin reward term registered for env `env` to `weights`
+    /// (keeping weights already there), so an env's default `[env.rewards]` lists them all.
+    pub fn add_plugin_term_weights(
+        &self,
+        env: &str,
+        weights: &mut std::collections::BTreeMap<String, f64>,
+    ) {
+        for p in self.reward_terms.iter().filter(|p| p.env == env) {
+            weights.entry(p.name.to_string()).or_insert(0.0);
+        }
+    }
+
     /// The env plugin called `name`, or an error listing the registered ones.
     pub fn env(&self, name: &str) -> Result<&'static EnvPlugin> {
         self.envs

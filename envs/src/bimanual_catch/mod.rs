@@ -49,10 +49,9 @@ use zoo_core::config::{from_table, table_of};
 use zoo_core::{EnvPlugin, MultiAgentEnv, Registry, ZooError};
 
 fn with_plugin_terms(mut cfg: CatchConfig, registry: &Registry, sa: bool) -> CatchConfig {
-    for p in registry.reward_term_plugins() {
-        if p.env == NAME || (sa && p.env == NAME_SA) {
-            cfg.rewards.entry(p.name.to_string()).or_insert(0.0);
-        }
+    registry.add_plugin_term_weights(NAME, &mut cfg.rewards);
+    if sa {
+        registry.add_plugin_term_weights(NAME_SA, &mut cfg.rewards);
     }
     cfg
 }

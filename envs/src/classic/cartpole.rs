@@ -204,13 +204,7 @@ impl MultiAgentEnv for CartPole {
 
 fn default_config(registry: &Registry) -> Table {
     let mut cfg = CartPoleConfig::default();
-    for p in registry
-        .reward_term_plugins()
-        .iter()
-        .filter(|p| p.env == NAME)
-    {
-        cfg.rewards.insert(p.name.to_string(), 0.0);
-    }
+    registry.add_plugin_term_weights(NAME, &mut cfg.rewards);
     table_of(&cfg)
 }
 

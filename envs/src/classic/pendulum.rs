@@ -206,13 +206,7 @@ impl MultiAgentEnv for Pendulum {
 
 fn default_config(registry: &Registry) -> Table {
     let mut cfg = PendulumConfig::default();
-    for p in registry
-        .reward_term_plugins()
-        .iter()
-        .filter(|p| p.env == NAME)
-    {
-        cfg.rewards.insert(p.name.to_string(), 0.0);
-    }
+    registry.add_plugin_term_weights(NAME, &mut cfg.rewards);
     table_of(&cfg)
 }
 

@@ -575,13 +575,7 @@ impl MultiAgentEnv for MpeSpread {
 
 fn default_config(registry: &Registry) -> Table {
     let mut cfg = SpreadConfig::default();
-    for p in registry
-        .reward_term_plugins()
-        .iter()
-        .filter(|p| p.env == NAME)
-    {
-        cfg.rewards.insert(p.name.to_string(), 0.0);
-    }
+    registry.add_plugin_term_weights(NAME, &mut cfg.rewards);
     table_of(&cfg)
 }
 

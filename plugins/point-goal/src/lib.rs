@@ -149,13 +149,7 @@ fn build(table: &toml::Table, registry: &Registry) -> Result<Box<dyn MultiAgentE
 
 fn default_config(registry: &Registry) -> toml::Table {
     let mut cfg = PointGoalConfig::default();
-    for p in registry
-        .reward_term_plugins()
-        .iter()
-        .filter(|p| p.env == NAME)
-    {
-        cfg.rewards.insert(p.name.to_string(), 0.0);
-    }
+    registry.add_plugin_term_weights(NAME, &mut cfg.rewards);
     table_of(&cfg)
 }
 
