@@ -3,7 +3,9 @@
 
 pub mod backend;
 pub mod cli;
+pub mod experiment;
 pub mod pbt;
+pub mod plot;
 pub mod presets;
 pub mod replay;
 

@@ -376,9 +376,9 @@ pub fn best_member(workspace: &Path) -> Result<(usize, PathBuf), ZooError> {
         })
 }
 
-/// The population table as text, with `DIR/report.csv` (one row per member) and
-/// `DIR/objectives.csv` (member, iteration, env steps, objective: the objective over time)
-/// written beside it. Returns the table and the files written.
+/// The population table as text, with `DIR/report.csv` (one row per member),
+/// `DIR/objectives.csv` (member, iteration, env steps, objective: the objective over time) and
+/// its plot `DIR/objectives.png` / `.svg` written beside it. Returns the table and the files written.
 pub fn report(workspace: &Path) -> Result<(String, Vec<PathBuf>), ZooError> {
     let rows = population(workspace)?;
     let keys: Vec<String> = rows
@@ -447,5 +447,27 @@ pub fn report(workspace: &Path) -> Result<(String, Vec<PathBuf>), ZooError> {
     );
     write_atomic(&p_csv, csv.as_bytes())?;
     write_atomic(&p_series, series.as_bytes())?;
-    Ok((table, vec![p_csv, p_series]))
+    let mut files = vec![p_csv, p_series];
+    let chart = crate::plot::LineChart {
+        title: "PBT: objective of each member".into(),
+        x_label: "env steps".into(),
+        y_label: "objective".into(),
+        series: rows
+            .iter()
+            .filter(|r| !r.records.is_empty())
+            .map(|r| crate::plot::Series {
+                name: format!("member {}", r.member),
+                x: r.records.iter().map(|x| x.env_steps as f64).collect(),
+                y: r.records.iter().map(|x| x.objective).collect(),
+                band: None,
+            })
+            .collect(),
+    };
+    if !chart.series.is_empty() {
+        files.extend(crate::plot::line_chart(
+            &workspace.join("objectives"),
+            &chart,
+        )?);
+    }
+    Ok((table, files))
 }

@@ -186,6 +186,14 @@ fn crippled_member_is_rescued_by_a_leader() {
     assert!(csv.lines().next().unwrap().contains("lr"), "{csv}");
     let series = std::fs::read_to_string(ws.join("objectives.csv")).unwrap();
     assert!(series.lines().count() > 4 * 5, "{series}");
+    for ext in ["png", "svg"] {
+        let plot = ws.join(format!("objectives.{ext}"));
+        assert!(
+            std::fs::metadata(&plot).unwrap().len() > 1000,
+            "{}",
+            plot.display()
+        );
+    }
     let (best, run) = zoo::pbt::best_member(&ws).unwrap();
     assert!(best < 4 && run.ends_with("run"), "{best} {}", run.display());
 }
