@@ -156,11 +156,13 @@ fn crippled_member_is_rescued_by_a_leader() {
         last.objective
     );
     assert!(last.replacements >= 1);
-    // The others were never replaced by it, and every member finished its budget.
+    // While crippled it was never anyone's leader (once rescued it may be), and every member
+    // finished its budget.
     for k in 0..4 {
         let h = read_history(&ws, k).unwrap();
         assert!(
-            h.iter().all(|e| e.source != Some(3) || k == 3),
+            h.iter()
+                .all(|e| e.source != Some(3) || e.env_steps > first.env_steps),
             "{k}: {h:?}"
         );
         assert!(member_run_dir(&ws, k).join("summary.json").exists());
@@ -387,6 +389,10 @@ fn corrupt_records_of_others_are_skipped_with_a_warning() {
             s(&ws),
             "--pbt-member",
             "0",
+        ])
+        // The shared small settings first, so this test's own [pbt] values win.
+        .args(SMALL)
+        .args([
             "--set",
             "pbt.population=5",
             "--set",
@@ -396,7 +402,6 @@ fn corrupt_records_of_others_are_skipped_with_a_warning() {
             "--set",
             "pbt.relative_threshold=0",
         ])
-        .args(SMALL)
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
