@@ -578,24 +578,9 @@ pub fn resolve_train(
                 args.algo.as_deref().unwrap_or_default(),
                 args.env.as_deref().unwrap_or_default(),
             );
-            let mut c = default_config(registry, algo, env)?;
-            if let Some((path, text)) = preset(algo, env) {
-                let table = text
-                    .parse()
-                    .map_err(|e: toml::de::Error| ConfigError::File {
-                        path: path.into(),
-                        message: e.to_string(),
-                    })?;
-                c.overlay(table, path)?;
-                if !args.quiet {
-                    eprintln!("preset: {path}");
-                }
-            }
-            if let Some(f) = &args.config
-                && member.is_none()
-            {
-                c.overlay_file(f)?;
-            } else if let Some(f) = &args.config {
+            let plain_file = args.config.as_deref().filter(|_| member.is_none());
+            let mut c = resolve_train_config(registry, algo, env, plain_file, &[], args.quiet)?;
+            if let (Some(f), Some(_)) = (&args.config, &member) {
                 // A member's file may hold a [pbt] section: layer it after adding the defaults.
                 let text = std::fs::read_to_string(f).map_err(|e| ConfigError::File {
                     path: f.display().to_string(),

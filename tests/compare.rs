@@ -255,3 +255,74 @@ fn bad_specs_and_noise_scales_on_other_envs_are_input_errors() {
         "{stderr}"
     );
 }
+
+/// A `pbt = {...}` arm trains each seed as a `zoo pbt` population and evaluates its best member.
+#[test]
+fn pbt_arm_trains_a_population_and_evaluates_its_best_member() {
+    let dir = tempfile::tempdir().unwrap();
+    let smoke = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/experiments/smoke.toml"),
+    )
+    .unwrap();
+    let pbt_arm = r#"[[arm]]
+name = "SA-PBT"
+algo = "ppo"
+env = "bimanual-catch-sa"
+pbt = { population = 2, workers = 2 }
+set = ["ppo.horizon=16", "ppo.minibatch_size=64", "ppo.hidden=[32, 32]", "pbt.interval_steps=64", "train.threads=1"]
+
+[[arm]]
+name = "HA-fixed-0.7""#;
+    let spec = dir.path().join("pbt.toml");
+    std::fs::write(
+        &spec,
+        smoke.replace("[[arm]]\nname = \"HA-fixed-0.7\"", pbt_arm),
+    )
+    .unwrap();
+    let out = dir.path().join("o");
+    let (code, stdout, stderr) = zoo(&[
+        "compare",
+        "--spec",
+        spec.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let ws = out.join("runs/SA-PBT/seed1");
+    for k in 0..2 {
+        assert!(
+            ws.join(format!("{k}/run/summary.json")).exists(),
+            "member {k}"
+        );
+    }
+    assert_eq!(read_eval_csv(&ws.join("eval/ns1.5.csv")).len(), 12);
+    let md = std::fs::read_to_string(out.join("report/report.md")).unwrap();
+    assert!(
+        md.contains("zoo pbt --algo ppo --env bimanual-catch-sa --population 2"),
+        "{md}"
+    );
+    assert_eq!(results_table(&md, "1.0").len(), 5);
+}
+
+/// The shipped specs parse, and every run they declare resolves to a valid config.
+#[test]
+fn shipped_specs_resolve() {
+    let registry = zoo_core::Registry::collect().unwrap();
+    for name in ["paper", "cpu", "smoke"] {
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("assets/experiments/{name}.toml"));
+        let spec = zoo::experiment::compare::Spec::load(&path).unwrap();
+        assert!(spec.arms.len() >= 2, "{name}");
+        for arm in &spec.arms {
+            for &seed in spec.seeds(arm) {
+                let mut sets = spec.run_sets(arm, seed);
+                sets.retain(|s| arm.pbt.is_none() || !s.starts_with("pbt."));
+                let c = zoo::cli::resolve_train_config(
+                    &registry, &arm.algo, &arm.env, None, &sets, true,
+                )
+                .unwrap_or_else(|e| panic!("{name}: {}: {e}", arm.name));
+                zoo_core::run::validate(&registry, &c).unwrap();
+            }
+        }
+    }
+}

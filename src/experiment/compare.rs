@@ -113,9 +113,28 @@ pub struct Arm {
     /// Seeds (default: `[compare] seeds`).
     #[serde(default)]
     pub seeds: Option<Vec<u64>>,
-    /// Budget in env steps (default: `[compare] steps`).
+    /// Budget in env steps (default: `[compare] steps`); per member for a PBT arm.
     #[serde(default)]
     pub steps: Option<u64>,
+    /// Train each seed as a PBT population (`zoo pbt`) instead of one run; the member with the
+    /// best objective is evaluated. `pbt.*` keys go in `set`.
+    #[serde(default)]
+    pub pbt: Option<PbtArm>,
+}
+
+/// `pbt = { population = N, workers = W }` of an arm.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PbtArm {
+    /// Members of each seed's population.
+    pub population: usize,
+    /// Members training at the same time.
+    #[serde(default = "default_workers")]
+    pub workers: usize,
+}
+
+fn default_workers() -> usize {
+    2
 }
 
 /// The two untrained reference policies, always evaluated.
@@ -169,6 +188,16 @@ impl Spec {
                 ));
             }
             names.push(&arm.name);
+            if arm
+                .pbt
+                .as_ref()
+                .is_some_and(|p| p.population < 2 || p.workers == 0)
+            {
+                return Err(invalid(
+                    &format!("arm `{}` pbt", arm.name),
+                    "a population needs at least 2 members and 1 worker".into(),
+                ));
+            }
             if arm.seeds.as_ref().unwrap_or(&spec.compare.seeds).is_empty() {
                 return Err(invalid(
                     &format!("arm `{}` seeds", arm.name),
@@ -236,15 +265,61 @@ pub fn reference_dir(out: &Path, name: &str) -> PathBuf {
     out.join("reference").join(name)
 }
 
-/// The `zoo train` command line equivalent to one run.
+/// The `zoo train` (or, for a PBT arm, `zoo pbt`) command line equivalent to one run.
 #[must_use]
-pub fn train_command(arm: &Arm, sets: &[String], dir: &Path) -> String {
-    let mut s = format!("zoo train --algo {} --env {}", arm.algo, arm.env);
+pub fn train_command(spec: &Spec, arm: &Arm, seed: u64, dir: &Path) -> String {
+    let (mut s, sets) = match &arm.pbt {
+        None => (
+            format!("zoo train --algo {} --env {}", arm.algo, arm.env),
+            spec.run_sets(arm, seed),
+        ),
+        Some(p) => (
+            format!(
+                "zoo pbt --algo {} --env {} --population {} --workers {} --seed {seed} --steps {}",
+                arm.algo,
+                arm.env,
+                p.population,
+                p.workers,
+                arm.steps.unwrap_or(spec.compare.steps)
+            ),
+            member_sets(spec, arm),
+        ),
+    };
     for set in sets {
         s.push_str(&format!(" --set '{set}'"));
     }
-    s.push_str(&format!(" --out {}", dir.display()));
+    match &arm.pbt {
+        None => s.push_str(&format!(" --out {}", dir.display())),
+        Some(_) => s.push_str(&format!(" --workspace {}", dir.display())),
+    }
     s
+}
+
+/// The `KEY=VALUE` overrides of a PBT arm's members (shared and the arm's; `zoo pbt` adds each
+/// member's seed and the budget).
+fn member_sets(spec: &Spec, arm: &Arm) -> Vec<String> {
+    let mut sets = spec.compare.set.clone();
+    sets.extend(arm.set.iter().cloned());
+    sets
+}
+
+/// The run directory whose policy represents one seed of `arm`: the run itself, or the best
+/// member of a PBT population.
+pub fn policy_run(out: &Path, arm: &Arm, seed: u64) -> Result<PathBuf, ZooError> {
+    let dir = run_dir(out, &arm.name, seed);
+    match arm.pbt {
+        None => Ok(dir),
+        Some(_) => crate::pbt::best_member(&dir).map(|(_, run)| run),
+    }
+}
+
+/// Whether every member of the population in `ws` finished its budget.
+fn population_finished(ws: &Path, p: &PbtArm) -> bool {
+    (0..p.population).all(|k| {
+        zoo_core::pbt::member_run_dir(ws, k)
+            .join("summary.json")
+            .exists()
+    })
 }
 
 /// Runs the whole comparison: train what is missing, evaluate what is not evaluated, report.
@@ -262,7 +337,9 @@ pub fn compare(
     let mut runs: Vec<(usize, u64, Config, PathBuf)> = Vec::new();
     for (i, arm) in spec.arms.iter().enumerate() {
         for &seed in spec.seeds(arm) {
-            let sets = spec.run_sets(arm, seed);
+            let mut sets = spec.run_sets(arm, seed);
+            // A PBT arm's `pbt.*` keys are checked by its members (the section is built there).
+            sets.retain(|s| arm.pbt.is_none() || !s.trim_start().starts_with("pbt."));
             let config = resolve_train_config(registry, &arm.algo, &arm.env, None, &sets, true)?;
             zoo_core::run::validate(registry, &config)?;
             runs.push((i, seed, config, run_dir(out, &arm.name, seed)));
@@ -279,6 +356,35 @@ pub fn compare(
     for (k, (i, seed, config, dir)) in runs.iter().enumerate() {
         let arm = &spec.arms[*i];
         let tag = format!("[{}/{total}] {} seed {seed}", k + 1, arm.name);
+        if let Some(p) = &arm.pbt {
+            if population_finished(dir, p) {
+                say(format!("{tag}: trained (population of {})", p.population));
+                continue;
+            }
+            say(format!(
+                "{tag}: population of {} ({} at a time) in {}",
+                p.population,
+                p.workers,
+                dir.display()
+            ));
+            let settings: TrainSettings = config.typed("train")?;
+            crate::pbt::run_population(&crate::pbt::PopulationSpec {
+                algo: arm.algo.clone(),
+                env: arm.env.clone(),
+                population: p.population,
+                workers: p.workers,
+                workspace: dir.clone(),
+                steps: Some(settings.steps),
+                config: None,
+                sets: member_sets(&spec, arm),
+                member_sets: Default::default(),
+                seed: *seed,
+                max_restarts: 3,
+                exe: None,
+                quiet,
+            })?;
+            continue;
+        }
         if dir.join("summary.json").exists() {
             check_same_config(dir, config)?;
             say(format!("{tag}: trained"));
@@ -317,10 +423,21 @@ pub fn compare(
         if evaluated(dir, c)? {
             continue;
         }
-        say(format!("evaluating {} seed {seed}", arm.name));
+        let policy_dir = policy_run(out, arm, *seed)?;
+        say(format!(
+            "evaluating {} seed {seed} ({})",
+            arm.name,
+            policy_dir.display()
+        ));
+        // A PBT member's own config (its seed; mutated values live in its checkpoint).
+        let config = &if arm.pbt.is_some() {
+            read_run_config(&policy_dir)?
+        } else {
+            config.clone()
+        };
         let envs = build_envs(registry, config, 1, false)?;
         let mut algo = build_algo(registry, config, device, &envs)?;
-        algo.load(&CheckpointDir::of_run(dir).latest()?.join("algo"))?;
+        algo.load(&CheckpointDir::of_run(&policy_dir).latest()?.join("algo"))?;
         let label = format!("{} seed {seed}", arm.name);
         eval::evaluate_noise_scales(
             registry,
@@ -459,10 +576,19 @@ pub fn arm_records(
         .collect()
 }
 
-/// The training summaries of one arm's runs.
+/// The training summaries of one arm's runs (every member of a PBT arm's populations).
 pub fn arm_summaries(spec: &Spec, out: &Path, arm: &Arm) -> Result<Vec<Summary>, ZooError> {
-    spec.seeds(arm)
-        .iter()
-        .map(|s| read_json(&run_dir(out, &arm.name, *s).join("summary.json")))
+    let mut dirs = Vec::new();
+    for s in spec.seeds(arm) {
+        let dir = run_dir(out, &arm.name, *s);
+        match &arm.pbt {
+            None => dirs.push(dir),
+            Some(p) => {
+                dirs.extend((0..p.population).map(|k| zoo_core::pbt::member_run_dir(&dir, k)));
+            }
+        }
+    }
+    dirs.iter()
+        .map(|d| read_json(&d.join("summary.json")))
         .collect()
 }

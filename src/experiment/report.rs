@@ -1,7 +1,9 @@
 //! The report of a comparison: `report.md`, `summary.csv` and the figures, every number
 //! recomputed from the evaluation CSVs (so the tables can be checked against them).
 
-use super::compare::{REFERENCES, Spec, arm_records, arm_summaries, run_dir, train_command};
+use super::compare::{
+    REFERENCES, Spec, arm_records, arm_summaries, policy_run, run_dir, train_command,
+};
 use super::eval::{EpisodeRecord, NoiseEval, object_name};
 use super::stats::Describe;
 use crate::plot::{self, BarChart, BoxChart, BoxGroup, BoxStats, LineChart, Series};
@@ -159,11 +161,18 @@ pub fn write(
     let _ = writeln!(md, "|---|---|---|---|---|");
     for arm in &spec.arms {
         let seeds = spec.seeds(arm);
+        let algo = match &arm.pbt {
+            None => arm.algo.clone(),
+            Some(p) => format!(
+                "{} + PBT ({} members per seed, the best evaluated; steps per member)",
+                arm.algo, p.population
+            ),
+        };
         let _ = writeln!(
             md,
             "| {} | {} | {} | {} | {} |",
             arm.name,
-            arm.algo,
+            algo,
             arm.env,
             seeds
                 .iter()
@@ -179,11 +188,7 @@ pub fn write(
             let _ = writeln!(
                 md,
                 "{}",
-                train_command(
-                    arm,
-                    &spec.run_sets(arm, seed),
-                    &run_dir(out, &arm.name, seed)
-                )
+                train_command(spec, arm, seed, &run_dir(out, &arm.name, seed))
             );
         }
     }
@@ -393,7 +398,7 @@ pub fn write(
         let per_seed: Vec<Vec<(f64, f64)>> = spec
             .seeds(arm)
             .iter()
-            .map(|s| learning_curve(&run_dir(out, &arm.name, *s)))
+            .map(|s| learning_curve(&policy_run(out, arm, *s)?))
             .collect::<Result<_, _>>()?;
         curves.push(seed_band(&arm.name, &per_seed));
     }
