@@ -288,6 +288,91 @@ fn killed_member_resumes_from_its_checkpoint() {
     check_all_files_parse(&ws);
 }
 
+/// `zoo pbt` notices a member killed with SIGKILL mid-run, restarts it from its last checkpoint,
+/// and the population still finishes every budget.
+#[test]
+fn supervisor_restarts_a_member_killed_mid_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let ws = dir.path().join("ws");
+    let mut args: Vec<String> = [
+        "pbt",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--population",
+        "2",
+        "--workers",
+        "2",
+        "--steps",
+        "40960",
+        "--seed",
+        "7",
+        "--quiet",
+        "--workspace",
+        s(&ws),
+    ]
+    .iter()
+    .map(ToString::to_string)
+    .collect();
+    args.extend(SMALL.iter().map(ToString::to_string));
+    let mut sup = Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .args(&args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    // Member 1's pid from the supervisor's log, once it has written its second record.
+    let pid = loop {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "member 1 never got going"
+        );
+        assert!(
+            sup.try_wait().unwrap().is_none(),
+            "finished before the kill"
+        );
+        let log = std::fs::read_to_string(ws.join("pbt.log")).unwrap_or_default();
+        let pid = log
+            .lines()
+            .find_map(|l| l.split("member 1: started (pid ").nth(1))
+            .and_then(|rest| rest.split(',').next())
+            .map(str::to_string);
+        if let Some(pid) = pid
+            && ws.join("1/records/000002.json").exists()
+        {
+            break pid;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let killed = Command::new("kill").args(["-9", &pid]).status().unwrap();
+    assert!(killed.success());
+    let out = sup.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let log = std::fs::read_to_string(ws.join("pbt.log")).unwrap();
+    assert!(
+        log.contains("member 1: exited abnormally") && log.contains("restart 1 of 3"),
+        "{log}"
+    );
+    assert!(log.contains("resuming its last checkpoint"), "{log}");
+    for k in 0..2 {
+        let run = member_run_dir(&ws, k);
+        let summary: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(summary["env_steps"], 40960, "member {k}");
+        let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+        let iters: Vec<u64> = metrics
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').next().unwrap().parse().unwrap())
+            .collect();
+        assert_eq!(iters, (1..=40960 / 256).collect::<Vec<u64>>(), "member {k}");
+    }
+    check_all_files_parse(&ws);
+}
+
 /// Bad `[pbt]` keys, unknown mutable hyperparameters and bad objectives exit with code 2 naming
 /// the key, before anything runs.
 #[test]
