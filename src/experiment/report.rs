@@ -139,9 +139,14 @@ pub fn write(
     );
     let _ = writeln!(
         md,
-        "Wall time: training {:.0} s (sum over runs, including earlier sessions of resumed runs), \
-         evaluation {:.0} s; the invocation that wrote this report took {:.0} s.\n",
-        train_s, eval_s, invocation_s
+        "Wall time: {:.0} s ({:.1} min) in all: training {:.0} s (summed over runs, earlier \
+         sessions of resumed runs included), evaluation {:.0} s. (The invocation that wrote this \
+         report took {:.0} s; it reuses finished runs and evaluations.)\n",
+        train_s + eval_s,
+        (train_s + eval_s) / 60.0,
+        train_s,
+        eval_s,
+        invocation_s
     );
     let _ = writeln!(
         md,
@@ -244,6 +249,60 @@ pub fn write(
 
     // Comparison with the baseline, per noise scale.
     let base = &spec.baseline().name;
+    let _ = writeln!(md, "## Verdict (computed from the tables above)\n");
+    for (k, &ns) in c.noise_scales.iter().enumerate() {
+        let trained: Vec<&Row> = spec.arms.iter().map(|a| &rows[&a.name][k]).collect();
+        let best = trained
+            .iter()
+            .max_by(|a, b| a.reward.mean.total_cmp(&b.reward.mean))
+            .expect("at least one arm");
+        let still = &rows["still"][k];
+        let random = &rows["random"][k];
+        let b = &rows[base][k];
+        let (blo, bhi) = range(&b.seed_means);
+        let above: Vec<String> = trained
+            .iter()
+            .filter(|r| r.arm != *base)
+            .filter(|r| range(&r.seed_means).0 > bhi)
+            .map(|r| r.arm.clone())
+            .collect();
+        let below: Vec<String> = trained
+            .iter()
+            .filter(|r| r.arm != *base)
+            .filter(|r| range(&r.seed_means).1 < blo)
+            .map(|r| r.arm.clone())
+            .collect();
+        let list = |v: &[String]| {
+            if v.is_empty() {
+                "none".to_string()
+            } else {
+                v.join(", ")
+            }
+        };
+        let _ = writeln!(
+            md,
+            "- ns {ns:?}: best trained arm `{}` ({:.2}); `still` {:.2}, `random` {:.2} — {} trained \
+             arm beats doing nothing{}. Above `{base}` with no seed overlap: {}; below it with no \
+             seed overlap: {}.",
+            best.arm,
+            best.reward.mean,
+            still.reward.mean,
+            random.reward.mean,
+            if best.reward.mean > still.reward.mean {
+                "a"
+            } else {
+                "no"
+            },
+            if trained.iter().all(|r| r.reward.mean > random.reward.mean) {
+                " (every one beats random actions)"
+            } else {
+                ""
+            },
+            list(&above),
+            list(&below)
+        );
+    }
+    let _ = writeln!(md);
     let _ = writeln!(md, "## Against the baseline `{base}`\n");
     let _ = writeln!(
         md,
