@@ -383,16 +383,23 @@ pub fn write(
             .collect(),
     };
     let mut figs: Vec<(String, String)> = Vec::new();
-    plot::box_chart(
-        &figures.join("fig5_sa_vs_ha"),
-        &BoxChart {
-            title: format!("Single-agent vs adversarial-cooperative (ns {ns0:?})"),
-            y_label: y.clone(),
-            groups: vec![BoxGroup {
-                label: String::new(),
-                ..boxes(&fig5, 0)
-            }],
-        },
+    let single_group = |stem: &str, title: String, names: &[String]| {
+        plot::box_chart(
+            &figures.join(stem),
+            &BoxChart {
+                title,
+                y_label: y.clone(),
+                groups: vec![BoxGroup {
+                    label: String::new(),
+                    ..boxes(names, 0)
+                }],
+            },
+        )
+    };
+    single_group(
+        "fig5_sa_vs_ha",
+        format!("Single-agent vs adversarial-cooperative (ns {ns0:?})"),
+        &fig5,
     )?;
     figs.push((
         "fig5_sa_vs_ha".into(),
@@ -401,16 +408,10 @@ pub fn write(
             .into(),
     ));
     let sweep = or_all(&spec.figures.alpha_sweep, spec);
-    plot::box_chart(
-        &figures.join("fig6_alpha_sweep"),
-        &BoxChart {
-            title: format!("alpha sweep (ns {ns0:?})"),
-            y_label: y.clone(),
-            groups: vec![BoxGroup {
-                label: String::new(),
-                ..boxes(&sweep, 0)
-            }],
-        },
+    single_group(
+        "fig6_alpha_sweep",
+        format!("alpha sweep (ns {ns0:?})"),
+        &sweep,
     )?;
     figs.push((
         "fig6_alpha_sweep".into(),
