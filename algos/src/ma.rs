@@ -25,7 +25,7 @@ use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use zoo_core::algo::{
-    AlgoContext, Algorithm, IterStats, Scalar, bad_hyperparam, unknown_hyperparam,
+    AlgoContext, Algorithm, IterStats, Scalar, check_hyperparam, unknown_hyperparam,
 };
 use zoo_core::buffer::{all_finite, gae, normalize_in_place};
 use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
@@ -1023,66 +1023,29 @@ impl Algorithm for MultiAgentPpo {
             Variant::Happo => "happo",
             Variant::Mappo => "mappo",
         };
-        let bad = |range: &str| Err(bad_hyperparam(algo, name, value, range));
-        let finite_nonneg = value.is_finite() && value >= 0.0;
+        check_hyperparam(algo, name, value)?;
         // The schedule's base moves with a learning rate, so the next iteration continues from it.
-        let frac = 1.0 - (self.env_steps as f64 / self.total_steps.max(1) as f64).min(1.0);
-        let base = |v: f64, schedule: LrSchedule| {
-            if schedule == LrSchedule::Linear && frac > 0.0 {
-                v / frac
-            } else {
-                v
-            }
+        let base = |v: f64| {
+            self.cfg
+                .lr_schedule
+                .base_for(v, self.env_steps, self.total_steps)
         };
         match name {
-            "lr" | "critic_lr" => {
-                if !finite_nonneg {
-                    return bad("a finite number >= 0");
-                }
-                if name == "lr" {
-                    self.actors.iter_mut().for_each(|a| a.lr = value);
-                    self.cfg.lr = base(value, self.cfg.lr_schedule);
-                } else {
-                    self.critic.lr = value;
-                    self.cfg.critic_lr = base(value, self.cfg.lr_schedule);
-                }
+            "lr" => {
+                self.cfg.lr = base(value);
+                self.actors.iter_mut().for_each(|a| a.lr = value);
             }
-            "gamma" | "gae_lambda" => {
-                if !(0.0..=1.0).contains(&value) {
-                    return bad("in [0, 1]");
-                }
-                if name == "gamma" {
-                    self.cfg.gamma = value;
-                } else {
-                    self.cfg.gae_lambda = value;
-                }
+            "critic_lr" => {
+                self.cfg.critic_lr = base(value);
+                self.critic.lr = value;
             }
-            "clip" | "kl_threshold" => {
-                if !(value.is_finite() && value > 0.0) {
-                    return bad("> 0");
-                }
-                if name == "clip" {
-                    self.cfg.clip = value;
-                } else {
-                    self.cfg.kl_threshold = value;
-                }
-            }
-            "epochs" | "critic_epochs" => {
-                if !(value.is_finite() && value.round() >= 1.0) {
-                    return bad("an integer >= 1");
-                }
-                if name == "epochs" {
-                    self.cfg.epochs = value.round() as usize;
-                } else {
-                    self.cfg.critic_epochs = value.round() as usize;
-                }
-            }
-            "entropy_coef" => {
-                if !finite_nonneg {
-                    return bad("a finite number >= 0");
-                }
-                self.cfg.entropy_coef = value;
-            }
+            "gamma" => self.cfg.gamma = value,
+            "gae_lambda" => self.cfg.gae_lambda = value,
+            "clip" => self.cfg.clip = value,
+            "kl_threshold" => self.cfg.kl_threshold = value,
+            "epochs" => self.cfg.epochs = value.round() as usize,
+            "critic_epochs" => self.cfg.critic_epochs = value.round() as usize,
+            "entropy_coef" => self.cfg.entropy_coef = value,
             _ => return Err(unknown_hyperparam(algo, name, &self.hyperparams())),
         }
         Ok(())

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 use toml::Table;
 use zoo_core::algo::{
-    AlgoContext, Algorithm, IterStats, Scalar, bad_hyperparam, unknown_hyperparam,
+    AlgoContext, Algorithm, IterStats, Scalar, check_hyperparam, unknown_hyperparam,
 };
 use zoo_core::buffer::{all_finite, gae, normalize_in_place};
 use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
@@ -978,58 +978,22 @@ impl Algorithm for Ppo {
     }
 
     fn set_hyperparam(&mut self, name: &str, value: f64) -> zoo_core::error::Result<()> {
-        let bad = |range: &str| Err(bad_hyperparam("ppo", name, value, range));
-        let finite_nonneg = value.is_finite() && value >= 0.0;
+        check_hyperparam("ppo", name, value)?;
+        let c = &mut self.cfg;
         match name {
             "lr" => {
-                if !finite_nonneg {
-                    return bad("a finite number >= 0");
-                }
                 self.lr = value;
                 // The schedule's base moves with it, so the next iteration continues from `value`.
-                self.cfg.lr = match self.cfg.lr_schedule {
-                    LrSchedule::Linear => {
-                        let frac =
-                            1.0 - (self.env_steps as f64 / self.total_steps.max(1) as f64).min(1.0);
-                        if frac > 0.0 { value / frac } else { value }
-                    }
-                    _ => value,
-                };
+                c.lr = c
+                    .lr_schedule
+                    .base_for(value, self.env_steps, self.total_steps);
             }
-            "gamma" | "gae_lambda" => {
-                if !(0.0..=1.0).contains(&value) {
-                    return bad("in [0, 1]");
-                }
-                if name == "gamma" {
-                    self.cfg.gamma = value;
-                } else {
-                    self.cfg.gae_lambda = value;
-                }
-            }
-            "clip" => {
-                if !(value.is_finite() && value > 0.0) {
-                    return bad("> 0");
-                }
-                self.cfg.clip = value;
-            }
-            "epochs" => {
-                if !(value.is_finite() && value.round() >= 1.0) {
-                    return bad("an integer >= 1");
-                }
-                self.cfg.epochs = value.round() as usize;
-            }
-            "entropy_coef" => {
-                if !finite_nonneg {
-                    return bad("a finite number >= 0");
-                }
-                self.cfg.entropy_coef = value;
-            }
-            "kl_threshold" => {
-                if !(value.is_finite() && value > 0.0) {
-                    return bad("> 0");
-                }
-                self.cfg.kl_threshold = value;
-            }
+            "gamma" => c.gamma = value,
+            "gae_lambda" => c.gae_lambda = value,
+            "clip" => c.clip = value,
+            "epochs" => c.epochs = value.round() as usize,
+            "entropy_coef" => c.entropy_coef = value,
+            "kl_threshold" => c.kl_threshold = value,
             _ => return Err(unknown_hyperparam("ppo", name, &self.hyperparams())),
         }
         Ok(())

@@ -117,6 +117,28 @@ pub fn unknown_hyperparam(algo: &str, name: &str, known: &[(String, f64)]) -> cr
     })
 }
 
+/// Checks `value` against the range of a PPO-family hyperparameter `name` (learning rates and
+/// `entropy_coef` >= 0, `gamma`/`gae_lambda` in [0, 1], `clip`/`kl_threshold` > 0, epoch counts
+/// integers >= 1); names outside that family pass unchecked.
+pub fn check_hyperparam(algo: &str, name: &str, value: f64) -> Result<()> {
+    let (ok, range) = match name {
+        "lr" | "critic_lr" | "entropy_coef" => {
+            (value.is_finite() && value >= 0.0, "a finite number >= 0")
+        }
+        "gamma" | "gae_lambda" => ((0.0..=1.0).contains(&value), "in [0, 1]"),
+        "clip" | "kl_threshold" => (value.is_finite() && value > 0.0, "> 0"),
+        "epochs" | "critic_epochs" => {
+            (value.is_finite() && value.round() >= 1.0, "an integer >= 1")
+        }
+        _ => (true, ""),
+    };
+    if ok {
+        Ok(())
+    } else {
+        Err(bad_hyperparam(algo, name, value, range))
+    }
+}
+
 /// The error for a hyperparameter value out of its range.
 #[must_use]
 pub fn bad_hyperparam(algo: &str, name: &str, value: f64, range: &str) -> crate::ZooError {

@@ -56,6 +56,21 @@ pub enum LrSchedule {
     Constant,
 }
 
+impl LrSchedule {
+    /// The schedule's base rate that makes the live rate equal `live` after `env_steps` of a
+    /// `total_steps` budget (a linear decay divides by the fraction left; the others are the
+    /// live rate itself). Used when a learning rate is set mid-run (PBT).
+    #[must_use]
+    pub fn base_for(self, live: f64, env_steps: u64, total_steps: u64) -> f64 {
+        let left = 1.0 - (env_steps as f64 / total_steps.max(1) as f64).min(1.0);
+        if self == LrSchedule::Linear && left > 0.0 {
+            live / left
+        } else {
+            live
+        }
+    }
+}
+
 /// rl_games' adaptive-KL step: divide by 1.5 if `kl > 2·threshold`, multiply by 1.5 if
 /// `kl < threshold / 2`, clamped to `[min, max]`.
 #[must_use]

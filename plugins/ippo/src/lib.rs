@@ -9,7 +9,7 @@ use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use zoo_core::algo::{
-    AlgoContext, Algorithm, IterStats, Scalar, bad_hyperparam, unknown_hyperparam,
+    AlgoContext, Algorithm, IterStats, Scalar, check_hyperparam, unknown_hyperparam,
 };
 use zoo_core::buffer::{all_finite, gae, normalize_in_place};
 use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
@@ -472,17 +472,9 @@ impl Algorithm for Ippo {
     }
 
     fn set_hyperparam(&mut self, name: &str, value: f64) -> zoo_core::error::Result<()> {
-        let bad = |range: &str| Err(bad_hyperparam("ippo", name, value, range));
+        check_hyperparam("ippo", name, value)?;
         let c = &mut self.cfg;
         match name {
-            "lr" | "entropy_coef" if !(value.is_finite() && value >= 0.0) => {
-                return bad("a finite number >= 0");
-            }
-            "gamma" | "gae_lambda" if !(0.0..=1.0).contains(&value) => return bad("in [0, 1]"),
-            "clip" if !(value.is_finite() && value > 0.0) => return bad("> 0"),
-            "epochs" if !(value.is_finite() && value.round() >= 1.0) => {
-                return bad("an integer >= 1");
-            }
             "lr" => c.lr = value,
             "entropy_coef" => c.entropy_coef = value,
             "gamma" => c.gamma = value,
