@@ -37,9 +37,9 @@ pub mod sim;
 pub mod throw;
 
 #[cfg(test)]
-mod tests;
-#[cfg(test)]
 mod physics_tests;
+#[cfg(test)]
+mod tests;
 
 pub use config::CatchConfig;
 pub use env::{BimanualCatch, GOAL, NAME, NAME_SA};

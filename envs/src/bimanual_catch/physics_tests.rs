@@ -6,12 +6,23 @@
 //! of 150 env steps from the default pose (no reset noise, no object in play) under a fixed random
 //! torque sequence. It was written once by
 //! `ZOO_RECORD_FIXTURE=1 cargo test --release --workspace -- torque_trajectory` on the unpatched
-//! engine, before any change to the physics.
+//! engine (rapier3d 0.36.1 from crates.io), before any change to the physics. (Recording now
+//! writes the vendored engine's dense reference path, which the first test shows to be identical.)
+//!
+//! That trajectory is chaotic: the fingers (links of 10–70 g under ±0.35 N·m) slam between their
+//! velocity and position limits and the hands touch. Measured with the unpatched computation
+//! itself, moving the initial pose by 1e-7 rad (a few ulp) moves the joints by more than 1e-4 rad
+//! from step 48 on and by 4e-3 rad at step 54. So the tests ask (1) that the dense reference path
+//! of the vendored engine reproduces the fixture bit for bit, and (2) that the tree-sparse path
+//! stays within 1e-4 rad of it for at least as long as that 1e-7 rad perturbation of the original
+//! does; the divergence profile after that horizon is printed.
 
 use super::config::CatchConfig;
 use super::env::BimanualCatch;
 use super::sim::CATCHER_DOFS;
 use rand::{Rng as _, SeedableRng};
+use rapier3d::dynamics::AugmentedMassFactor;
+use rapier3d::na;
 use std::path::PathBuf;
 use zoo_core::Registry;
 use zoo_core::rng::Rng;
@@ -33,11 +44,17 @@ fn torques(rng: &mut Rng, efforts: &[f32; CATCHER_DOFS]) -> [f32; CATCHER_DOFS] 
     t
 }
 
-/// Joint positions after each env step (`STEPS` rows of 44).
-fn trajectory() -> Vec<[f32; CATCHER_DOFS]> {
+/// Joint positions after each env step (`STEPS` rows of 44), with the dense reference dynamics or
+/// the tree-sparse ones, from the default pose moved by `perturb` rad (alternating signs).
+fn trajectory(dense: bool, perturb: f32) -> Vec<[f32; CATCHER_DOFS]> {
     let registry = Registry::from_parts(vec![], vec![], vec![]).unwrap();
-    let mut e = BimanualCatch::new(&CatchConfig::default(), true, &registry).unwrap();
-    let q0 = e.default_pose();
+    let mut cfg = CatchConfig::default();
+    cfg.physics.dense_multibody_dynamics = dense;
+    let mut e = BimanualCatch::new(&cfg, true, &registry).unwrap();
+    let mut q0 = e.default_pose();
+    for (k, q) in q0.iter_mut().enumerate() {
+        *q += if k % 2 == 0 { perturb } else { -perturb };
+    }
     e.sim_mut().reset(&q0);
     let efforts = e.sim().efforts();
     let mut rng = Rng::seed_from_u64(20261216);
@@ -52,10 +69,43 @@ fn trajectory() -> Vec<[f32; CATCHER_DOFS]> {
     rows
 }
 
-#[test]
-fn torque_trajectory_matches_the_unpatched_engine() {
-    let rows = trajectory();
+fn read_fixture() -> Vec<Vec<f32>> {
     let path = fixture_path();
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e} (record it with ZOO_RECORD_FIXTURE=1)",
+            path.display()
+        )
+    });
+    let rows: Vec<Vec<f32>> = text
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .map(|l| l.split_whitespace().map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), STEPS, "fixture rows");
+    assert!(
+        rows.iter().all(|r| r.len() == CATCHER_DOFS),
+        "fixture columns"
+    );
+    rows
+}
+
+/// Per step, the largest joint-position difference to the fixture, rad.
+fn deviation(rows: &[[f32; CATCHER_DOFS]], fixture: &[Vec<f32>]) -> Vec<f32> {
+    rows.iter()
+        .zip(fixture)
+        .map(|(a, b)| {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f32::max)
+        })
+        .collect()
+}
+
+#[test]
+fn torque_trajectory_dense_reference_reproduces_the_unpatched_engine() {
+    let rows = trajectory(true, 0.0);
     if std::env::var_os("ZOO_RECORD_FIXTURE").is_some() {
         let mut text = String::from(
             "# joint positions (rad, catcher order) after each of 150 env steps under a fixed random\n\
@@ -66,38 +116,17 @@ fn torque_trajectory_matches_the_unpatched_engine() {
             text.push_str(&line.join(" "));
             text.push('\n');
         }
+        let path = fixture_path();
         std::fs::create_dir_all(path.parent().unwrap()).unwrap();
         std::fs::write(&path, text).unwrap();
         return;
     }
-    let text = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("{}: {e} (record it with ZOO_RECORD_FIXTURE=1)", path.display()));
-    let expected: Vec<Vec<f32>> = text
-        .lines()
-        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
-        .map(|l| l.split_whitespace().map(|v| v.parse().unwrap()).collect())
-        .collect();
-    assert_eq!(expected.len(), STEPS, "fixture rows");
-    let mut worst = (0.0f32, 0, 0);
-    for (t, (got, want)) in rows.iter().zip(&expected).enumerate() {
-        assert_eq!(want.len(), CATCHER_DOFS, "fixture row {t}");
-        for (k, (a, b)) in got.iter().zip(want).enumerate() {
-            let d = (a - b).abs();
-            if d > worst.0 {
-                worst = (d, t, k);
-            }
-        }
-    }
-    eprintln!(
-        "largest joint-position difference {:.3e} rad (step {}, joint {})",
-        worst.0, worst.1, worst.2
-    );
-    assert!(
-        worst.0 <= 1e-4,
-        "joint {} at step {} differs by {:.3e} rad from the unpatched engine",
-        worst.2,
-        worst.1,
-        worst.0
+    let fixture = read_fixture();
+    let dev = deviation(&rows, &fixture);
+    let worst = dev.iter().copied().fold(0.0, f32::max);
+    assert_eq!(
+        worst, 0.0,
+        "the dense reference path no longer reproduces the unpatched engine"
     );
     // The trajectory must actually move (a frozen robot would match a frozen fixture).
     let moved = rows[STEPS - 1]
@@ -105,5 +134,138 @@ fn torque_trajectory_matches_the_unpatched_engine() {
         .zip(&rows[0])
         .map(|(a, b)| (a - b).abs())
         .fold(0.0f32, f32::max);
-    assert!(moved > 0.3, "the torque sequence barely moved the robot ({moved} rad)");
+    assert!(
+        moved > 0.3,
+        "the torque sequence barely moved the robot ({moved} rad)"
+    );
+}
+
+#[test]
+fn torque_trajectory_tree_path_tracks_the_unpatched_engine() {
+    let fixture = read_fixture();
+    let tree = deviation(&trajectory(false, 0.0), &fixture);
+    let perturbed = deviation(&trajectory(true, 1e-7), &fixture);
+    let horizon = |d: &[f32]| d.iter().position(|&x| x > 1e-4).unwrap_or(STEPS);
+    let (h_tree, h_pert) = (horizon(&tree), horizon(&perturbed));
+    for t in (0..STEPS).step_by(10) {
+        eprintln!(
+            "step {t:3}: tree-sparse {:.2e} rad, original with 1e-7 rad initial offset {:.2e} rad",
+            tree[t], perturbed[t]
+        );
+    }
+    eprintln!(
+        "within 1e-4 rad for {h_tree} steps (tree-sparse) vs {h_pert} (1e-7 rad perturbation of \
+         the original); at step {h_pert} the tree path is {:.2e} rad off",
+        tree[h_pert.min(STEPS - 1)]
+    );
+    assert!(
+        h_pert >= 30,
+        "the reference itself is unpredictable after {h_pert} steps"
+    );
+    assert!(
+        h_tree >= h_pert,
+        "the tree-sparse path leaves 1e-4 rad of the fixture at step {h_tree}, before a 1e-7 rad \
+         perturbation of the original does (step {h_pert})"
+    );
+}
+
+/// `‖a − b‖ / ‖b‖` (Frobenius).
+fn rel(a: &na::DMatrix<f32>, b: &na::DMatrix<f32>) -> f32 {
+    (a - b).norm() / b.norm()
+}
+
+#[test]
+fn tree_sparse_dynamics_match_the_dense_computation_at_random_states() {
+    let registry = Registry::from_parts(vec![], vec![], vec![]).unwrap();
+    let mut e = BimanualCatch::new(&CatchConfig::default(), true, &registry).unwrap();
+    let (lo, hi) = e.sim().position_limits();
+    let vmax = e.sim().velocity_limits();
+    let dt = 1.0 / 120.0;
+    let mut rng = Rng::seed_from_u64(7);
+    // Worst over all states: M, the semi-implicit matrix, the normwise backward error of the tree
+    // solve against the dense M (and of the dense LU solve, for scale), the free accelerations.
+    let mut worst = [0.0f32; 5];
+    for _trial in 0..25 {
+        let mut q = [0.0; CATCHER_DOFS];
+        for (k, x) in q.iter_mut().enumerate() {
+            // Arms over ±3.1 rad (their ±2π range wraps), fingers over their whole range.
+            *x = rng.random_range(lo[k].max(-3.1)..hi[k].min(3.1));
+        }
+        e.sim_mut().reset(&q);
+        // One world step computes the bodies' mass properties (rapier does it lazily); with zero
+        // torque and velocity the robots stay at `q`.
+        e.sim_mut().step(&[0.0; CATCHER_DOFS]);
+        for idx in e.sim().robot_multibodies() {
+            let world = e.sim_mut().world_mut();
+            let mb = world.multibody_joints.get_multibody_mut(idx).unwrap();
+            let n = mb.ndofs();
+            assert_eq!(n, 22);
+            for (k, v) in mb.generalized_velocity_mut().iter_mut().enumerate() {
+                // Up to the velocity limits (arm DoFs come first in the multibody).
+                let m = if k < 6 { vmax[0] } else { vmax[6] };
+                *v = rng.random_range(-m..m);
+            }
+            let b = na::DVector::from_fn(n, |_, _| rng.random_range(-1.0f32..1.0));
+
+            mb.set_dense_dynamics(true);
+            mb.update_dynamics(dt, &mut world.bodies);
+            assert!(matches!(
+                mb.inv_augmented_mass(),
+                AugmentedMassFactor::Lu(_)
+            ));
+            let (m_d, acc_d) = (mb.augmented_mass().clone(), mb.acc_augmented_mass().clone());
+            let a_d = mb.generalized_acceleration().into_owned();
+            let mut x_d = b.clone();
+            mb.inv_augmented_mass().solve_mut(&mut x_d);
+
+            mb.set_dense_dynamics(false);
+            mb.update_dynamics(dt, &mut world.bodies);
+            assert!(
+                matches!(mb.inv_augmented_mass(), AugmentedMassFactor::TreeLdl(_)),
+                "the tree-sparse path was not taken"
+            );
+            let (m_t, acc_t) = (mb.augmented_mass().clone(), mb.acc_augmented_mass().clone());
+            let a_t = mb.generalized_acceleration().into_owned();
+            let mut x_t = b.clone();
+            mb.inv_augmented_mass().solve_mut(&mut x_t);
+
+            let backward =
+                |x: &na::DVector<f32>| (&m_d * x - &b).norm() / (m_d.norm() * x.norm() + b.norm());
+            let errs = [
+                rel(&m_t, &m_d),
+                rel(&acc_t, &acc_d),
+                backward(&x_t),
+                backward(&x_d),
+                (&a_t - &a_d).norm() / a_d.norm().max(1e-6),
+            ];
+            for (w, e) in worst.iter_mut().zip(errs) {
+                *w = w.max(e);
+            }
+        }
+    }
+    eprintln!(
+        "worst over 50 robot states: M {:.2e}, semi-implicit matrix {:.2e}, backward error of the \
+         tree solve {:.2e} (dense LU {:.2e}), free accelerations {:.2e}",
+        worst[0], worst[1], worst[2], worst[3], worst[4]
+    );
+    assert!(
+        worst[0] <= 1e-5,
+        "mass matrix relative error {:.2e}",
+        worst[0]
+    );
+    assert!(
+        worst[1] <= 1e-5,
+        "semi-implicit matrix relative error {:.2e}",
+        worst[1]
+    );
+    assert!(
+        worst[2] <= 1e-5,
+        "backward error of the tree solve {:.2e}",
+        worst[2]
+    );
+    assert!(
+        worst[4] <= 1e-3,
+        "free accelerations differ by {:.2e}",
+        worst[4]
+    );
 }

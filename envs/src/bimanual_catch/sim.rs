@@ -102,6 +102,10 @@ pub struct PhysicsConfig {
     /// Merge the robots' fixed-joint links into their parents (same dynamics, fewer multibody
     /// links; see [`crate::physics::merge`]).
     pub merge_fixed_links: bool,
+    /// Compute the robots' mass matrices the dense way of unpatched rapier 0.36.1 (per-link
+    /// `Jᵀ·M·J` and dense LU) instead of the vendored tree-sparse dynamics: the same physics up to
+    /// rounding, several times slower. For validation and benchmarks.
+    pub dense_multibody_dynamics: bool,
 }
 
 impl Default for PhysicsConfig {
@@ -114,6 +118,7 @@ impl Default for PhysicsConfig {
             ccd: true,
             friction: 1.0,
             merge_fixed_links: true,
+            dense_multibody_dynamics: false,
         }
     }
 }
@@ -377,6 +382,14 @@ impl CatchSim {
             objects.push(ObjectBody { body, colliders });
         }
 
+        for side in &sides {
+            if let Some(mb) = world
+                .multibody_joints
+                .get_multibody_mut(side.robot.multibody_index())
+            {
+                mb.set_dense_dynamics(p.dense_multibody_dynamics);
+            }
+        }
         let mut sim = Self {
             template: clone_world(&world),
             world,
@@ -725,7 +738,37 @@ impl CatchSim {
         self.world = world;
         self.active = active;
         self.unstable = false;
+        // The dynamics switch is not part of the saved world.
+        for side in &self.sides {
+            if let Some(mb) = self
+                .world
+                .multibody_joints
+                .get_multibody_mut(side.robot.multibody_index())
+            {
+                mb.set_dense_dynamics(self.physics.dense_multibody_dynamics);
+            }
+        }
         Ok(())
+    }
+
+    /// The rapier world (tests and diagnostics).
+    #[must_use]
+    pub fn world(&self) -> &PhysicsWorld {
+        &self.world
+    }
+
+    /// The rapier world, mutable (tests and diagnostics).
+    pub fn world_mut(&mut self) -> &mut PhysicsWorld {
+        &mut self.world
+    }
+
+    /// The two robots' multibodies (left, right).
+    #[must_use]
+    pub fn robot_multibodies(&self) -> [MultibodyIndex; 2] {
+        [
+            self.sides[0].robot.multibody_index(),
+            self.sides[1].robot.multibody_index(),
+        ]
     }
 
     /// The scene as render primitives with world poses: arms grey, hands dark, table brown, the
