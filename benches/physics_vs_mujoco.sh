@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# zoo's bimanual-catch physics beside MuJoCo's model of the same scene (shared/bench/mujoco), in one
+# sitting: machine speed drifts on a shared machine, ratios measured back to back hold.
+#
+#   benches/physics_vs_mujoco.sh            # 3 rounds; ROUNDS=N to change
+#
+# Prints, per round, one env on one core (zoo `zoo bench --env bimanual-catch`, MuJoCo
+# `bench_rollout.py bimanual.xml 40 1`: native rollout loop, one thread) and their ratio, then the
+# 64-env VecEnv on 1 and on 2 threads (pinned with taskset) and that ratio. Creates its own Python
+# venv with the `mujoco` package (target/mujoco-venv) when it is missing.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+MJ_DIR=${MUJOCO_BENCH_DIR:-../shared/bench/mujoco}
+VENV=${MUJOCO_VENV:-target/mujoco-venv}
+ROUNDS=${ROUNDS:-3}
+STEPS=${STEPS:-3000}
+
+if [ ! -f "$MJ_DIR/bench_rollout.py" ]; then
+  echo "physics_vs_mujoco: no $MJ_DIR/bench_rollout.py (set MUJOCO_BENCH_DIR)" >&2
+  exit 2
+fi
+if ! "$VENV/bin/python" -c "import mujoco" 2>/dev/null; then
+  echo "creating $VENV with mujoco ..." >&2
+  python3 -m venv "$VENV"
+  "$VENV/bin/pip" install -q mujoco numpy
+fi
+cargo build --release --workspace -q
+ZOO=target/release/zoo
+
+# "...: N env steps/s wall, ..." -> N
+zoo_rate() { sed -n 's/.*steps: \([0-9.]*\) env steps\/s wall.*/\1/p'; }
+# "...: N env-steps/s (median ..." -> N
+mj_rate() { sed -n 's/.*: \([0-9.]*\) env-steps\/s.*/\1/p'; }
+ratio() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.2f", a / b }'; }
+
+echo "one env, one core (env step = 2 x 1/120 s, 44 random torques; env steps/s, wall)"
+for r in $(seq 1 "$ROUNDS"); do
+  z=$(taskset -c 0 "$ZOO" bench --env bimanual-catch --steps "$STEPS" 2>&1 | zoo_rate)
+  m=$(taskset -c 0 "$VENV/bin/python" "$MJ_DIR/bench_rollout.py" "$MJ_DIR/bimanual.xml" 40 1 2>&1 | mj_rate)
+  echo "  round $r: zoo $z  MuJoCo $m  zoo/MuJoCo $(ratio "$z" "$m")x"
+done
+
+echo "64-env VecEnv (env steps/s, wall, all envs)"
+for r in $(seq 1 "$ROUNDS"); do
+  one=$(taskset -c 0 "$ZOO" bench --env bimanual-catch --num-envs 64 --steps 60 2>&1 | zoo_rate)
+  two=$(taskset -c 0,1 "$ZOO" bench --env bimanual-catch --num-envs 64 --steps 60 2>&1 | zoo_rate)
+  echo "  round $r: 1 thread $one  2 threads $two  scaling $(ratio "$two" "$one")x"
+done
