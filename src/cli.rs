@@ -218,6 +218,11 @@ where
     };
     match run_cli(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e @ ZooError::Stopped { .. }) => {
+            // Not a failure of the run: it is resumable (see `signals`).
+            eprintln!("zoo: {e}");
+            ExitCode::from(crate::signals::exit_code())
+        }
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(if e.is_input_error() { 2 } else { 1 })
@@ -694,6 +699,8 @@ fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(
         }
         _ => None,
     };
+    crate::signals::stop_training_on_signals()
+        .map_err(|e| ZooError::Other(format!("cannot install the SIGTERM/SIGINT handler: {e}")))?;
     let mut bar = ProgressReporter::new(settings.steps, args.quiet);
     let summary = train_with(
         registry,

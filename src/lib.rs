@@ -8,6 +8,7 @@ pub mod pbt;
 pub mod plot;
 pub mod presets;
 pub mod replay;
+pub mod signals;
 
 // Link the plugin crates: inventory drops registrations of crates that are never named.
 use zoo_algos as _;

@@ -62,6 +62,23 @@ pub enum ZooError {
         /// Training iteration.
         iteration: u64,
     },
+    /// Training stopped on request ([`crate::run::request_stop`], e.g. on SIGTERM) at the end of
+    /// an iteration, after writing a checkpoint: the run is resumable, not broken.
+    #[error(
+        "stopped at the end of iteration {iteration} ({env_steps} env steps) on request; checkpoint {} written: `--resume {}` continues the run (a PBT member: its own command line)",
+        checkpoint.display(),
+        run_dir.display()
+    )]
+    Stopped {
+        /// The last iteration done.
+        iteration: u64,
+        /// Env steps done.
+        env_steps: u64,
+        /// The checkpoint folder written at the stop.
+        checkpoint: PathBuf,
+        /// The run directory.
+        run_dir: PathBuf,
+    },
     /// An environment failed to build or step.
     #[error("env: {0}")]
     Env(String),

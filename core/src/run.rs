@@ -16,8 +16,25 @@ use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 use toml::Table;
+
+/// Set once by [`request_stop`]; the training loop reads it at every iteration boundary.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Asks every training loop of this process to stop at the end of its current iteration: it writes
+/// a checkpoint and returns [`ZooError::Stopped`], and resuming continues as after any checkpoint.
+/// `zoo train` calls it on SIGTERM / SIGINT. Any thread may call it; it cannot be undone.
+pub fn request_stop() {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// Whether [`request_stop`] was called in this process.
+#[must_use]
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::SeqCst)
+}
 
 /// The `[train]` section: the run itself.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -345,7 +362,13 @@ pub fn train_with(
             }
             None => false,
         };
-        if forced || iteration % settings.checkpoint_every == 0 || env_steps >= settings.steps {
+        // A stop request ends the run here, checkpointed, unless its budget is already reached.
+        let stop = stop_requested() && env_steps < settings.steps;
+        if stop
+            || forced
+            || iteration % settings.checkpoint_every == 0
+            || env_steps >= settings.steps
+        {
             let state = TrainerState {
                 format: 1,
                 iteration,
@@ -354,7 +377,7 @@ pub fn train_with(
                 recent_returns: recent.iter().copied().collect(),
             };
             let env_state = envs.save_state();
-            ckpts.commit(
+            let dir = ckpts.commit(
                 &format!("iter-{iteration:08}"),
                 settings.keep_checkpoints,
                 |dir| {
@@ -368,6 +391,14 @@ pub fn train_with(
                     write_json(&dir.join("trainer.json"), &state)
                 },
             )?;
+            if stop {
+                return Err(ZooError::Stopped {
+                    iteration,
+                    env_steps,
+                    checkpoint: dir,
+                    run_dir: run_dir.into(),
+                });
+            }
         }
     }
     let wall_s = wall_before + start.elapsed().as_secs_f64();

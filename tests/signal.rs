@@ -1,0 +1,239 @@
+//! SIGTERM / SIGINT during `zoo train`, through the binary: the run finishes its iteration, writes
+//! a checkpoint, exits with 128 + the signal number, and resuming continues it as after any
+//! checkpoint; a second signal ends it at once. Run in release: `cargo test --release --test signal`.
+
+use std::os::unix::process::ExitStatusExt;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use zoo_core::pbt::{all_records, member_run_dir};
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+fn send(child: &Child, signal: &str) {
+    let ok = Command::new("kill")
+        .args([&format!("-{signal}"), &child.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(ok.success(), "kill -{signal} {}", child.id());
+}
+
+/// The iteration numbers of `run`'s metrics.csv rows, in file order.
+fn metric_iterations(run: &Path) -> Vec<u64> {
+    std::fs::read_to_string(run.join("metrics.csv"))
+        .unwrap_or_default()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect()
+}
+
+/// Waits until `run`'s metrics.csv has at least `rows` rows (the child still running).
+fn wait_for_rows(child: &mut Child, run: &Path, rows: usize) {
+    let t0 = Instant::now();
+    while metric_iterations(run).len() < rows {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before it could be signalled"
+        );
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no {rows} iterations in 120 s"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn latest_checkpoint(run: &Path) -> u64 {
+    let name = std::fs::read_to_string(run.join("checkpoints/latest")).unwrap();
+    name.trim().trim_start_matches("iter-").parse().unwrap()
+}
+
+/// CartPole with `envs` x 32 env steps an iteration and no periodic checkpoint: the only
+/// checkpoints are the one a signal makes and the final one.
+fn train_args(out: &Path, steps: u64, envs: usize) -> Vec<String> {
+    [
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--steps",
+        &steps.to_string(),
+        "--seed",
+        "4",
+        "--out",
+        s(out),
+        "--set",
+        "train.threads=1",
+        "--set",
+        &format!("train.num_envs={envs}"),
+        "--set",
+        "train.eval_episodes=3",
+        "--set",
+        "train.checkpoint_every=100000",
+    ]
+    .iter()
+    .map(ToString::to_string)
+    .collect()
+}
+
+/// SIGTERM after a few iterations: the iteration under way finishes, its checkpoint is the latest,
+/// the exit code is 143 with a line saying so; `--resume` then reaches the budget with each
+/// metrics.csv row once, in order.
+#[test]
+fn sigterm_checkpoints_exits_143_and_resume_continues() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    // 64 envs: 2048 env steps an iteration, long enough that the signal lands in a known one.
+    const STEPS: u64 = 30 * 2048;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .args(train_args(&run, STEPS, 64))
+        .arg("--quiet")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for_rows(&mut child, &run, 3);
+    send(&child, "TERM");
+    let at_signal = metric_iterations(&run).len() as u64;
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(143), "{err}");
+    assert!(err.contains("SIGTERM received"), "{err}");
+    assert!(err.contains("stopped at the end of iteration"), "{err}");
+    assert!(!err.contains("error:"), "{err}");
+    assert!(!run.join("summary.json").exists(), "stopped before the end");
+    let rows = metric_iterations(&run);
+    let last = *rows.last().unwrap();
+    assert_eq!(rows, (1..=last).collect::<Vec<_>>());
+    // The iteration under way when the signal came (at most one more) is the checkpoint.
+    assert!(
+        last == at_signal || last == at_signal + 1,
+        "{at_signal} rows at the signal, {last} after"
+    );
+    assert!(last * 2048 < STEPS, "stopped early, not at the budget");
+    assert_eq!(
+        latest_checkpoint(&run),
+        last,
+        "the checkpoint is the stop's"
+    );
+    assert!(err.contains(&format!("iteration {last} ")), "{err}");
+
+    let out = Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .args(["train", "--resume", s(&run)])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["env_steps"], STEPS);
+    assert_eq!(
+        metric_iterations(&run),
+        (1..=STEPS / 2048).collect::<Vec<_>>()
+    );
+}
+
+/// A second signal ends the run at once (killed by that signal), without writing another
+/// checkpoint; a long iteration (512 envs x 64 steps) makes sure it is still under way.
+#[test]
+fn a_second_signal_stops_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let mut args = train_args(&run, 10 * 32768, 512);
+    args.extend(["--set".to_string(), "ppo.horizon=64".to_string()]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .args(&args)
+        .arg("--quiet")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for_rows(&mut child, &run, 1);
+    send(&child, "INT");
+    std::thread::sleep(Duration::from_millis(50));
+    send(&child, "INT");
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.signal(), Some(2), "killed by SIGINT: {err}");
+    assert!(err.contains("SIGINT received again"), "{err}");
+    assert!(
+        !run.join("checkpoints/latest").exists(),
+        "no checkpoint was written"
+    );
+}
+
+/// A PBT member stopped by SIGINT exits with 130 after a checkpoint; its same command line
+/// resumes it, and its records and metrics continue in sequence.
+#[test]
+fn sigint_stops_a_pbt_member_and_its_command_line_resumes_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let ws = dir.path().join("ws");
+    let args: Vec<String> = [
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--steps",
+        "20480",
+        "--seed",
+        "6",
+        "--pbt-workspace",
+        s(&ws),
+        "--pbt-member",
+        "0",
+        "--set",
+        "train.threads=1",
+        "--set",
+        "train.eval_episodes=3",
+        "--set",
+        "pbt.population=1",
+        "--set",
+        "pbt.interval_steps=2048",
+        "--set",
+        "pbt.min_episodes=1",
+    ]
+    .iter()
+    .map(ToString::to_string)
+    .collect();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .args(&args)
+        .arg("--quiet")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let run = member_run_dir(&ws, 0);
+    // After its first PBT record (2048 env steps = iteration 8), a few iterations more.
+    wait_for_rows(&mut child, &run, 11);
+    send(&child, "INT");
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    let stopped_at = latest_checkpoint(&run);
+    assert_eq!(metric_iterations(&run).last(), Some(&stopped_at));
+    assert!(stopped_at * 256 < 20480);
+
+    let out = Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .args(&args)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("resumed at PBT iteration"), "{err}");
+    assert_eq!(
+        metric_iterations(&run),
+        (1..=20480 / 256).collect::<Vec<_>>()
+    );
+    let mut warnings = Vec::new();
+    let its: Vec<u64> = all_records(&ws, 0, &mut warnings)
+        .iter()
+        .map(|r| r.iteration)
+        .collect();
+    assert!(warnings.is_empty(), "{warnings:?}");
+    assert_eq!(its, (1..=10).collect::<Vec<_>>());
+}
