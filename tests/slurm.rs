@@ -14,7 +14,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 use zoo_core::pbt::{Record, all_records, member_run_dir, read_history};
 
-/// The test's time bound, cluster start and teardown included (package installation excluded).
+/// The test's time bound, package installation and cluster start included.
 const DEADLINE: Duration = Duration::from_secs(290);
 /// Env steps of the members that run to the end (CartPole: 256 per iteration, a PBT record every
 /// 2048).

@@ -1,7 +1,11 @@
 # A PBT population as a Kubernetes Indexed Job: one pod = one member (JOB_COMPLETION_INDEX = K),
 # all mounting the same ReadWriteMany volume as the workspace. A pod that is evicted or fails is
 # retried (backoffLimitPerIndex) and resumes its member's last checkpoint: the command is the same
-# for a fresh start and a restart.
+# for a fresh start and a restart. On pod deletion Kubernetes sends SIGTERM: zoo finishes its
+# iteration, checkpoints and exits 143 (within terminationGracePeriodSeconds, 30 s by default), so
+# the pod fails and its index is retried (counting toward backoffLimitPerIndex) instead of being
+# marked complete.
+# A template: unlike scripts/pbt/slurm.sbatch (tests/slurm.rs), no test runs it.
 #
 #   kubectl apply -f scripts/pbt/k8s-indexed-job.yaml
 #   kubectl exec <any pod> -- zoo pbt --report /workspace/pbt   # population table
