@@ -73,6 +73,10 @@ pub enum Command {
         /// Env steps per env.
         #[arg(long, default_value_t = 3000)]
         steps: u64,
+        /// Env config override `env.KEY=VALUE` (repeatable), e.g.
+        /// `--set env.physics.dense_multibody_dynamics=true`.
+        #[arg(long = "set", value_name = "env.KEY=VALUE")]
+        set: Vec<String>,
     },
     /// Evaluate a run's latest checkpoint with deterministic actions; writes `eval.json`.
     ///
@@ -272,9 +276,26 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
             env,
             num_envs,
             steps,
+            set,
         } => {
             set_threads(0);
-            let r = zoo_envs::bench::bench_env(&registry, &env, None, num_envs, steps, 1)?;
+            let table = if set.is_empty() {
+                None
+            } else {
+                let plugin = registry.env(&env)?;
+                let mut doc = toml::Table::new();
+                doc.insert(
+                    "env".into(),
+                    toml::Value::Table((plugin.default_config)(&registry)),
+                );
+                let mut config = Config::new(doc);
+                for s in &set {
+                    config.set(s)?;
+                }
+                Some(config.section("env")?.clone())
+            };
+            let r =
+                zoo_envs::bench::bench_env(&registry, &env, table.as_ref(), num_envs, steps, 1)?;
             let per_cpu = r
                 .steps_per_cpu_sec()
                 .map_or_else(|| "n/a".to_string(), |v| format!("{v:.0}"));
