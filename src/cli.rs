@@ -1,20 +1,19 @@
-//! The command line: `zoo list | info | train | eval`.
+//! The command line: `zoo list | info | train | pbt | replay | bench | eval | compare`.
 //!
-//! Thin by design: parse, resolve the config, choose the backend, call the library, print. Errors
-//! are printed as one chain; bad input exits with code 2, other failures with 1.
+//! Thin by design: parse, choose the backend, call the library ([`crate::run`] and the rest),
+//! print. Errors are printed as one chain; bad input exits with code 2, other failures with 1.
 
 use crate::backend::{Backend, set_threads};
-use crate::presets::preset;
+use crate::run::TrainRequest;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::ffi::OsString;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
 use zoo_core::checkpoint::write_json;
-use zoo_core::run::{Progress, TrainSettings, default_config, evaluate_run, holds_run, train_with};
-use zoo_core::{Config, ConfigError, Registry, ZooError};
+use zoo_core::run::evaluate_run;
+use zoo_core::{ConfigError, Registry, ZooError};
 
 /// zoo: multi-agent reinforcement learning in Rust.
 #[derive(Parser, Debug)]
@@ -156,6 +155,25 @@ pub struct TrainArgs {
     /// This member's number K (0-based) in the population (with `--pbt-workspace`).
     #[arg(long, value_name = "K", requires = "pbt_workspace")]
     pub pbt_member: Option<usize>,
+}
+
+impl TrainArgs {
+    /// The request these arguments make.
+    #[must_use]
+    pub fn request(&self) -> TrainRequest {
+        TrainRequest {
+            algo: self.algo.clone(),
+            env: self.env.clone(),
+            config: self.config.clone(),
+            sets: self.sets.clone(),
+            seed: self.seed,
+            steps: self.steps,
+            out: self.out.clone(),
+            resume: self.resume.clone(),
+            quiet: self.quiet,
+            pbt_member: self.pbt_workspace.clone().zip(self.pbt_member),
+        }
+    }
 }
 
 /// Arguments of `zoo pbt`.
@@ -343,18 +361,12 @@ fn eval_noise_scales(
     num_envs: usize,
 ) -> Result<(), ZooError> {
     use crate::experiment::eval;
-    let config = read_run_config(run)?;
+    let config = crate::run::read_run_config(run)?;
     zoo_core::run::validate(registry, &config)?;
     for &ns in noise_scales {
         eval::uniform_throws(&config, ns)?;
     }
-    let envs = zoo_core::run::build_envs(registry, &config, 1, false)?;
-    let mut algo = zoo_core::run::build_algo(registry, &config, device, &envs)?;
-    algo.load(
-        &zoo_core::checkpoint::CheckpointDir::of_run(run)
-            .latest()?
-            .join("algo"),
-    )?;
+    let mut algo = crate::run::load_policy(registry, device, run, &config)?;
     let bar = std::io::stderr().is_terminal().then(|| {
         let b = ProgressBar::new((episodes * noise_scales.len()) as u64);
         b.set_style(
@@ -470,243 +482,8 @@ fn info(registry: &Registry, env: &str) -> Result<(), ZooError> {
     Ok(())
 }
 
-/// Reads a run directory's resolved `config.toml`.
-pub fn read_run_config(dir: &Path) -> Result<Config, ZooError> {
-    let path = dir.join("config.toml");
-    let text = std::fs::read_to_string(&path).map_err(|e| ZooError::Checkpoint {
-        path: path.clone(),
-        reason: format!("cannot resume: {e}"),
-    })?;
-    let table = text
-        .parse()
-        .map_err(|e: toml::de::Error| ZooError::Checkpoint {
-            path: path.clone(),
-            reason: format!("malformed: {e}"),
-        })?;
-    Ok(Config::new(table))
-}
-
-fn default_out(algo: &str, env: &str, seed: u64) -> PathBuf {
-    let base = PathBuf::from("runs").join(format!("{algo}-{env}-seed{seed}"));
-    if !holds_run(&base) {
-        return base;
-    }
-    (2..)
-        .map(|k| PathBuf::from(format!("{}-{k}", base.display())))
-        .find(|p| !holds_run(p))
-        .expect("some free name")
-}
-
-/// The config of a fresh `zoo train`: the plugins' defaults, the built-in preset of `algo` on
-/// `env` (if any), the `file`, then each `KEY=VALUE` of `sets`, in that order.
-pub fn resolve_train_config(
-    registry: &Registry,
-    algo: &str,
-    env: &str,
-    file: Option<&Path>,
-    sets: &[String],
-    quiet: bool,
-) -> Result<Config, ZooError> {
-    let mut c = default_config(registry, algo, env)?;
-    if let Some((path, text)) = preset(algo, env) {
-        let table = text
-            .parse()
-            .map_err(|e: toml::de::Error| ConfigError::File {
-                path: path.into(),
-                message: e.to_string(),
-            })?;
-        c.overlay(table, path)?;
-        if !quiet {
-            eprintln!("preset: {path}");
-        }
-    }
-    if let Some(f) = file {
-        c.overlay_file(f)?;
-    }
-    for s in sets {
-        c.set(s)?;
-    }
-    Ok(c)
-}
-
-/// A resolved `zoo train` command line: the config, the run directory, and whether it resumes.
-pub struct ResolvedTrain {
-    /// The whole config.
-    pub config: Config,
-    /// Its `[train]` section.
-    pub settings: TrainSettings,
-    /// The run directory.
-    pub out: PathBuf,
-    /// Whether the run continues from its latest checkpoint.
-    pub resume: bool,
-}
-
-/// Resolves `zoo train`'s arguments into a config and run directory, checking everything (names,
-/// keys, types, the `[pbt]` section for a member) before anything is written.
-pub fn resolve_train(
-    registry: &Registry,
-    device: &zoo_core::burn::tensor::Device,
-    args: &TrainArgs,
-) -> Result<ResolvedTrain, ZooError> {
-    let member = args
-        .pbt_workspace
-        .as_ref()
-        .zip(args.pbt_member)
-        .map(|(w, k)| (w.clone(), k));
-    let mut resume_dir = args.resume.clone();
-    if let Some((ws, k)) = &member
-        && resume_dir.is_none()
-    {
-        let run = zoo_core::pbt::member_run_dir(ws, *k);
-        if zoo_core::checkpoint::CheckpointDir::of_run(&run)
-            .latest()
-            .is_ok()
-        {
-            if !args.quiet {
-                eprintln!(
-                    "pbt member {k}: {} holds a checkpoint: resuming it (its config.toml applies; --config is ignored)",
-                    run.display()
-                );
-            }
-            resume_dir = Some(run);
-        }
-    }
-    let (mut config, resume_dir) = match &resume_dir {
-        Some(dir) => (read_run_config(dir)?, Some(dir.clone())),
-        None => {
-            let (algo, env) = (
-                args.algo.as_deref().unwrap_or_default(),
-                args.env.as_deref().unwrap_or_default(),
-            );
-            let plain_file = args.config.as_deref().filter(|_| member.is_none());
-            let mut c = resolve_train_config(registry, algo, env, plain_file, &[], args.quiet)?;
-            if let (Some(f), Some(_)) = (&args.config, &member) {
-                // A member's file may hold a [pbt] section: layer it after adding the defaults.
-                let text = std::fs::read_to_string(f).map_err(|e| ConfigError::File {
-                    path: f.display().to_string(),
-                    message: e.to_string(),
-                })?;
-                let mut table: toml::Table =
-                    text.parse()
-                        .map_err(|e: toml::de::Error| ConfigError::File {
-                            path: f.display().to_string(),
-                            message: e.to_string(),
-                        })?;
-                let pbt = table.remove("pbt");
-                c.overlay(table, &f.display().to_string())?;
-                if let Some(p) = pbt {
-                    zoo_core::pbt::add_default_section(registry, device, &mut c)?;
-                    let mut t = toml::Table::new();
-                    t.insert("pbt".into(), p);
-                    c.overlay(t, &f.display().to_string())?;
-                }
-            }
-            (c, None)
-        }
-    };
-    let (pbt_sets, sets): (Vec<&String>, Vec<&String>) = args
-        .sets
-        .iter()
-        .partition(|s| s.trim_start().starts_with("pbt."));
-    for s in &sets {
-        config.set(s)?;
-    }
-    if let Some(seed) = args.seed {
-        config.set(&format!("train.seed={seed}"))?;
-    }
-    if let Some(steps) = args.steps {
-        config.set(&format!("train.steps={steps}"))?;
-    }
-    if member.is_some() {
-        zoo_core::pbt::add_default_section(registry, device, &mut config)?;
-    }
-    for s in &pbt_sets {
-        config.set(s)?;
-    }
-    let settings: TrainSettings = config.typed("train")?;
-    for (flag, given, resolved) in [
-        ("--algo", &args.algo, &settings.algo),
-        ("--env", &args.env, &settings.env),
-    ] {
-        if let Some(g) = given
-            && g != resolved
-        {
-            return Err(ZooError::Config(ConfigError::Invalid {
-                key: format!("train.{}", &flag[2..]),
-                reason: format!("is `{resolved}`, but {flag} asked for `{g}`"),
-            }));
-        }
-    }
-    zoo_core::run::validate(registry, &config)?;
-    if member.is_some() {
-        // Check the [pbt] section against the algorithm now (exit code 2), not at its first use.
-        let envs = zoo_core::run::build_envs(registry, &config, 1, false)?;
-        let algo = zoo_core::run::build_algo(registry, &config, device, &envs)?;
-        let pbt: zoo_core::pbt::PbtConfig = config.typed("pbt")?;
-        pbt.validate(&settings.algo, &algo.hyperparams())?;
-        zoo_core::pbt::Objective::parse(&pbt.objective)
-            .and_then(|o| o.resolve(envs.spec()))
-            .map_err(|reason| ConfigError::Invalid {
-                key: "pbt.objective".into(),
-                reason,
-            })?;
-    }
-    let out = match (&resume_dir, &args.out, &member) {
-        (Some(d), _, _) => d.clone(),
-        (None, _, Some((ws, k))) => zoo_core::pbt::member_run_dir(ws, *k),
-        (None, Some(o), None) => o.clone(),
-        (None, None, None) => default_out(&settings.algo, &settings.env, settings.seed),
-    };
-    Ok(ResolvedTrain {
-        config,
-        settings,
-        out,
-        resume: resume_dir.is_some(),
-    })
-}
-
 fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(), ZooError> {
-    let device = backend.device();
-    let ResolvedTrain {
-        config,
-        settings,
-        out,
-        resume,
-    } = resolve_train(registry, &device, &args)?;
-    set_threads(if settings.deterministic {
-        1
-    } else {
-        settings.threads
-    });
-    let mut member = match (&args.pbt_workspace, args.pbt_member) {
-        (Some(ws), Some(k)) => {
-            if !resume && holds_run(&out) {
-                // A member that died before its first checkpoint left nothing worth keeping.
-                if !args.quiet {
-                    eprintln!(
-                        "pbt member {k}: {} holds no checkpoint: starting it afresh",
-                        out.display()
-                    );
-                }
-                std::fs::remove_dir_all(&out).map_err(|e| ZooError::io(&out, e))?;
-            }
-            Some(zoo_core::pbt::PbtMember::new(&config, ws, k, args.quiet)?)
-        }
-        _ => None,
-    };
-    let mut bar = ProgressReporter::new(settings.steps, args.quiet);
-    let summary = train_with(
-        registry,
-        &device,
-        &config,
-        &out,
-        resume,
-        &mut |p| bar.update(p),
-        member
-            .as_mut()
-            .map(|m| m as &mut dyn zoo_core::run::TrainHook),
-    )?;
-    bar.finish();
+    let (summary, out) = crate::run::train(registry, &backend.device(), &args.request())?;
     println!(
         "trained {} on {} (seed {}): {} env steps in {:.1} s; eval over {} episodes: return {:.2} ± {:.2}",
         summary.algo,
@@ -765,7 +542,7 @@ fn pbt_cmd(registry: &Registry, backend: Backend, args: PbtArgs) -> Result<(), Z
             })
         })?;
         if let Command::Train(t) = cli.command {
-            resolve_train(registry, &device, &t)?;
+            crate::run::resolve_train(registry, &device, &t.request())?;
         }
     }
     let outcome = crate::pbt::run_population(&spec)?;
@@ -777,56 +554,6 @@ fn pbt_cmd(registry: &Registry, backend: Backend, args: PbtArgs) -> Result<(), Z
         spec.workspace.display()
     );
     Ok(())
-}
-
-/// Training progress: a bar on a terminal, a plain line every 10 s otherwise.
-pub(crate) struct ProgressReporter {
-    bar: Option<ProgressBar>,
-    quiet: bool,
-    last_line: Instant,
-}
-
-impl ProgressReporter {
-    pub(crate) fn new(total: u64, quiet: bool) -> Self {
-        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
-            let b = ProgressBar::new(total);
-            b.set_style(
-                ProgressStyle::with_template("{bar:30} {pos}/{len} env steps | {msg} | ETA {eta}")
-                    .expect("valid template"),
-            );
-            b
-        });
-        Self {
-            bar,
-            quiet,
-            last_line: Instant::now() - Duration::from_secs(60),
-        }
-    }
-
-    pub(crate) fn update(&mut self, p: &Progress) {
-        let msg = format!(
-            "{:.0} steps/s | return {:.2} | iter {}",
-            p.steps_per_s, p.return_mean, p.iteration
-        );
-        if let Some(b) = &self.bar {
-            b.set_position(p.env_steps.min(p.total_steps));
-            b.set_message(msg);
-        } else if !self.quiet
-            && (self.last_line.elapsed() > Duration::from_secs(10) || p.env_steps >= p.total_steps)
-        {
-            self.last_line = Instant::now();
-            eprintln!(
-                "{}/{} env steps | {msg} | {:.0} s",
-                p.env_steps, p.total_steps, p.wall_s
-            );
-        }
-    }
-
-    pub(crate) fn finish(&self) {
-        if let Some(b) = &self.bar {
-            b.finish_and_clear();
-        }
-    }
 }
 
 fn eval_table(r: &zoo_core::run::EvalReport) -> String {

@@ -1,4 +1,5 @@
-//! The `zoo` binary's library: the command line, the backend choice and the built-in presets.
+//! The `zoo` binary's library: the command line ([`cli`], parsing and dispatch only), the run
+//! helpers the subcommands share ([`run`]), the backend choice and the built-in presets.
 //! It links every plugin crate, so their registrations are present.
 
 pub mod backend;
@@ -8,6 +9,7 @@ pub mod pbt;
 pub mod plot;
 pub mod presets;
 pub mod replay;
+pub mod run;
 
 // Link the plugin crates: inventory drops registrations of crates that are never named.
 use zoo_algos as _;

@@ -4,11 +4,10 @@
 use rand::{Rng as _, SeedableRng};
 use std::path::{Path, PathBuf};
 use zoo_core::burn::tensor::Device;
-use zoo_core::checkpoint::CheckpointDir;
 use zoo_core::config::from_table;
 use zoo_core::env::EnvOut;
 use zoo_core::rng::Rng;
-use zoo_core::run::{TrainSettings, build_algo, build_envs};
+use zoo_core::run::TrainSettings;
 use zoo_core::{MultiAgentEnv, Registry, ZooError};
 use zoo_envs::bimanual_catch::{BimanualCatch, CatchConfig, NAME, NAME_SA};
 use zoo_envs::render::{Camera, Image, render, write_gif, write_png};
@@ -31,11 +30,9 @@ pub struct ReplayArgs {
 pub fn replay(registry: &Registry, device: &Device, args: &ReplayArgs) -> Result<(), ZooError> {
     let (env_name, env_table, mut policy) = match &args.run {
         Some(dir) => {
-            let config = crate::cli::read_run_config(dir)?;
+            let config = crate::run::read_run_config(dir)?;
             let settings: TrainSettings = config.typed("train")?;
-            let envs = build_envs(registry, &config, 1, false)?;
-            let mut algo = build_algo(registry, &config, device, &envs)?;
-            algo.load(&CheckpointDir::of_run(dir).latest()?.join("algo"))?;
+            let algo = crate::run::load_policy(registry, device, dir, &config)?;
             (settings.env, config.section("env")?.clone(), Some(algo))
         }
         None => {

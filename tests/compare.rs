@@ -317,7 +317,7 @@ fn shipped_specs_resolve() {
             for &seed in spec.seeds(arm) {
                 let mut sets = spec.run_sets(arm, seed);
                 sets.retain(|s| arm.pbt.is_none() || !s.starts_with("pbt."));
-                let c = zoo::cli::resolve_train_config(
+                let c = zoo::run::resolve_train_config(
                     &registry, &arm.algo, &arm.env, None, &sets, true,
                 )
                 .unwrap_or_else(|e| panic!("{name}: {}: {e}", arm.name));

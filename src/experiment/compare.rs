@@ -14,7 +14,7 @@
 
 use super::eval::{self, Deterministic, EpisodeRecord, NoiseEval, Policy, Still, Uniform};
 use super::report;
-use crate::cli::{ProgressReporter, read_run_config, resolve_train_config};
+use crate::run::{ProgressReporter, read_run_config, resolve_train_config};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -435,9 +435,7 @@ pub fn compare(
         } else {
             config.clone()
         };
-        let envs = build_envs(registry, config, 1, false)?;
-        let mut algo = build_algo(registry, config, device, &envs)?;
-        algo.load(&CheckpointDir::of_run(&policy_dir).latest()?.join("algo"))?;
+        let mut algo = crate::run::load_policy(registry, device, &policy_dir, config)?;
         let label = format!("{} seed {seed}", arm.name);
         eval::evaluate_noise_scales(
             registry,

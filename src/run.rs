@@ -1,0 +1,347 @@
+//! The run helpers the subcommands share: resolving a `zoo train` request into a config and a run
+//! directory, training it, reading a run directory's config and policy, and reporting progress.
+//!
+//! [`crate::cli`] only parses and dispatches to these; `zoo compare` ([`crate::experiment`]) and
+//! `zoo replay` ([`crate::replay`]) use them too.
+
+use crate::backend::set_threads;
+use crate::presets::preset;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use zoo_core::burn::tensor::Device;
+use zoo_core::checkpoint::CheckpointDir;
+use zoo_core::run::{Progress, Summary, TrainSettings, default_config, holds_run, train_with};
+use zoo_core::{Algorithm, Config, ConfigError, Registry, ZooError};
+
+/// Reads a run directory's resolved `config.toml`.
+pub fn read_run_config(dir: &Path) -> Result<Config, ZooError> {
+    let path = dir.join("config.toml");
+    let text = std::fs::read_to_string(&path).map_err(|e| ZooError::Checkpoint {
+        path: path.clone(),
+        reason: format!("cannot resume: {e}"),
+    })?;
+    let table = text
+        .parse()
+        .map_err(|e: toml::de::Error| ZooError::Checkpoint {
+            path: path.clone(),
+            reason: format!("malformed: {e}"),
+        })?;
+    Ok(Config::new(table))
+}
+
+/// The algorithm of the run in `dir` (whose config is `config`), loaded from its latest checkpoint.
+pub fn load_policy(
+    registry: &Registry,
+    device: &Device,
+    dir: &Path,
+    config: &Config,
+) -> Result<Box<dyn Algorithm>, ZooError> {
+    zoo_core::run::validate(registry, config)?;
+    let envs = zoo_core::run::build_envs(registry, config, 1, false)?;
+    let mut algo = zoo_core::run::build_algo(registry, config, device, &envs)?;
+    algo.load(&CheckpointDir::of_run(dir).latest()?.join("algo"))?;
+    Ok(algo)
+}
+
+fn default_out(algo: &str, env: &str, seed: u64) -> PathBuf {
+    let base = PathBuf::from("runs").join(format!("{algo}-{env}-seed{seed}"));
+    if !holds_run(&base) {
+        return base;
+    }
+    (2..)
+        .map(|k| PathBuf::from(format!("{}-{k}", base.display())))
+        .find(|p| !holds_run(p))
+        .expect("some free name")
+}
+
+/// The config of a fresh `zoo train`: the plugins' defaults, the built-in preset of `algo` on
+/// `env` (if any), the `file`, then each `KEY=VALUE` of `sets`, in that order.
+pub fn resolve_train_config(
+    registry: &Registry,
+    algo: &str,
+    env: &str,
+    file: Option<&Path>,
+    sets: &[String],
+    quiet: bool,
+) -> Result<Config, ZooError> {
+    let mut c = default_config(registry, algo, env)?;
+    if let Some((path, text)) = preset(algo, env) {
+        let table = text
+            .parse()
+            .map_err(|e: toml::de::Error| ConfigError::File {
+                path: path.into(),
+                message: e.to_string(),
+            })?;
+        c.overlay(table, path)?;
+        if !quiet {
+            eprintln!("preset: {path}");
+        }
+    }
+    if let Some(f) = file {
+        c.overlay_file(f)?;
+    }
+    for s in sets {
+        c.set(s)?;
+    }
+    Ok(c)
+}
+
+/// What `zoo train` was asked to do (its command line, parsed).
+#[derive(Clone, Debug, Default)]
+pub struct TrainRequest {
+    /// `--algo` (required unless resuming).
+    pub algo: Option<String>,
+    /// `--env` (required unless resuming).
+    pub env: Option<String>,
+    /// `--config FILE`.
+    pub config: Option<PathBuf>,
+    /// `--set KEY=VALUE`, in order.
+    pub sets: Vec<String>,
+    /// `--seed`.
+    pub seed: Option<u64>,
+    /// `--steps`.
+    pub steps: Option<u64>,
+    /// `--out`.
+    pub out: Option<PathBuf>,
+    /// `--resume DIR`.
+    pub resume: Option<PathBuf>,
+    /// `--quiet`.
+    pub quiet: bool,
+    /// `--pbt-workspace DIR --pbt-member K`.
+    pub pbt_member: Option<(PathBuf, usize)>,
+}
+
+/// A resolved `zoo train` command line: the config, the run directory, and whether it resumes.
+pub struct ResolvedTrain {
+    /// The whole config.
+    pub config: Config,
+    /// Its `[train]` section.
+    pub settings: TrainSettings,
+    /// The run directory.
+    pub out: PathBuf,
+    /// Whether the run continues from its latest checkpoint.
+    pub resume: bool,
+}
+
+/// Resolves a `zoo train` request into a config and run directory, checking everything (names,
+/// keys, types, the `[pbt]` section for a member) before anything is written.
+pub fn resolve_train(
+    registry: &Registry,
+    device: &Device,
+    req: &TrainRequest,
+) -> Result<ResolvedTrain, ZooError> {
+    let member = req.pbt_member.clone();
+    let mut resume_dir = req.resume.clone();
+    if let Some((ws, k)) = &member
+        && resume_dir.is_none()
+    {
+        let run = zoo_core::pbt::member_run_dir(ws, *k);
+        if CheckpointDir::of_run(&run).latest().is_ok() {
+            if !req.quiet {
+                eprintln!(
+                    "pbt member {k}: {} holds a checkpoint: resuming it (its config.toml applies; --config is ignored)",
+                    run.display()
+                );
+            }
+            resume_dir = Some(run);
+        }
+    }
+    let (mut config, resume_dir) = match &resume_dir {
+        Some(dir) => (read_run_config(dir)?, Some(dir.clone())),
+        None => {
+            let (algo, env) = (
+                req.algo.as_deref().unwrap_or_default(),
+                req.env.as_deref().unwrap_or_default(),
+            );
+            let plain_file = req.config.as_deref().filter(|_| member.is_none());
+            let mut c = resolve_train_config(registry, algo, env, plain_file, &[], req.quiet)?;
+            if let (Some(f), Some(_)) = (&req.config, &member) {
+                // A member's file may hold a [pbt] section: layer it after adding the defaults.
+                let text = std::fs::read_to_string(f).map_err(|e| ConfigError::File {
+                    path: f.display().to_string(),
+                    message: e.to_string(),
+                })?;
+                let mut table: toml::Table =
+                    text.parse()
+                        .map_err(|e: toml::de::Error| ConfigError::File {
+                            path: f.display().to_string(),
+                            message: e.to_string(),
+                        })?;
+                let pbt = table.remove("pbt");
+                c.overlay(table, &f.display().to_string())?;
+                if let Some(p) = pbt {
+                    zoo_core::pbt::add_default_section(registry, device, &mut c)?;
+                    let mut t = toml::Table::new();
+                    t.insert("pbt".into(), p);
+                    c.overlay(t, &f.display().to_string())?;
+                }
+            }
+            (c, None)
+        }
+    };
+    let (pbt_sets, sets): (Vec<&String>, Vec<&String>) = req
+        .sets
+        .iter()
+        .partition(|s| s.trim_start().starts_with("pbt."));
+    for s in &sets {
+        config.set(s)?;
+    }
+    if let Some(seed) = req.seed {
+        config.set(&format!("train.seed={seed}"))?;
+    }
+    if let Some(steps) = req.steps {
+        config.set(&format!("train.steps={steps}"))?;
+    }
+    if member.is_some() {
+        zoo_core::pbt::add_default_section(registry, device, &mut config)?;
+    }
+    for s in &pbt_sets {
+        config.set(s)?;
+    }
+    let settings: TrainSettings = config.typed("train")?;
+    for (flag, given, resolved) in [
+        ("--algo", &req.algo, &settings.algo),
+        ("--env", &req.env, &settings.env),
+    ] {
+        if let Some(g) = given
+            && g != resolved
+        {
+            return Err(ZooError::Config(ConfigError::Invalid {
+                key: format!("train.{}", &flag[2..]),
+                reason: format!("is `{resolved}`, but {flag} asked for `{g}`"),
+            }));
+        }
+    }
+    zoo_core::run::validate(registry, &config)?;
+    if member.is_some() {
+        // Check the [pbt] section against the algorithm now (exit code 2), not at its first use.
+        let envs = zoo_core::run::build_envs(registry, &config, 1, false)?;
+        let algo = zoo_core::run::build_algo(registry, &config, device, &envs)?;
+        let pbt: zoo_core::pbt::PbtConfig = config.typed("pbt")?;
+        pbt.validate(&settings.algo, &algo.hyperparams())?;
+        zoo_core::pbt::Objective::parse(&pbt.objective)
+            .and_then(|o| o.resolve(envs.spec()))
+            .map_err(|reason| ConfigError::Invalid {
+                key: "pbt.objective".into(),
+                reason,
+            })?;
+    }
+    let out = match (&resume_dir, &req.out, &member) {
+        (Some(d), _, _) => d.clone(),
+        (None, _, Some((ws, k))) => zoo_core::pbt::member_run_dir(ws, *k),
+        (None, Some(o), None) => o.clone(),
+        (None, None, None) => default_out(&settings.algo, &settings.env, settings.seed),
+    };
+    Ok(ResolvedTrain {
+        config,
+        settings,
+        out,
+        resume: resume_dir.is_some(),
+    })
+}
+
+/// Runs `zoo train`: resolves the request, trains (as a PBT member when asked) with a progress
+/// report, and returns the summary and the run directory.
+pub fn train(
+    registry: &Registry,
+    device: &Device,
+    req: &TrainRequest,
+) -> Result<(Summary, PathBuf), ZooError> {
+    let ResolvedTrain {
+        config,
+        settings,
+        out,
+        resume,
+    } = resolve_train(registry, device, req)?;
+    set_threads(if settings.deterministic {
+        1
+    } else {
+        settings.threads
+    });
+    let mut member = match &req.pbt_member {
+        Some((ws, k)) => {
+            if !resume && holds_run(&out) {
+                // A member that died before its first checkpoint left nothing worth keeping.
+                if !req.quiet {
+                    eprintln!(
+                        "pbt member {k}: {} holds no checkpoint: starting it afresh",
+                        out.display()
+                    );
+                }
+                std::fs::remove_dir_all(&out).map_err(|e| ZooError::io(&out, e))?;
+            }
+            Some(zoo_core::pbt::PbtMember::new(&config, ws, *k, req.quiet)?)
+        }
+        None => None,
+    };
+    let mut bar = ProgressReporter::new(settings.steps, req.quiet);
+    let summary = train_with(
+        registry,
+        device,
+        &config,
+        &out,
+        resume,
+        &mut |p| bar.update(p),
+        member
+            .as_mut()
+            .map(|m| m as &mut dyn zoo_core::run::TrainHook),
+    )?;
+    bar.finish();
+    Ok((summary, out))
+}
+
+/// Training progress: a bar on a terminal, a plain line every 10 s otherwise.
+pub struct ProgressReporter {
+    bar: Option<ProgressBar>,
+    quiet: bool,
+    last_line: Instant,
+}
+
+impl ProgressReporter {
+    /// A reporter for a budget of `total` env steps (silent if `quiet`).
+    #[must_use]
+    pub fn new(total: u64, quiet: bool) -> Self {
+        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
+            let b = ProgressBar::new(total);
+            b.set_style(
+                ProgressStyle::with_template("{bar:30} {pos}/{len} env steps | {msg} | ETA {eta}")
+                    .expect("valid template"),
+            );
+            b
+        });
+        Self {
+            bar,
+            quiet,
+            last_line: Instant::now() - Duration::from_secs(60),
+        }
+    }
+
+    /// Shows `p`.
+    pub fn update(&mut self, p: &Progress) {
+        let msg = format!(
+            "{:.0} steps/s | return {:.2} | iter {}",
+            p.steps_per_s, p.return_mean, p.iteration
+        );
+        if let Some(b) = &self.bar {
+            b.set_position(p.env_steps.min(p.total_steps));
+            b.set_message(msg);
+        } else if !self.quiet
+            && (self.last_line.elapsed() > Duration::from_secs(10) || p.env_steps >= p.total_steps)
+        {
+            self.last_line = Instant::now();
+            eprintln!(
+                "{}/{} env steps | {msg} | {:.0} s",
+                p.env_steps, p.total_steps, p.wall_s
+            );
+        }
+    }
+
+    /// Clears the bar.
+    pub fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
