@@ -214,7 +214,8 @@ pub fn run_population(spec: &PopulationSpec) -> Result<Vec<MemberOutcome>, ZooEr
         Some(e) => e.clone(),
         None => std::env::current_exe().map_err(|e| ZooError::io("current executable", e))?,
     };
-    std::fs::create_dir_all(&spec.workspace).map_err(|e| ZooError::io(&spec.workspace, e))?;
+    // One supervisor per workspace (members lock their own run directories).
+    let _lock = zoo_core::lock::DirLock::acquire(&spec.workspace)?;
     let log_path = spec.workspace.join("pbt.log");
     let log = std::fs::OpenOptions::new()
         .create(true)

@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use zoo_core::burn::tensor::Device;
 use zoo_core::checkpoint::CheckpointDir;
+use zoo_core::lock::DirLock;
 use zoo_core::run::{Progress, Summary, TrainSettings, default_config, holds_run, train_with};
 use zoo_core::{Algorithm, Config, ConfigError, Registry, ZooError};
 
@@ -242,8 +243,9 @@ pub fn resolve_train(
     })
 }
 
-/// Runs `zoo train`: resolves the request, trains (as a PBT member when asked) with a progress
-/// report, and returns the summary and the run directory.
+/// Runs `zoo train`: resolves the request, locks the run directory ([`DirLock`]: a second writer
+/// is refused), trains (as a PBT member when asked) with a progress report, and returns the
+/// summary and the run directory.
 pub fn train(
     registry: &Registry,
     device: &Device,
@@ -260,6 +262,8 @@ pub fn train(
     } else {
         settings.threads
     });
+    // One writer per run directory, for the life of this process (README, "Run directory").
+    let lock = DirLock::acquire(&out)?;
     let mut member = match &req.pbt_member {
         Some((ws, k)) => {
             if !resume && holds_run(&out) {
@@ -270,7 +274,7 @@ pub fn train(
                         out.display()
                     );
                 }
-                std::fs::remove_dir_all(&out).map_err(|e| ZooError::io(&out, e))?;
+                lock.clear()?;
             }
             Some(zoo_core::pbt::PbtMember::new(&config, ws, *k, req.quiet)?)
         }
@@ -289,6 +293,7 @@ pub fn train(
             .map(|m| m as &mut dyn zoo_core::run::TrainHook),
     )?;
     bar.finish();
+    drop(lock);
     Ok((summary, out))
 }
 

@@ -52,6 +52,17 @@ pub enum ZooError {
         /// What is wrong.
         reason: String,
     },
+    /// Another process (or another lock in this one) holds the directory's [`crate::lock::DirLock`].
+    #[error(
+        "{path} is in use by another zoo process ({}); one writer per directory: wait for it to finish or stop it",
+        holder.map_or_else(|| "pid unknown".to_string(), |p| format!("pid {p}"))
+    )]
+    Busy {
+        /// The locked directory.
+        path: PathBuf,
+        /// The holder's pid, as it wrote it into the lock file.
+        holder: Option<u32>,
+    },
     /// A NaN or infinity appeared in training.
     #[error(
         "non-finite value (NaN or infinity) in {quantity} at iteration {iteration}; training stopped, the last good checkpoint is kept"
@@ -81,6 +92,7 @@ impl ZooError {
                 | ZooError::UnknownAlgo { .. }
                 | ZooError::Incompatible(_)
                 | ZooError::Checkpoint { .. }
+                | ZooError::Busy { .. }
         )
     }
 

@@ -9,7 +9,8 @@
 //! - [`buffer`]: rollout storage and generalised advantage estimation.
 //! - [`nn`]: networks on burn (MLP with D2RL, policy heads, normalisers).
 //! - [`algo`]: the algorithm trait the trainer drives; [`losses`]: the PPO-family loss pieces.
-//! - [`metrics`], [`tensorboard`], [`checkpoint`], [`run`]: logging, run directories and resumable training.
+//! - [`metrics`], [`tensorboard`], [`checkpoint`], [`run`]: logging, run directories and resumable training;
+//!   [`lock`]: one writer per run directory.
 //! - [`pbt`]: population-based training (DexPBT's decentralised rule over a shared workspace).
 
 pub mod algo;
@@ -18,6 +19,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod env;
 pub mod error;
+pub mod lock;
 pub mod losses;
 pub mod metrics;
 pub mod nn;

@@ -20,7 +20,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use zoo_core::checkpoint::{CheckpointDir, read_json, write_atomic};
 use zoo_core::config::table_of;
-use zoo_core::run::{Summary, TrainSettings, build_algo, build_envs, holds_run, train};
+use zoo_core::lock::DirLock;
+use zoo_core::run::{Summary, TrainSettings, build_envs, holds_run, train};
 use zoo_core::{Config, ConfigError, Registry, ZooError};
 
 /// A comparison spec (`assets/experiments/*.toml`).
@@ -345,7 +346,8 @@ pub fn compare(
             runs.push((i, seed, config, run_dir(out, &arm.name, seed)));
         }
     }
-    std::fs::create_dir_all(out).map_err(|e| ZooError::io(out, e))?;
+    // One `zoo compare` per output folder; each run directory is locked while it trains too.
+    let _out_lock = DirLock::acquire(out)?;
     write_atomic(&out.join("spec.toml"), text.as_bytes())?;
     let say = |s: String| {
         if !quiet {
@@ -390,6 +392,7 @@ pub fn compare(
             say(format!("{tag}: trained"));
             continue;
         }
+        let run_lock = DirLock::acquire(dir)?;
         let resume = CheckpointDir::of_run(dir).latest().is_ok();
         if resume {
             check_same_config(dir, config)?;
@@ -397,7 +400,7 @@ pub fn compare(
         } else {
             if holds_run(dir) {
                 // Started but never checkpointed: nothing to keep.
-                std::fs::remove_dir_all(dir).map_err(|e| ZooError::io(dir, e))?;
+                run_lock.clear()?;
             }
             say(format!("{tag}: training into {}", dir.display()));
         }
@@ -407,6 +410,7 @@ pub fn compare(
             bar.update(p)
         })?;
         bar.finish();
+        drop(run_lock);
         say(format!(
             "{tag}: {} env steps in {:.0} s",
             s.env_steps, s.wall_s
