@@ -286,6 +286,7 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
             num_envs,
             steps,
         } => {
+            crate::memory::check_envs(&registry, &env, num_envs, "--num-envs")?;
             set_threads(0);
             let r = zoo_envs::bench::bench_env(&registry, &env, None, num_envs, steps, 1)?;
             let per_cpu = r
@@ -366,6 +367,7 @@ fn eval_noise_scales(
     for &ns in noise_scales {
         eval::uniform_throws(&config, ns)?;
     }
+    crate::memory::check_eval(registry, device, &config, num_envs, "--num-envs")?;
     let mut algo = crate::run::load_policy(registry, device, run, &config)?;
     let bar = std::io::stderr().is_terminal().then(|| {
         let b = ProgressBar::new((episodes * noise_scales.len()) as u64);
@@ -542,7 +544,9 @@ fn pbt_cmd(registry: &Registry, backend: Backend, args: PbtArgs) -> Result<(), Z
             })
         })?;
         if let Command::Train(t) = cli.command {
-            crate::run::resolve_train(registry, &device, &t.request())?;
+            let r = crate::run::resolve_train(registry, &device, &t.request())?;
+            let key = format!("member {k}: train.num_envs");
+            crate::memory::check(registry, &device, &r.config, r.settings.num_envs, &key)?;
         }
     }
     let outcome = crate::pbt::run_population(&spec)?;

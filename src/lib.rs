@@ -5,6 +5,7 @@
 pub mod backend;
 pub mod cli;
 pub mod experiment;
+pub mod memory;
 pub mod pbt;
 pub mod plot;
 pub mod presets;

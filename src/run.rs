@@ -243,8 +243,8 @@ pub fn resolve_train(
     })
 }
 
-/// Runs `zoo train`: resolves the request, locks the run directory ([`DirLock`]: a second writer
-/// is refused), trains (as a PBT member when asked) with a progress report, and returns the
+/// Runs `zoo train`: resolves the request, refuses a run that cannot fit in memory
+/// ([`crate::memory`]), locks the run directory ([`DirLock`]: a second writer is refused), trains (as a PBT member when asked) with a progress report, and returns the
 /// summary and the run directory.
 pub fn train(
     registry: &Registry,
@@ -257,6 +257,7 @@ pub fn train(
         out,
         resume,
     } = resolve_train(registry, device, req)?;
+    crate::memory::check(registry, device, &config, settings.num_envs, "train.num_envs")?;
     set_threads(if settings.deterministic {
         1
     } else {

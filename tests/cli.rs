@@ -496,3 +496,137 @@ fn nan_stops_the_run_naming_the_quantity_and_keeps_the_last_checkpoint() {
             .expect("last good checkpoint loads");
     }
 }
+
+/// Issue 12: bad input exits with code 2 from every subcommand, whichever file or value it is in
+/// (a spec, a config file, a run directory's files, a `--set` value), and writes nothing.
+#[test]
+fn malformed_input_exits_2_from_every_subcommand() {
+    let dir = tmp();
+    let latin1 = dir.path().join("latin1.toml");
+    std::fs::write(&latin1, b"[compare]\ntitle = \"caf\xe9\"\n").unwrap();
+    let missing = dir.path().join("missing.toml");
+    let run = dir.path().join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    std::fs::write(run.join("config.toml"), b"[train]\nalgo = \"pp\xf6\"\n").unwrap();
+    let out = dir.path().join("out");
+    let (gif, ws) = (dir.path().join("e.gif"), dir.path().join("ws"));
+    let cases: Vec<(Vec<&str>, String)> = vec![
+        (
+            vec!["compare", "--spec", s(&latin1), "--out", s(&out)],
+            s(&latin1).into(),
+        ),
+        (
+            vec!["compare", "--spec", s(&missing), "--out", s(&out)],
+            s(&missing).into(),
+        ),
+        (
+            vec![
+                "train", "--algo", "ppo", "--env", "cartpole", "--config", s(&latin1), "--out",
+                s(&out),
+            ],
+            s(&latin1).into(),
+        ),
+        (vec!["train", "--resume", s(&run)], "config.toml".into()),
+        (vec!["eval", "--run", s(&run)], "config.toml".into()),
+        (
+            vec!["eval", "--run", s(&run), "--noise-scales", "1.0"],
+            "config.toml".into(),
+        ),
+        (
+            vec!["replay", "--run", s(&run), "--out", s(&gif)],
+            "config.toml".into(),
+        ),
+        (
+            vec![
+                "pbt",
+                "--algo",
+                "ppo",
+                "--env",
+                "cartpole",
+                "--population",
+                "2",
+                "--workspace",
+                s(&ws),
+                "--config",
+                s(&latin1),
+            ],
+            s(&latin1).into(),
+        ),
+        (vec!["pbt", "--report", s(&missing)], s(&missing).into()),
+        (vec!["info", "--env", "nope"], "unknown env".into()),
+        (vec!["bench", "--env", "nope"], "unknown env".into()),
+    ];
+    for (args, named) in &cases {
+        let (code, _, err) = zoo(args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(named.as_str()), "{args:?} names {named}: {err}");
+    }
+    // A `--set` value that is not UTF-8, straight from the command line.
+    use std::os::unix::ffi::OsStrExt;
+    let status = Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .args(["train", "--algo", "ppo", "--env", "cartpole", "--set"])
+        .arg(std::ffi::OsStr::from_bytes(b"ppo.lr=\xff"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(status.status.code(), Some(2));
+    assert!(!out.exists() && !ws.exists() && !gif.exists(), "nothing written");
+}
+
+/// Issue 12: `--set train.num_envs=<huge>` was killed by the kernel (exit 137) part-way through
+/// building envs; it is refused before anything is allocated, naming the key, what the run would
+/// take and what the machine has.
+#[test]
+fn a_run_that_cannot_fit_in_memory_is_refused_naming_the_key_and_the_sizes() {
+    if zoo::memory::available().is_none() {
+        eprintln!("skipped: this machine does not say how much memory it has");
+        return;
+    }
+    let dir = tmp();
+    let run = dir.path().join("run");
+    let t0 = std::time::Instant::now();
+    let (code, _, err) = zoo(&[
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--set",
+        "train.num_envs=1000000000",
+        "--out",
+        s(&run),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    for part in [
+        "train.num_envs",
+        "1000000000 envs would need at least",
+        "TiB",
+        "ppo.horizon = 32",
+        "available (",
+        "envs fit",
+    ] {
+        assert!(err.contains(part), "{part:?} missing: {err}");
+    }
+    assert!(t0.elapsed().as_secs() < 30, "refused at once");
+    assert!(!run.exists(), "nothing written");
+    let (code, _, err) = zoo(&["bench", "--env", "cartpole", "--num-envs", "1000000000"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--num-envs") && err.contains("available"), "{err}");
+    // What fits still trains.
+    let (code, _, err) = zoo(&[
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--set",
+        "train.num_envs=4",
+        "--steps",
+        "256",
+        "--out",
+        s(&run),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+}

@@ -25,7 +25,10 @@ impl MetricsWriter {
         if let Some(upto) = keep_upto
             && csv.exists()
         {
-            let text = std::fs::read_to_string(&csv).map_err(|e| ZooError::io(&csv, e))?;
+            let text = std::fs::read_to_string(&csv).map_err(|e| ZooError::Checkpoint {
+                path: csv.clone(),
+                reason: e.to_string(),
+            })?;
             let mut lines = text.lines();
             if let Some(h) = lines.next() {
                 header = Some(h.split(',').map(str::to_string).collect::<Vec<_>>());

@@ -678,7 +678,10 @@ pub fn read_history(workspace: &Path, k: usize) -> Result<Vec<Event>> {
     if !path.exists() {
         return Ok(Vec::new());
     }
-    let text = std::fs::read_to_string(&path).map_err(|e| ZooError::io(&path, e))?;
+    let text = std::fs::read_to_string(&path).map_err(|e| ZooError::Checkpoint {
+        path: path.clone(),
+        reason: e.to_string(),
+    })?;
     text.lines()
         .filter(|l| !l.trim().is_empty())
         .map(|l| {

@@ -251,7 +251,10 @@ pub fn train_with(
             algo.load(&dir.join("algo"))?;
             let env_file = dir.join("envs.bin");
             if env_file.exists() {
-                let bytes = std::fs::read(&env_file).map_err(|e| ZooError::io(&env_file, e))?;
+                let bytes = std::fs::read(&env_file).map_err(|e| ZooError::Checkpoint {
+                    path: env_file.clone(),
+                    reason: e.to_string(),
+                })?;
                 envs.load_state(&bytes)
                     .map_err(|reason| ZooError::Checkpoint {
                         path: env_file.clone(),

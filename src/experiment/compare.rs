@@ -144,8 +144,7 @@ pub const REFERENCES: [&str; 2] = ["still", "random"];
 impl Spec {
     /// Reads and checks a spec file.
     pub fn load(path: &Path) -> Result<Self, ZooError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ZooError::io(path, e))?;
-        Self::parse(&text, &path.display().to_string())
+        Self::parse(&read_spec(path)?, &path.display().to_string())
     }
 
     /// Parses and checks a spec; `source` names it in errors.
@@ -254,6 +253,16 @@ impl Spec {
     }
 }
 
+/// The text of a spec file; a missing, unreadable or non-UTF-8 file is bad input (exit code 2).
+fn read_spec(path: &Path) -> Result<String, ZooError> {
+    std::fs::read_to_string(path).map_err(|e| {
+        ZooError::Config(ConfigError::File {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })
+    })
+}
+
 /// Where one run of an arm lives.
 #[must_use]
 pub fn run_dir(out: &Path, arm: &str, seed: u64) -> PathBuf {
@@ -332,7 +341,7 @@ pub fn compare(
     quiet: bool,
 ) -> Result<PathBuf, ZooError> {
     let started = Instant::now();
-    let text = std::fs::read_to_string(spec_path).map_err(|e| ZooError::io(spec_path, e))?;
+    let text = read_spec(spec_path)?;
     let spec = Spec::parse(&text, &spec_path.display().to_string())?;
     // Resolve every run's config before training anything, so a bad key fails at once.
     let mut runs: Vec<(usize, u64, Config, PathBuf)> = Vec::new();
@@ -342,7 +351,18 @@ pub fn compare(
             // A PBT arm's `pbt.*` keys are checked by its members (the section is built there).
             sets.retain(|s| arm.pbt.is_none() || !s.trim_start().starts_with("pbt."));
             let config = resolve_train_config(registry, &arm.algo, &arm.env, None, &sets, true)?;
-            zoo_core::run::validate(registry, &config)?;
+            let settings = zoo_core::run::validate(registry, &config)?;
+            // Refuse what cannot fit in memory now, not hours later (a PBT arm's members check
+            // their own runs).
+            if arm.pbt.is_none()
+                && let Some((available, source)) = crate::memory::available()
+            {
+                let mut e = crate::memory::estimate(registry, device, &config, settings.num_envs)?;
+                let key = format!("arm `{}`: train.num_envs", arm.name);
+                e.check(&key, available, &source)?;
+                (e.num_envs, e.horizon) = (spec.compare.eval_envs, 0);
+                e.check("compare.eval_envs", available, &source)?;
+            }
             runs.push((i, seed, config, run_dir(out, &arm.name, seed)));
         }
     }

@@ -232,7 +232,10 @@ pub fn to_csv(records: &[EpisodeRecord]) -> String {
 
 /// Reads an `eval/ns{X}.csv` file.
 pub fn read_csv(path: &Path) -> Result<Vec<EpisodeRecord>, ZooError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ZooError::io(path, e))?;
+    let text = std::fs::read_to_string(path).map_err(|e| ZooError::Checkpoint {
+        path: path.into(),
+        reason: e.to_string(),
+    })?;
     let bad = |line: usize, why: &str| ZooError::Checkpoint {
         path: path.into(),
         reason: format!("line {line}: {why}"),

@@ -501,7 +501,10 @@ fn range(v: &[f64]) -> (f64, f64) {
 /// reward is r_catch). Iterations without finished episodes are skipped.
 pub fn learning_curve(run: &Path) -> Result<Vec<(f64, f64)>, ZooError> {
     let path = run.join("metrics.csv");
-    let text = std::fs::read_to_string(&path).map_err(|e| ZooError::io(&path, e))?;
+    let text = std::fs::read_to_string(&path).map_err(|e| ZooError::Checkpoint {
+        path: path.clone(),
+        reason: e.to_string(),
+    })?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let col = |n: &str| header.iter().position(|h| *h == n);
