@@ -73,7 +73,9 @@ unsafe impl GlobalAlloc for Counting {
 /// Runs `f` and returns what it returns with the net bytes it left allocated, or `None` when
 /// [`Counting`] is not the global allocator (e.g. in a test binary).
 pub fn measure<R>(f: impl FnOnce() -> R) -> (R, Option<u64>) {
-    let _one_window = WINDOW.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _one_window = WINDOW
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
     LIVE.store(0, Ordering::Relaxed);
     MEASURING.store(true, Ordering::SeqCst);
     let probe = std::hint::black_box(vec![0u8; 4096]);
@@ -207,7 +209,11 @@ fn env_bytes(
     let (obs, act) = (spec.total_obs_dim() as u64, spec.total_act_dim() as u64);
     let (state, info) = (spec.state.flat_dim() as u64, spec.info.len() as u64);
     let from_spec = f * (4 * obs + 4 * state + act + 3 * spec.num_agents() as u64 + 2 * info);
-    Ok((first, measured.map_or(from_spec, |m| m.max(from_spec)), measured.is_some()))
+    Ok((
+        first,
+        measured.map_or(from_spec, |m| m.max(from_spec)),
+        measured.is_some(),
+    ))
 }
 
 /// Estimates the memory of training `config` with `num_envs` envs (building two envs and the

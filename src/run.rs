@@ -257,7 +257,13 @@ pub fn train(
         out,
         resume,
     } = resolve_train(registry, device, req)?;
-    crate::memory::check(registry, device, &config, settings.num_envs, "train.num_envs")?;
+    crate::memory::check(
+        registry,
+        device,
+        &config,
+        settings.num_envs,
+        "train.num_envs",
+    )?;
     set_threads(if settings.deterministic {
         1
     } else {

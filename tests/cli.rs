@@ -521,7 +521,14 @@ fn malformed_input_exits_2_from_every_subcommand() {
         ),
         (
             vec![
-                "train", "--algo", "ppo", "--env", "cartpole", "--config", s(&latin1), "--out",
+                "train",
+                "--algo",
+                "ppo",
+                "--env",
+                "cartpole",
+                "--config",
+                s(&latin1),
+                "--out",
                 s(&out),
             ],
             s(&latin1).into(),
@@ -559,7 +566,10 @@ fn malformed_input_exits_2_from_every_subcommand() {
     for (args, named) in &cases {
         let (code, _, err) = zoo(args);
         assert_eq!(code, 2, "{args:?}: {err}");
-        assert!(err.contains(named.as_str()), "{args:?} names {named}: {err}");
+        assert!(
+            err.contains(named.as_str()),
+            "{args:?} names {named}: {err}"
+        );
     }
     // A `--set` value that is not UTF-8, straight from the command line.
     use std::os::unix::ffi::OsStrExt;
@@ -571,7 +581,10 @@ fn malformed_input_exits_2_from_every_subcommand() {
         .output()
         .unwrap();
     assert_eq!(status.status.code(), Some(2));
-    assert!(!out.exists() && !ws.exists() && !gif.exists(), "nothing written");
+    assert!(
+        !out.exists() && !ws.exists() && !gif.exists(),
+        "nothing written"
+    );
 }
 
 /// Issue 12: `--set train.num_envs=<huge>` was killed by the kernel (exit 137) part-way through
@@ -612,7 +625,10 @@ fn a_run_that_cannot_fit_in_memory_is_refused_naming_the_key_and_the_sizes() {
     assert!(!run.exists(), "nothing written");
     let (code, _, err) = zoo(&["bench", "--env", "cartpole", "--num-envs", "1000000000"]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("--num-envs") && err.contains("available"), "{err}");
+    assert!(
+        err.contains("--num-envs") && err.contains("available"),
+        "{err}"
+    );
     // What fits still trains.
     let (code, _, err) = zoo(&[
         "train",

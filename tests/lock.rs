@@ -98,7 +98,14 @@ fn a_second_train_is_refused_naming_the_holder_and_kill_9_frees_the_lock() {
     let (code, _, err) = zoo(&["train", "--resume", s(&run), "--quiet"]);
     assert_refused(code, &err, &run, pid);
     let (code, _, err) = zoo(&[
-        "train", "--algo", "ppo", "--env", "cartpole", "--out", s(&run), "--quiet",
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--out",
+        s(&run),
+        "--quiet",
     ]);
     assert_refused(code, &err, &run, pid);
     // The holder kept writing meanwhile: it was not disturbed.
@@ -193,9 +200,20 @@ fn a_run_directory_that_is_a_file_is_bad_input() {
     let file = tmp.path().join("f");
     std::fs::write(&file, "x").unwrap();
     let (code, _, err) = zoo(&[
-        "train", "--algo", "ppo", "--env", "cartpole", "--steps", "256", "--out", s(&file),
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--steps",
+        "256",
+        "--out",
+        s(&file),
         "--quiet",
     ]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("not a directory") && err.contains(s(&file)), "{err}");
+    assert!(
+        err.contains("not a directory") && err.contains(s(&file)),
+        "{err}"
+    );
 }

@@ -124,7 +124,9 @@ mod tests {
         assert!(err.is_input_error());
         assert!(
             err.to_string().contains(&dir.display().to_string())
-                && err.to_string().contains(&format!("pid {}", std::process::id())),
+                && err
+                    .to_string()
+                    .contains(&format!("pid {}", std::process::id())),
             "{err}"
         );
         drop(first);
