@@ -1,5 +1,5 @@
 # zoo: the two commands of the README, plus a few helpers.
-.PHONY: run test bench setup lint
+.PHONY: run test bench setup lint features
 
 setup:
 	@scripts/setup.sh
@@ -14,6 +14,11 @@ test: setup
 
 bench: setup
 	cargo bench --bench nn
+
+# Every build (make run, make test, cargo test -p X, cargo bench) resolves the same dependency features
+# (workspace-hack/); reads cargo's unit graph, compiles nothing.
+features:
+	python3 scripts/workspace_hack.py --check
 
 lint:
 	cargo fmt --all -- --check

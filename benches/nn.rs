@@ -14,7 +14,8 @@
 //!   256 steps of a trivial two-agent env with the catch task's spaces, 253 -> 44 and 254 -> 6, state
 //!   254; [256, 256] ELU nets, 5 epochs, minibatch 4096): the update throughput of the two.
 //!
-//! Threads: `ZOO_BENCH_THREADS` (default 2). Backend: `ZOO_BENCH_BACKEND` = `ndarray` (default) or `flex`.
+//! Threads: `ZOO_BENCH_THREADS` (default 2). Backend: `ZOO_BENCH_BACKEND` = `ndarray` (default) or
+//! `flex` (with `--features flex`).
 
 use criterion::{Criterion, Throughput, criterion_main};
 use rand::{Rng as _, SeedableRng};
@@ -40,6 +41,7 @@ fn setup() -> Device {
         .unwrap_or(2);
     set_threads(threads);
     match std::env::var("ZOO_BENCH_BACKEND").as_deref() {
+        #[cfg(feature = "flex")]
         Ok("flex") => Backend::Flex.device(),
         _ => Backend::Ndarray.device(),
     }

@@ -2,7 +2,8 @@
 //!
 //! `ndarray` (burn-ndarray with the system OpenBLAS) is the default: it measured fastest on the
 //! 2-core machine zoo is developed on (see README, "Benchmarks"); `flex` (burn's pure-Rust CPU
-//! backend) is the alternative.
+//! backend) is the alternative, compiled in only with the binary's cargo feature `flex`
+//! (`cargo build --release --features flex`).
 
 use clap::ValueEnum;
 use zoo_core::burn::tensor::Device;
@@ -13,7 +14,8 @@ pub enum Backend {
     /// burn-ndarray + OpenBLAS.
     #[default]
     Ndarray,
-    /// burn-flex (pure Rust).
+    /// burn-flex (pure Rust; with the cargo feature `flex`).
+    #[cfg(feature = "flex")]
     Flex,
 }
 
@@ -27,6 +29,7 @@ impl Backend {
                 reason = "burn-ndarray + OpenBLAS measured fastest here; see README"
             )]
             Backend::Ndarray => Device::ndarray().autodiff(),
+            #[cfg(feature = "flex")]
             Backend::Flex => Device::flex().autodiff(),
         }
     }

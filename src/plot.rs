@@ -197,11 +197,20 @@ fn write_both<F: Figure>(stem: &Path, fig: &F) -> Result<Vec<PathBuf>, ZooError>
     // Draw into temporary files and rename, so a figure on disk is never half-written.
     let png_tmp = stem.with_extension("png.tmp.png");
     let svg_tmp = stem.with_extension("svg.tmp.svg");
+    // Drawn into memory and written with the `png` encoder zoo-envs' renderer uses (plotters'
+    // own file output would add the `image` crate to the build).
+    let mut rgb = vec![0u8; SIZE.0 as usize * SIZE.1 as usize * 3];
     {
-        let root = BitMapBackend::new(&png_tmp, SIZE).into_drawing_area();
+        let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
         fig.draw(&root).map_err(|r| fail(&png, r))?;
         root.present().map_err(|e| fail(&png, e.to_string()))?;
     }
+    let image = zoo_envs::render::Image {
+        width: SIZE.0,
+        height: SIZE.1,
+        rgb,
+    };
+    zoo_envs::render::write_png(&png_tmp, &image).map_err(|e| ZooError::io(&png_tmp, e))?;
     {
         let root = SVGBackend::new(&svg_tmp, SIZE).into_drawing_area();
         fig.draw(&root).map_err(|r| fail(&svg, r))?;

@@ -104,7 +104,7 @@ fn ma(
         AlgoContext {
             spec,
             config: table_of(cfg),
-            device: Device::flex().autodiff(),
+            device: Device::default().autodiff(),
             seed: 5,
             num_envs: 4,
             total_steps: 1000,
@@ -222,7 +222,7 @@ fn happo_with_one_agent_is_ppo() {
     let ctx = |config| AlgoContext {
         spec: ea.spec().clone(),
         config,
-        device: Device::flex().autodiff(),
+        device: Device::default().autodiff(),
         seed: 21,
         num_envs: 4,
         total_steps: 10_000,
@@ -260,7 +260,7 @@ fn ippo_plugin_iterates_and_round_trips() {
     let ctx = |spec| AlgoContext {
         spec,
         config: table_of(&cfg),
-        device: Device::flex().autodiff(),
+        device: Device::default().autodiff(),
         seed: 2,
         num_envs: 4,
         total_steps: 1000,

@@ -1044,7 +1044,7 @@ mod tests {
         Ppo::new(AlgoContext {
             spec,
             config: table_of(&cfg),
-            device: Device::flex().autodiff(),
+            device: Device::default().autodiff(),
             seed: 4,
             num_envs: 1,
             total_steps: 100,

@@ -135,7 +135,7 @@ mod tests {
     use burn::tensor::{Device, TensorData};
 
     fn t(v: &[f32]) -> Tensor<1> {
-        Tensor::from_data(TensorData::new(v.to_vec(), [v.len()]), &Device::flex())
+        Tensor::from_data(TensorData::new(v.to_vec(), [v.len()]), &Device::default())
     }
 
     fn host(x: Tensor<1>) -> Vec<f32> {
@@ -170,7 +170,7 @@ mod tests {
     fn bounds_loss_penalises_only_beyond_the_bound() {
         let m = Tensor::<2>::from_data(
             TensorData::new(vec![1.0, 1.6, -2.1, 0.0], [2, 2]),
-            &Device::flex(),
+            &Device::default(),
         );
         let l = host(bounds_loss(m, 1.1));
         assert!(

@@ -478,7 +478,7 @@ mod tests {
     }
 
     fn check(activation: Activation, d2rl: bool) {
-        let device = Device::flex().autodiff();
+        let device = Device::default().autodiff();
         let cfg = MlpConfig {
             d_input: 5,
             hidden: vec![7, 6, 4],

@@ -327,7 +327,7 @@ mod tests {
 
     #[test]
     fn host_log_probs_match_network_log_probs() {
-        let device = Device::flex();
+        let device = Device::default();
         for space in [Space::uniform_box(2, -1.0, 1.0), Space::Discrete(3)] {
             let actor = cfg(space.clone()).init(&device, &mut Rng::seed_from_u64(1));
             let obs = vec![0.1, 0.2, 0.3, -0.4, 0.5, -0.6];
@@ -354,7 +354,7 @@ mod tests {
 
     #[test]
     fn gaussian_entropy_closed_form() {
-        let device = Device::flex();
+        let device = Device::default();
         let actor = cfg(Space::uniform_box(2, -1.0, 1.0)).init(&device, &mut Rng::seed_from_u64(1));
         let h = actor
             .dist(Tensor::zeros([1, 3], &device))

@@ -159,7 +159,7 @@ mod tests {
 
     #[test]
     fn d2rl_shapes_and_param_count() {
-        let device = Device::flex();
+        let device = Device::default();
         let cfg = MlpConfig {
             d_input: 253,
             hidden: vec![1024, 512, 256],
@@ -179,7 +179,7 @@ mod tests {
 
     #[test]
     fn same_seed_same_output() {
-        let device = Device::flex();
+        let device = Device::default();
         let cfg = MlpConfig {
             d_input: 4,
             hidden: vec![8, 8],
