@@ -1,13 +1,16 @@
-//! The `zoo` binary's library: the command line, the backend choice and the built-in presets.
+//! The `zoo` binary's library: the command line ([`cli`], parsing and dispatch only), the run
+//! helpers the subcommands share ([`run`]), the backend choice and the built-in presets.
 //! It links every plugin crate, so their registrations are present.
 
 pub mod backend;
 pub mod cli;
 pub mod experiment;
+pub mod memory;
 pub mod pbt;
 pub mod plot;
 pub mod presets;
 pub mod replay;
+pub mod run;
 pub mod signals;
 
 // Link the plugin crates: inventory drops registrations of crates that are never named.

@@ -14,13 +14,14 @@
 
 use super::eval::{self, Deterministic, EpisodeRecord, NoiseEval, Policy, Still, Uniform};
 use super::report;
-use crate::cli::{ProgressReporter, read_run_config, resolve_train_config};
+use crate::run::{ProgressReporter, read_run_config, resolve_train_config};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use zoo_core::checkpoint::{CheckpointDir, read_json, write_atomic};
 use zoo_core::config::table_of;
-use zoo_core::run::{Summary, TrainSettings, build_algo, build_envs, holds_run, train};
+use zoo_core::lock::DirLock;
+use zoo_core::run::{Summary, TrainSettings, build_envs, holds_run, train};
 use zoo_core::{Config, ConfigError, Registry, ZooError};
 
 /// A comparison spec (`assets/experiments/*.toml`).
@@ -143,8 +144,7 @@ pub const REFERENCES: [&str; 2] = ["still", "random"];
 impl Spec {
     /// Reads and checks a spec file.
     pub fn load(path: &Path) -> Result<Self, ZooError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ZooError::io(path, e))?;
-        Self::parse(&text, &path.display().to_string())
+        Self::parse(&read_spec(path)?, &path.display().to_string())
     }
 
     /// Parses and checks a spec; `source` names it in errors.
@@ -253,6 +253,16 @@ impl Spec {
     }
 }
 
+/// The text of a spec file; a missing, unreadable or non-UTF-8 file is bad input (exit code 2).
+fn read_spec(path: &Path) -> Result<String, ZooError> {
+    std::fs::read_to_string(path).map_err(|e| {
+        ZooError::Config(ConfigError::File {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })
+    })
+}
+
 /// Where one run of an arm lives.
 #[must_use]
 pub fn run_dir(out: &Path, arm: &str, seed: u64) -> PathBuf {
@@ -331,7 +341,7 @@ pub fn compare(
     quiet: bool,
 ) -> Result<PathBuf, ZooError> {
     let started = Instant::now();
-    let text = std::fs::read_to_string(spec_path).map_err(|e| ZooError::io(spec_path, e))?;
+    let text = read_spec(spec_path)?;
     let spec = Spec::parse(&text, &spec_path.display().to_string())?;
     // Resolve every run's config before training anything, so a bad key fails at once.
     let mut runs: Vec<(usize, u64, Config, PathBuf)> = Vec::new();
@@ -341,11 +351,23 @@ pub fn compare(
             // A PBT arm's `pbt.*` keys are checked by its members (the section is built there).
             sets.retain(|s| arm.pbt.is_none() || !s.trim_start().starts_with("pbt."));
             let config = resolve_train_config(registry, &arm.algo, &arm.env, None, &sets, true)?;
-            zoo_core::run::validate(registry, &config)?;
+            let settings = zoo_core::run::validate(registry, &config)?;
+            // Refuse what cannot fit in memory now, not hours later (a PBT arm's members check
+            // their own runs).
+            if arm.pbt.is_none()
+                && let Some((available, source)) = crate::memory::available()
+            {
+                let mut e = crate::memory::estimate(registry, device, &config, settings.num_envs)?;
+                let key = format!("arm `{}`: train.num_envs", arm.name);
+                e.check(&key, available, &source)?;
+                (e.num_envs, e.horizon) = (spec.compare.eval_envs, 0);
+                e.check("compare.eval_envs", available, &source)?;
+            }
             runs.push((i, seed, config, run_dir(out, &arm.name, seed)));
         }
     }
-    std::fs::create_dir_all(out).map_err(|e| ZooError::io(out, e))?;
+    // One `zoo compare` per output folder; each run directory is locked while it trains too.
+    let _out_lock = DirLock::acquire(out)?;
     write_atomic(&out.join("spec.toml"), text.as_bytes())?;
     let say = |s: String| {
         if !quiet {
@@ -390,6 +412,7 @@ pub fn compare(
             say(format!("{tag}: trained"));
             continue;
         }
+        let run_lock = DirLock::acquire(dir)?;
         let resume = CheckpointDir::of_run(dir).latest().is_ok();
         if resume {
             check_same_config(dir, config)?;
@@ -397,7 +420,7 @@ pub fn compare(
         } else {
             if holds_run(dir) {
                 // Started but never checkpointed: nothing to keep.
-                std::fs::remove_dir_all(dir).map_err(|e| ZooError::io(dir, e))?;
+                run_lock.clear()?;
             }
             say(format!("{tag}: training into {}", dir.display()));
         }
@@ -407,6 +430,7 @@ pub fn compare(
             bar.update(p)
         })?;
         bar.finish();
+        drop(run_lock);
         say(format!(
             "{tag}: {} env steps in {:.0} s",
             s.env_steps, s.wall_s
@@ -435,9 +459,7 @@ pub fn compare(
         } else {
             config.clone()
         };
-        let envs = build_envs(registry, config, 1, false)?;
-        let mut algo = build_algo(registry, config, device, &envs)?;
-        algo.load(&CheckpointDir::of_run(&policy_dir).latest()?.join("algo"))?;
+        let mut algo = crate::run::load_policy(registry, device, &policy_dir, config)?;
         let label = format!("{} seed {seed}", arm.name);
         eval::evaluate_noise_scales(
             registry,
