@@ -80,6 +80,9 @@ pub struct MaConfig {
     pub clip: f64,
     /// Clip the value update (true).
     pub clip_value: bool,
+    /// Weight of the critic's value loss `(v - R)²` (batch mean) (1.0). The critic is its own
+    /// network with its own Adam, so the weight acts only through `max_grad_norm` and Adam's eps.
+    pub value_loss_weight: f64,
     /// Entropy bonus weight (0).
     pub entropy_coef: f64,
     /// Bounds-loss weight on Gaussian means beyond ±`bound` (1e-4).
@@ -131,6 +134,7 @@ impl Default for MaConfig {
             gae_lambda: 0.95,
             clip: 0.2,
             clip_value: true,
+            value_loss_weight: 1.0,
             entropy_coef: 0.0,
             bounds_loss_coef: 1e-4,
             bound: 1.1,
@@ -317,6 +321,12 @@ impl MultiAgentPpo {
         }
         if cfg.hidden.contains(&0) {
             return Err(bad("hidden", "layer sizes must be at least 1".into()));
+        }
+        if !(cfg.value_loss_weight.is_finite() && cfg.value_loss_weight >= 0.0) {
+            return Err(bad(
+                "value_loss_weight",
+                "must be a finite number >= 0".into(),
+            ));
         }
         if cfg.share_params {
             if variant == Variant::Happo {
@@ -784,7 +794,7 @@ impl Algorithm for MultiAgentPpo {
                     &gather(&old_values_norm, 1, chunk),
                     &gather(&ret, 1, chunk),
                     cfg.clip_value.then_some(cfg.clip as f32),
-                    1.0,
+                    cfg.value_loss_weight as f32,
                 );
                 if !loss.is_finite() {
                     return Err(non_finite("loss/value".into(), iteration));

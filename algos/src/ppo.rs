@@ -60,8 +60,10 @@ pub struct PpoConfig {
     pub clip: f64,
     /// Clip the value update like the ratio (rl_games `clip_value`: true).
     pub clip_value: bool,
-    /// Value loss weight (rl_games `critic_coef` 2.0; the loss is `0.5·coef·(v-R)²`).
-    pub value_coef: f64,
+    /// Weight of the value loss `(v - R)²` (batch mean, clipped as `clip_value` says) in the
+    /// total loss (2.0: rl_games writes `0.5 · critic_coef · c_loss` with `critic_coef` 4, MISSION
+    /// §11). SB3's `vf_coef` multiplies the same squared error, so it carries over as is.
+    pub value_loss_weight: f64,
     /// Entropy bonus weight (0).
     pub entropy_coef: f64,
     /// Bounds-loss weight on the Gaussian mean beyond ±`bound` (1e-4).
@@ -121,7 +123,7 @@ impl Default for PpoConfig {
             gae_lambda: 0.95,
             clip: 0.2,
             clip_value: true,
-            value_coef: 2.0,
+            value_loss_weight: 2.0,
             entropy_coef: 0.0,
             bounds_loss_coef: 1e-4,
             bound: 1.1,
@@ -173,6 +175,9 @@ impl PpoConfig {
         }
         if self.hidden.contains(&0) {
             return bad("hidden", "layer sizes must be at least 1");
+        }
+        if !(self.value_loss_weight.is_finite() && self.value_loss_weight >= 0.0) {
+            return bad("value_loss_weight", "must be a finite number >= 0");
         }
         Ok(())
     }
@@ -514,7 +519,7 @@ impl Ppo {
             }
             _ => Tensor::<1>::zeros([1], dev),
         };
-        let loss = pg_loss.clone() + v_loss.clone().mul_scalar(0.5 * cfg.value_coef)
+        let loss = pg_loss.clone() + v_loss.clone().mul_scalar(cfg.value_loss_weight)
             - entropy.clone().mul_scalar(cfg.entropy_coef)
             + b_loss.clone().mul_scalar(cfg.bounds_loss_coef);
         if !scalar(loss.clone().detach()).is_finite() {
@@ -594,7 +599,7 @@ impl Ppo {
             bound: cfg.bound as f32,
         };
         let pol = policy_loss_grads(out, log_std, p, &samples, &loss_cfg);
-        let vc = (0.5 * cfg.value_coef) as f32;
+        let vc = cfg.value_loss_weight as f32;
         let (d_values, vl) = value_loss_grads(
             values,
             &batch.old_values,
@@ -1018,8 +1023,9 @@ mod tests {
     use rand::{Rng as _, SeedableRng};
     use zoo_core::{AgentSpec, EnvSpec};
 
-    fn ppo(action: Space, kernel: Kernel) -> Ppo {
-        let cfg = PpoConfig {
+    /// The small test config: a loss with every term active, no gradient clipping.
+    fn test_cfg(kernel: Kernel) -> PpoConfig {
+        PpoConfig {
             hidden: vec![16, 8],
             kernel,
             entropy_coef: 0.01,
@@ -1029,7 +1035,14 @@ mod tests {
             max_grad_norm: 0.0,
             lr: 1e-2,
             ..PpoConfig::default()
-        };
+        }
+    }
+
+    fn ppo(action: Space, kernel: Kernel) -> Ppo {
+        ppo_with(&test_cfg(kernel), action)
+    }
+
+    fn ppo_with(cfg: &PpoConfig, action: Space) -> Ppo {
         let spec = EnvSpec {
             name: "t".into(),
             agents: vec![AgentSpec {
@@ -1043,7 +1056,7 @@ mod tests {
         };
         Ppo::new(AlgoContext {
             spec,
-            config: table_of(&cfg),
+            config: table_of(cfg),
             device: Device::flex().autodiff(),
             seed: 4,
             num_envs: 1,
@@ -1061,20 +1074,7 @@ mod tests {
                 ppo(action.clone(), Kernel::Autodiff),
             );
             assert_eq!(a.flat_params(), b.flat_params());
-            let n = 64;
-            let mut rng = Rng::seed_from_u64(9);
-            let obs: Vec<f32> = (0..n * 5).map(|_| rng.random_range(-2.0..2.0)).collect();
-            let mut acts = vec![0.0; n * action.flat_dim()];
-            let mut lp = vec![0.0; n];
-            a.act_batch(&obs, n, &mut acts, &mut lp);
-            let batch = Minibatch {
-                obs,
-                actions: acts,
-                old_log_probs: lp.iter().map(|l| l + rng.random_range(-0.4..0.4)).collect(),
-                advantages: (0..n).map(|_| rng.random_range(-1.0..1.0)).collect(),
-                returns: (0..n).map(|_| rng.random_range(-1.0..1.0)).collect(),
-                old_values: (0..n).map(|_| rng.random_range(-0.3..0.3)).collect(),
-            };
+            let batch = random_batch(&mut a, 64, 9);
             let (sa, sb) = (
                 a.update_minibatch(&batch, 1).unwrap(),
                 b.update_minibatch(&batch, 1).unwrap(),
@@ -1097,6 +1097,63 @@ mod tests {
                     assert!((x - y).abs() < 2e-6, "{action:?} tensor {k}: {x} vs {y}");
                 }
             }
+        }
+    }
+
+    /// A random minibatch of `n` samples acted on by `p`'s current policy, with old log-probs
+    /// perturbed so that ratios differ from 1.
+    fn random_batch(p: &mut Ppo, n: usize, seed: u64) -> Minibatch {
+        let mut rng = Rng::seed_from_u64(seed);
+        let obs: Vec<f32> = (0..n * 5).map(|_| rng.random_range(-2.0..2.0)).collect();
+        let mut acts = vec![0.0; n * p.act_dim];
+        let mut lp = vec![0.0; n];
+        p.act_batch(&obs, n, &mut acts, &mut lp);
+        let mut jitter = |v: &[f32], by: f32| -> Vec<f32> {
+            v.iter().map(|x| x + rng.random_range(-by..by)).collect()
+        };
+        Minibatch {
+            obs,
+            actions: acts,
+            old_log_probs: jitter(&lp, 0.4),
+            advantages: jitter(&vec![0.0; n], 1.0),
+            returns: jitter(&vec![0.0; n], 1.0),
+            old_values: jitter(&vec![0.0; n], 0.3),
+        }
+    }
+
+    /// The value loss enters the total loss with weight `value_loss_weight` (2.0 by default,
+    /// MISSION §11), not half of it: one Adam step with lr = eps = 1e4 moves a parameter by its
+    /// gradient `g` to a relative 1e-4 (`-lr·g / (|g| + eps)`), so the critic head's bias moves by
+    /// `-2.0 · mean(2 (v - R))` with the values computed here before the step.
+    #[test]
+    fn value_loss_weight_is_the_effective_weight() {
+        for kernel in [Kernel::Fused, Kernel::Autodiff] {
+            let cfg = PpoConfig {
+                adam_eps: 1e4,
+                lr: 1e4,
+                clip_value: false,
+                ..test_cfg(kernel)
+            };
+            assert_eq!(cfg.value_loss_weight, 2.0, "the default is MISSION's 2.0");
+            let mut p = ppo_with(&cfg, Space::uniform_box(3, -1.0, 1.0));
+            let n = 32;
+            let batch = random_batch(&mut p, n, 3);
+            let mut v = vec![0.0; n];
+            p.values_norm(&batch.obs, n, &mut v);
+            let mean_dv: f64 = v
+                .iter()
+                .zip(&batch.returns)
+                .map(|(v, r)| 2.0 * f64::from(v - r))
+                .sum::<f64>()
+                / n as f64;
+            let want = -2.0 * mean_dv;
+            let before = f64::from(p.flat_params().last().unwrap()[0]);
+            p.update_minibatch(&batch, 1).unwrap();
+            let moved = f64::from(p.flat_params().last().unwrap()[0]) - before;
+            assert!(
+                (moved - want).abs() < 1e-3 * (1.0 + want.abs()),
+                "{kernel:?}: the critic bias moved {moved}, weight 2 gives {want}"
+            );
         }
     }
 }
