@@ -206,6 +206,8 @@ fn benches(c: &mut Criterion) {
             advantages: random(mb, &mut rng),
             returns: random(mb, &mut rng),
             old_values: random(mb, &mut rng),
+            old_outputs: random(mb * 44, &mut rng),
+            old_log_std: vec![0.0; 44],
         };
         let _ = ppo.flat_params();
         let mut g = c.benchmark_group("ppo_update");
@@ -222,11 +224,11 @@ fn benches(c: &mut Criterion) {
         let n = 4096;
         let mut ppo = reference_ppo(&device);
         let obs = random(n * 253, &mut rng);
-        let (mut acts, mut lp) = (vec![0.0; n * 44], vec![0.0; n]);
+        let (mut acts, mut lp, mut out) = (vec![0.0; n * 44], vec![0.0; n], vec![0.0; n * 44]);
         let mut g = c.benchmark_group("policy_forward");
         g.sample_size(20).throughput(Throughput::Elements(n as u64));
         g.bench_function("b4096", |bench| {
-            bench.iter(|| ppo.act_batch(black_box(&obs), n, &mut acts, &mut lp))
+            bench.iter(|| ppo.act_batch(black_box(&obs), n, &mut acts, &mut lp, &mut out))
         });
         g.finish();
     }

@@ -2,6 +2,7 @@
 
 use zoo as _;
 use zoo_algos::ma::{MaConfig, MultiAgentPpo, Variant};
+use zoo_algos::pieces::{KlEstimator, adaptive_lr};
 use zoo_algos::ppo::{Ppo, PpoConfig};
 use zoo_core::algo::{AlgoContext, Algorithm};
 use zoo_core::burn::tensor::Device;
@@ -278,4 +279,71 @@ fn ippo_plugin_iterates_and_round_trips() {
     c.load(dir.path()).unwrap();
     let s2c = c.iterate(&mut eb, 2).unwrap();
     assert_eq!(s2.scalars, s2c.scalars, "a resumed ippo continues exactly");
+}
+
+/// PPO's adaptive schedule steps on the configured KL. One iteration on Pendulum, one epoch of
+/// four minibatches; its KLs do not depend on the threshold (which acts after the epoch), so a
+/// first run gives the analytic KL and the k3 estimate, and a threshold with `threshold / 2`
+/// between them makes the rule step differently on each: the learning rate then follows the
+/// analytic KL by default and k3 with `kl_estimator = "k3"`.
+#[test]
+fn ppo_schedule_steps_on_the_configured_kl() {
+    let registry = Registry::collect().unwrap();
+    let plugin = registry.env("pendulum").unwrap();
+    let cfg_env = (plugin.default_config)(&registry);
+    let run = |kl_estimator: KlEstimator, kl_threshold: f64| {
+        let mut envs = VecEnv::new(
+            (0..4)
+                .map(|_| (plugin.build)(&cfg_env, &registry).unwrap())
+                .collect(),
+            false,
+        );
+        envs.reset(2);
+        let cfg = PpoConfig {
+            hidden: vec![16, 16],
+            horizon: 64,
+            minibatch_size: 64,
+            epochs: 1,
+            lr: 3e-3,
+            kl_threshold,
+            kl_estimator,
+            ..PpoConfig::default()
+        };
+        let mut ppo = Ppo::new(AlgoContext {
+            spec: envs.spec().clone(),
+            config: table_of(&cfg),
+            device: Device::flex().autodiff(),
+            seed: 8,
+            num_envs: 4,
+            total_steps: 10_000,
+        })
+        .unwrap();
+        let stats = ppo.iterate(&mut envs, 1).unwrap();
+        let get = |name: &str| {
+            stats
+                .scalars
+                .iter()
+                .find(|s| s.name == name)
+                .unwrap_or_else(|| panic!("no scalar {name}"))
+                .value
+        };
+        (
+            get("losses/kl_last_epoch"),
+            get("losses/approx_kl"),
+            get("charts/learning_rate"),
+        )
+    };
+    let (kl, k3, _) = run(KlEstimator::Analytic, 0.008);
+    assert!(
+        kl > 0.0 && k3 > 0.0 && (kl - k3).abs() > 0.05 * kl.max(k3),
+        "the estimates differ: analytic {kl}, k3 {k3}"
+    );
+    let th = kl + k3;
+    let rule = |kl: f64| adaptive_lr(3e-3, kl, th, 1e-6, 1e-2);
+    assert_ne!(rule(kl), rule(k3), "the threshold separates the two");
+    let (kl_a, _, lr_a) = run(KlEstimator::Analytic, th);
+    let (_, k3_k, lr_k) = run(KlEstimator::K3, th);
+    assert_eq!((kl_a, k3_k), (kl, k3), "the threshold does not change the epoch");
+    assert_eq!(lr_a, rule(kl), "analytic KL {kl}, threshold {th}");
+    assert_eq!(lr_k, rule(k3), "k3 KL {k3}, threshold {th}");
 }

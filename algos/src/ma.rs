@@ -18,8 +18,8 @@
 //! reward when they share one, as in the bimanual catch). Gradients use zoo's fused MLP kernels.
 
 use crate::pieces::{
-    LrSchedule, PolicyLoss, PolicySamples, adaptive_lr, approx_kl, clip_fraction,
-    explained_variance, log_probs, policy_loss_grads, value_loss_grads,
+    KlEstimator, LrSchedule, PolicyLoss, PolicySamples, adaptive_lr, approx_kl, clip_fraction,
+    explained_variance, log_probs, policy_kl, policy_loss_grads, value_loss_grads,
 };
 use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
@@ -68,6 +68,9 @@ pub struct MaConfig {
     pub lr_schedule: LrSchedule,
     /// KL target of the adaptive schedule (0.008).
     pub kl_threshold: f64,
+    /// The KL the adaptive schedule steps on: `analytic`, the exact KL(current || rollout) of an
+    /// actor's two policies from their stored outputs (rl_games), or `k3`, the sample estimator.
+    pub kl_estimator: KlEstimator,
     /// Lower clamp of the adaptive schedule (1e-6).
     pub lr_min: f64,
     /// Upper clamp of the adaptive schedule (1e-2).
@@ -128,6 +131,7 @@ impl Default for MaConfig {
             critic_lr: 5e-4,
             lr_schedule: LrSchedule::Adaptive,
             kl_threshold: 0.008,
+            kl_estimator: KlEstimator::Analytic,
             lr_min: 1e-6,
             lr_max: 1e-2,
             gamma: 0.99,
@@ -223,12 +227,52 @@ impl Net {
 }
 
 /// Per-agent rollout buffers, `[t][env]` (times `dim`).
-#[derive(Default)]
-struct AgentBuf {
-    obs: Vec<f32>,
+#[derive(Clone, Debug, Default)]
+pub(crate) struct AgentBuf {
+    /// Normalised observations.
+    pub(crate) obs: Vec<f32>,
     raw_obs: Vec<f32>,
-    actions: Vec<f32>,
-    log_probs: Vec<f32>,
+    /// Actions taken.
+    pub(crate) actions: Vec<f32>,
+    /// Their log-probabilities under the rollout policy.
+    pub(crate) log_probs: Vec<f32>,
+    /// The rollout policy's outputs (Gaussian means or logits), for the analytic KL.
+    pub(crate) outputs: Vec<f32>,
+    /// The rollout policy's log-std (empty for a categorical policy).
+    pub(crate) log_std: Vec<f32>,
+}
+
+impl AgentBuf {
+    /// Empty buffers with room for `batch` samples of an agent with observation size `od`, action
+    /// size `ad` and `p` policy outputs, so the rollout does not reallocate.
+    fn with_capacity(batch: usize, od: usize, ad: usize, p: usize) -> Self {
+        Self {
+            obs: Vec::with_capacity(batch * od),
+            raw_obs: Vec::with_capacity(batch * od),
+            actions: Vec::with_capacity(batch * ad),
+            log_probs: Vec::with_capacity(batch),
+            outputs: Vec::with_capacity(batch * p),
+            log_std: Vec::new(),
+        }
+    }
+}
+
+/// The samples of one actor update (`[sample][dim]` each).
+pub(crate) struct ActorBatch<'a> {
+    /// Normalised observations.
+    pub(crate) obs: &'a [f32],
+    /// Actions taken.
+    pub(crate) actions: &'a [f32],
+    /// Their log-probabilities under the rollout policy.
+    pub(crate) old_log_probs: &'a [f32],
+    /// The rollout policy's outputs.
+    pub(crate) old_outputs: &'a [f32],
+    /// The rollout policy's log-std (empty for a categorical policy).
+    pub(crate) old_log_std: &'a [f32],
+    /// Advantages.
+    pub(crate) advantages: &'a [f32],
+    /// HAPPO's factor `M` per sample (`None`: 1).
+    pub(crate) weights: Option<&'a [f32]>,
 }
 
 /// HAPPO or MAPPO.
@@ -442,23 +486,20 @@ impl MultiAgentPpo {
         }
     }
 
-    /// Epochs of minibatch updates of actor `net` on its agents' samples, weighted by `weights`.
-    /// Returns (policy loss, entropy, KL, clip fraction, grad norm) means.
-    #[allow(clippy::too_many_arguments, reason = "the samples of one actor update")]
+    /// Epochs of minibatch updates of actor `net` on its agents' samples `s`, weighted by
+    /// `s.weights`. Returns the means of (policy loss, entropy, the schedule's KL, k3 KL, clip
+    /// fraction, grad norm).
     fn update_actor(
         &mut self,
         net: usize,
-        obs: &[f32],
-        actions: &[f32],
-        old_lp: &[f32],
-        adv: &[f32],
-        weights: Option<&[f32]>,
+        s: &ActorBatch<'_>,
         iteration: u64,
-    ) -> zoo_core::error::Result<[f64; 5]> {
+    ) -> zoo_core::error::Result<[f64; 6]> {
         let cfg = self.cfg.clone();
-        let n = old_lp.len();
-        let od = obs.len() / n;
-        let ad = actions.len() / n;
+        let n = s.old_log_probs.len();
+        let od = s.obs.len() / n;
+        let ad = s.actions.len() / n;
+        let p = self.actors[net].f.mlp.d_output;
         let loss = PolicyLoss {
             clip: cfg.clip as f32,
             entropy_coef: cfg.entropy_coef as f32,
@@ -467,19 +508,19 @@ impl MultiAgentPpo {
         };
         let mb = cfg.minibatch_size.min(n);
         let mut idx: Vec<usize> = (0..n).collect();
-        let mut sums = [0.0f64; 5];
+        let mut sums = [0.0f64; 6];
         let mut count = 0usize;
         for _ in 0..cfg.epochs {
             idx.shuffle(&mut self.rng);
             let (mut kl_e, mut nb) = (0.0, 0usize);
             for chunk in idx.chunks(mb) {
-                let x = gather(obs, od, chunk);
-                let a = gather(actions, ad, chunk);
-                let olp = gather(old_lp, 1, chunk);
-                let ad_ = gather(adv, 1, chunk);
-                let w = weights.map(|w| gather(w, 1, chunk));
+                let x = gather(s.obs, od, chunk);
+                let a = gather(s.actions, ad, chunk);
+                let olp = gather(s.old_log_probs, 1, chunk);
+                let oout = gather(s.old_outputs, p, chunk);
+                let ad_ = gather(s.advantages, 1, chunk);
+                let w = s.weights.map(|w| gather(w, 1, chunk));
                 let actor = &mut self.actors[net];
-                let p = actor.f.mlp.d_output;
                 let out = actor.forward(&x, chunk.len()).to_vec();
                 let g = policy_loss_grads(
                     &out,
@@ -496,6 +537,14 @@ impl MultiAgentPpo {
                 if !g.policy_loss.is_finite() {
                     return Err(non_finite(format!("loss/policy of actor {net}"), iteration));
                 }
+                let k3 = approx_kl(&g.log_ratios);
+                let kl = match cfg.kl_estimator {
+                    KlEstimator::Analytic => {
+                        let log_std = actor.log_std();
+                        policy_kl(&out, log_std, &oout, log_std.map(|_| s.old_log_std), p)
+                    }
+                    KlEstimator::K3 => k3,
+                };
                 let has_std = actor.log_std().is_some();
                 let gn = actor
                     .step(
@@ -506,17 +555,17 @@ impl MultiAgentPpo {
                         has_std.then_some(g.d_log_std.as_slice()),
                     )
                     .ok_or_else(|| non_finite(format!("gradient of actor {net}"), iteration))?;
-                let kl = approx_kl(&g.log_ratios);
                 kl_e += kl;
                 nb += 1;
-                for (s, v) in sums.iter_mut().zip([
+                for (sum, v) in sums.iter_mut().zip([
                     g.policy_loss,
                     g.entropy,
                     kl,
+                    k3,
                     clip_fraction(&g.log_ratios, loss.clip),
                     f64::from(gn),
                 ]) {
-                    *s += v;
+                    *sum += v;
                 }
                 count += 1;
             }
@@ -585,7 +634,20 @@ impl Algorithm for MultiAgentPpo {
         let sd = self.spec.state.flat_dim();
 
         // ---- Rollout. ----
-        let mut bufs: Vec<AgentBuf> = (0..na).map(|_| AgentBuf::default()).collect();
+        let mut bufs: Vec<AgentBuf> = (0..na)
+            .map(|a| {
+                let net = &self.actors[self.actor_of[a]];
+                let agent = &self.spec.agents[a];
+                let mut b = AgentBuf::with_capacity(
+                    batch,
+                    agent.observation.flat_dim(),
+                    agent.action.flat_dim(),
+                    net.f.mlp.d_output,
+                );
+                b.log_std = net.log_std().map_or_else(Vec::new, <[f32]>::to_vec);
+                b
+            })
+            .collect();
         let mut state_buf = Vec::with_capacity(batch * sd);
         let mut raw_state = Vec::with_capacity(batch * sd);
         let mut val = vec![0.0f32; batch];
@@ -633,6 +695,7 @@ impl Algorithm for MultiAgentPpo {
                 bufs[a].obs.extend_from_slice(&x);
                 bufs[a].actions.extend_from_slice(&acts[a]);
                 bufs[a].log_probs.extend_from_slice(&lp);
+                bufs[a].outputs.extend_from_slice(&actor.f.ws.out[..n * p]);
             }
             let s = envs.state().to_vec();
             if !all_finite(&s) {
@@ -733,20 +796,19 @@ impl Algorithm for MultiAgentPpo {
                         m as f64,
                     ));
                     let b = &bufs[a];
-                    let (obs, actions, old_lp) =
-                        (b.obs.clone(), b.actions.clone(), b.log_probs.clone());
-                    let stats = self.update_actor(
-                        a,
-                        &obs,
-                        &actions,
-                        &old_lp,
-                        &adv,
-                        Some(&factor.m),
-                        iteration,
-                    )?;
+                    let samples = ActorBatch {
+                        obs: &b.obs,
+                        actions: &b.actions,
+                        old_log_probs: &b.log_probs,
+                        old_outputs: &b.outputs,
+                        old_log_std: &b.log_std,
+                        advantages: &adv,
+                        weights: Some(&factor.m),
+                    };
+                    let stats = self.update_actor(a, &samples, iteration)?;
                     push_actor_scalars(&mut scalars, &name, stats, self.actors[a].lr);
-                    let new_lp = self.current_log_probs(a, &obs, &actions, batch);
-                    factor.absorb(&new_lp, &old_lp);
+                    let new_lp = self.current_log_probs(a, &b.obs, &b.actions, batch);
+                    factor.absorb(&new_lp, &b.log_probs);
                 }
                 let (fm, fs) = factor.stats();
                 scalars.push(Scalar::new("happo/factor_mean/final", "1", fm));
@@ -761,15 +823,24 @@ impl Algorithm for MultiAgentPpo {
                             .flat_map(|&a| f(&bufs[a]).iter().copied())
                             .collect::<Vec<f32>>()
                     };
-                    let (obs, actions, old_lp) = (
+                    let (obs, actions, old_lp, old_out) = (
                         cat(&|b| &b.obs),
                         cat(&|b| &b.actions),
                         cat(&|b| &b.log_probs),
+                        cat(&|b| &b.outputs),
                     );
                     let adv_all: Vec<f32> =
                         agents.iter().flat_map(|_| adv.iter().copied()).collect();
-                    let stats =
-                        self.update_actor(net, &obs, &actions, &old_lp, &adv_all, None, iteration)?;
+                    let samples = ActorBatch {
+                        obs: &obs,
+                        actions: &actions,
+                        old_log_probs: &old_lp,
+                        old_outputs: &old_out,
+                        old_log_std: &bufs[agents[0]].log_std,
+                        advantages: &adv_all,
+                        weights: None,
+                    };
+                    let stats = self.update_actor(net, &samples, iteration)?;
                     let name = if self.cfg.share_params {
                         "shared".to_string()
                     } else {
@@ -1062,16 +1133,17 @@ impl Algorithm for MultiAgentPpo {
     }
 }
 
-fn push_actor_scalars(out: &mut Vec<Scalar>, name: &str, s: [f64; 5], lr: f64) {
+fn push_actor_scalars(out: &mut Vec<Scalar>, name: &str, s: [f64; 6], lr: f64) {
     out.push(Scalar::new(format!("losses/policy_loss/{name}"), "1", s[0]));
     out.push(Scalar::new(format!("losses/entropy/{name}"), "nats", s[1]));
+    out.push(Scalar::new(format!("losses/kl/{name}"), "nats", s[2]));
     out.push(Scalar::new(
         format!("losses/approx_kl/{name}"),
         "nats",
-        s[2],
+        s[3],
     ));
-    out.push(Scalar::new(format!("losses/clipfrac/{name}"), "1", s[3]));
-    out.push(Scalar::new(format!("losses/grad_norm/{name}"), "1", s[4]));
+    out.push(Scalar::new(format!("losses/clipfrac/{name}"), "1", s[4]));
+    out.push(Scalar::new(format!("losses/grad_norm/{name}"), "1", s[5]));
     out.push(Scalar::new(format!("charts/learning_rate/{name}"), "1", lr));
 }
 

@@ -9,8 +9,9 @@
 //! `assets/presets/` adapt them per env (e.g. CartPole takes rl-baselines3-zoo's settings).
 
 use crate::pieces::{
-    LrSchedule, PolicyLoss, PolicySamples, adaptive_lr, approx_kl, bounds_loss, clip_fraction,
-    clipped_surrogate, explained_variance, policy_loss_grads, value_loss, value_loss_grads,
+    KlEstimator, LrSchedule, PolicyLoss, PolicySamples, adaptive_lr, approx_kl, bounds_loss,
+    clip_fraction, clipped_surrogate, explained_variance, policy_kl, policy_loss_grads, value_loss,
+    value_loss_grads,
 };
 use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -26,7 +27,7 @@ use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{from_table, table_of};
 use zoo_core::nn::fused::{FusedMlp, Workspace};
 use zoo_core::nn::{
-    Activation, Actor, ActorConfig, Adam, AdamState, Critic, CriticConfig, FlatParams, Init,
+    ActionDist, Activation, Actor, ActorConfig, Adam, AdamState, Critic, CriticConfig, FlatParams, Init,
     MlpConfig, RunningMeanStd, grads_of, load_params, params_of, sample_actions,
 };
 use zoo_core::rng::{Rng, rng_for};
@@ -48,6 +49,9 @@ pub struct PpoConfig {
     pub lr_schedule: LrSchedule,
     /// KL target of the adaptive schedule (0.008).
     pub kl_threshold: f64,
+    /// The KL the adaptive schedule steps on: `analytic`, the exact KL(current || rollout) of the
+    /// two policies from their stored outputs (rl_games), or `k3`, CleanRL's sample estimator.
+    pub kl_estimator: KlEstimator,
     /// Lower clamp of the adaptive schedule (1e-6).
     pub lr_min: f64,
     /// Upper clamp of the adaptive schedule (1e-2).
@@ -117,6 +121,7 @@ impl Default for PpoConfig {
             lr: 5e-4,
             lr_schedule: LrSchedule::Adaptive,
             kl_threshold: 0.008,
+            kl_estimator: KlEstimator::Analytic,
             lr_min: 1e-6,
             lr_max: 1e-2,
             gamma: 0.99,
@@ -286,6 +291,10 @@ fn host1(t: Tensor<1>) -> Vec<f32> {
     t.into_data().try_to_vec::<f32>().expect("f32 tensor")
 }
 
+fn host2(t: Tensor<2>) -> Vec<f32> {
+    t.into_data().try_to_vec::<f32>().expect("f32 tensor")
+}
+
 fn scalar(t: Tensor<1>) -> f64 {
     f64::from(host1(t)[0])
 }
@@ -381,7 +390,29 @@ impl Ppo {
         x
     }
 
-    /// Acts on normalised observations with the current policy.
+    /// The policy's outputs on normalised observations (Gaussian means or logits,
+    /// `[n][param_dim]`), written to `out`.
+    fn policy_outputs(&mut self, x: &[f32], n: usize, out: &mut [f32]) {
+        if self.cfg.kernel == Kernel::Autodiff {
+            let net = &self.infer.actor.net;
+            let device = net.head.weight.val().device();
+            let y = net.forward(tensor2(x.to_vec(), self.obs_dim, &device));
+            out.copy_from_slice(&host2(y));
+            return;
+        }
+        let f = &mut self.fused;
+        f.actor
+            .forward(&self.params[..f.n_actor], x, n, &mut f.ws_actor);
+        out.copy_from_slice(&f.ws_actor.out[..n * f.actor.d_output]);
+    }
+
+    /// The Gaussian policy's log-std (`None` for a categorical policy).
+    fn log_std(&self) -> Option<&[f32]> {
+        (!self.discrete).then(|| self.params[self.fused.n_actor].as_slice())
+    }
+
+    /// Acts on normalised observations with the current policy, writing actions, their
+    /// log-probabilities and the policy's outputs (`[n][param_dim]`).
     fn act_norm(
         &mut self,
         x: &[f32],
@@ -389,18 +420,10 @@ impl Ppo {
         deterministic: bool,
         actions: &mut [f32],
         log_probs: &mut [f32],
+        out: &mut [f32],
     ) {
-        if self.cfg.kernel == Kernel::Autodiff {
-            self.infer
-                .actor
-                .act_host(x, n, deterministic, &mut self.rng, actions, log_probs);
-            return;
-        }
-        let f = &mut self.fused;
-        f.actor
-            .forward(&self.params[..f.n_actor], x, n, &mut f.ws_actor);
-        let log_std = (!self.discrete).then(|| self.params[f.n_actor].as_slice());
-        let out = &f.ws_actor.out[..n * f.actor.d_output];
+        self.policy_outputs(x, n, out);
+        let log_std = (!self.discrete).then(|| self.params[self.fused.n_actor].as_slice());
         sample_actions(
             out,
             log_std,
@@ -455,6 +478,34 @@ pub struct Minibatch {
     pub returns: Vec<f32>,
     /// Values predicted at rollout time (same scale as `returns`).
     pub old_values: Vec<f32>,
+    /// The rollout policy's outputs on `obs`, `[sample][param_dim]` (Gaussian means or logits),
+    /// for the analytic KL.
+    pub old_outputs: Vec<f32>,
+    /// The rollout policy's log-std (empty for a categorical policy).
+    pub old_log_std: Vec<f32>,
+}
+
+impl Minibatch {
+    /// KL between the rollout policy and the current one (outputs `out`, log-std `log_std`) on
+    /// this minibatch, as `estimator` says; `log_ratios` are `log(π_current / π_rollout)`.
+    fn kl(
+        &self,
+        estimator: KlEstimator,
+        out: &[f32],
+        log_std: Option<&[f32]>,
+        log_ratios: &[f32],
+    ) -> f64 {
+        match estimator {
+            KlEstimator::Analytic => policy_kl(
+                out,
+                log_std,
+                &self.old_outputs,
+                log_std.map(|_| self.old_log_std.as_slice()),
+                out.len() / self.old_log_probs.len().max(1),
+            ),
+            KlEstimator::K3 => approx_kl(log_ratios),
+        }
+    }
 }
 
 /// What one minibatch step measured.
@@ -468,7 +519,10 @@ pub struct MinibatchStats {
     pub entropy: f64,
     /// Bounds loss.
     pub bounds_loss: f64,
-    /// k3 estimate of KL(old || new), nats.
+    /// KL between the rollout and the current policy as `kl_estimator` says (what the adaptive
+    /// schedule steps on), nats.
+    pub kl: f64,
+    /// k3 estimate of KL(rollout || current), nats (logged whatever the schedule uses).
     pub approx_kl: f64,
     /// Fraction of clipped ratios.
     pub clip_fraction: f64,
@@ -525,6 +579,20 @@ impl Ppo {
         if !scalar(loss.clone().detach()).is_finite() {
             return Err(non_finite("loss/total", iteration));
         }
+        let out_host = host2(
+            match &dist {
+                ActionDist::Gaussian { mean, .. } => mean.clone(),
+                ActionDist::Categorical { log_probs } => log_probs.clone(),
+            }
+            .detach()
+            .inner(),
+        );
+        let kl = batch.kl(
+            cfg.kl_estimator,
+            &out_host,
+            (!self.discrete).then(|| self.params[self.fused.n_actor].as_slice()),
+            &host1(log_ratio.clone().detach().inner()),
+        );
         let grads = loss.backward();
         let g = grads_of(&self.model, &grads);
         if !g.iter().all(|v| all_finite(v)) {
@@ -541,6 +609,7 @@ impl Ppo {
             value_loss: scalar(v_loss.detach()),
             entropy: scalar(entropy.detach()),
             bounds_loss: scalar(b_loss.detach()),
+            kl,
             approx_kl: approx_kl(&lr_host),
             clip_fraction: clip_fraction(&lr_host, clip),
             grad_norm: f64::from(grad_norm),
@@ -555,8 +624,16 @@ impl Ppo {
 
     /// Acts with the rollout policy on a host batch of normalised observations (what a rollout
     /// step costs), writing actions and log-probabilities.
-    pub fn act_batch(&mut self, obs: &[f32], n: usize, actions: &mut [f32], log_probs: &mut [f32]) {
-        self.act_norm(obs, n, false, actions, log_probs);
+    /// `outputs` receives the policy's outputs (`[n][param_dim]`: Gaussian means or logits).
+    pub fn act_batch(
+        &mut self,
+        obs: &[f32],
+        n: usize,
+        actions: &mut [f32],
+        log_probs: &mut [f32],
+        outputs: &mut [f32],
+    ) {
+        self.act_norm(obs, n, false, actions, log_probs, outputs);
     }
 
     /// The fused kernel's minibatch step: the same loss as the autodiff path, differentiated by
@@ -599,6 +676,7 @@ impl Ppo {
             bound: cfg.bound as f32,
         };
         let pol = policy_loss_grads(out, log_std, p, &samples, &loss_cfg);
+        let kl = batch.kl(cfg.kl_estimator, out, log_std, &pol.log_ratios);
         let vc = cfg.value_loss_weight as f32;
         let (d_values, vl) = value_loss_grads(
             values,
@@ -652,6 +730,7 @@ impl Ppo {
             value_loss: vl,
             entropy: pol.entropy,
             bounds_loss: pol.bounds_loss,
+            kl,
             approx_kl: approx_kl(&pol.log_ratios),
             clip_fraction: clip_fraction(&pol.log_ratios, clip),
             grad_norm: f64::from(grad_norm),
@@ -667,6 +746,7 @@ impl Algorithm for Ppo {
     fn iterate(&mut self, envs: &mut VecEnv, iteration: u64) -> zoo_core::error::Result<IterStats> {
         let cfg = self.cfg.clone();
         let (n, t_len, od, ad) = (envs.len(), cfg.horizon, self.obs_dim, self.act_dim);
+        let p = self.fused.actor.d_output;
         let batch = n * t_len;
 
         // ---- Rollout: act with the current policy, [t][env] buffers. ----
@@ -674,6 +754,9 @@ impl Algorithm for Ppo {
         let mut raw_obs = vec![0.0f32; batch * od];
         let mut act_buf = vec![0.0f32; batch * ad];
         let mut logp_buf = vec![0.0f32; batch];
+        // The rollout policy's outputs and log-std, for the analytic KL of the schedule.
+        let mut out_buf = vec![0.0f32; batch * p];
+        let old_log_std = self.log_std().map_or_else(Vec::new, <[f32]>::to_vec);
         let mut val_buf = vec![0.0f32; batch];
         let mut rew_buf = vec![0.0f32; batch];
         let mut term_buf = vec![false; batch];
@@ -688,7 +771,14 @@ impl Algorithm for Ppo {
             raw_obs[t * n * od..(t + 1) * n * od].copy_from_slice(raw);
             let x = self.norm_obs(raw);
             let acts = &mut act_buf[t * n * ad..(t + 1) * n * ad];
-            self.act_norm(&x, n, false, acts, &mut logp_buf[t * n..(t + 1) * n]);
+            self.act_norm(
+                &x,
+                n,
+                false,
+                acts,
+                &mut logp_buf[t * n..(t + 1) * n],
+                &mut out_buf[t * n * p..(t + 1) * n * p],
+            );
             self.values_norm(&x, n, &mut val_buf[t * n..(t + 1) * n]);
             obs_buf[t * n * od..(t + 1) * n * od].copy_from_slice(&x);
             envs.step(&[&act_buf[t * n * ad..(t + 1) * n * ad]]);
@@ -767,8 +857,9 @@ impl Algorithm for Ppo {
         // ---- Update: epochs of shuffled minibatches. ----
         let mb = cfg.minibatch_size.min(batch);
         let mut idx: Vec<usize> = (0..batch).collect();
-        let (mut pg_sum, mut v_sum, mut ent_sum, mut b_sum, mut kl_sum, mut cf_sum, mut gn_sum) =
-            (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let (mut pg_sum, mut v_sum, mut ent_sum, mut b_sum, mut cf_sum, mut gn_sum) =
+            (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let (mut kl_sum, mut k3_sum) = (0.0, 0.0);
         let mut updates = 0usize;
 
         let mut kl_epoch = 0.0;
@@ -790,15 +881,18 @@ impl Algorithm for Ppo {
                     advantages: gather(&adv, 1),
                     returns: gather(&ret, 1),
                     old_values: gather(&old_values_norm, 1),
+                    old_outputs: gather(&out_buf, p),
+                    old_log_std: old_log_std.clone(),
                 };
                 let st = self.update_minibatch(&batch, iteration)?;
-                kl_e += st.approx_kl;
+                kl_e += st.kl;
                 nb += 1;
                 pg_sum += st.policy_loss;
                 v_sum += st.value_loss;
                 ent_sum += st.entropy;
                 b_sum += st.bounds_loss;
-                kl_sum += st.approx_kl;
+                kl_sum += st.kl;
+                k3_sum += st.approx_kl;
                 cf_sum += st.clip_fraction;
                 gn_sum += st.grad_norm;
                 updates += 1;
@@ -821,8 +915,9 @@ impl Algorithm for Ppo {
             Scalar::new("losses/value_loss", "1", v_sum / u),
             Scalar::new("losses/entropy", "nats", ent_sum / u),
             Scalar::new("losses/bounds_loss", "1", b_sum / u),
-            Scalar::new("losses/approx_kl", "nats", kl_sum / u),
-            Scalar::new("losses/approx_kl_last_epoch", "nats", kl_epoch),
+            Scalar::new("losses/kl", "nats", kl_sum / u),
+            Scalar::new("losses/kl_last_epoch", "nats", kl_epoch),
+            Scalar::new("losses/approx_kl", "nats", k3_sum / u),
             Scalar::new("losses/clipfrac", "1", cf_sum / u),
             Scalar::new("losses/explained_variance", "1", explained_var),
             Scalar::new("losses/grad_norm", "1", gn_sum / u),
@@ -854,7 +949,8 @@ impl Algorithm for Ppo {
         debug_assert_eq!(agent, 0);
         let x = self.norm_obs(obs);
         let mut lp = vec![0.0; n];
-        self.act_norm(&x, n, deterministic, actions, &mut lp);
+        let mut out = vec![0.0; n * self.fused.actor.d_output];
+        self.act_norm(&x, n, deterministic, actions, &mut lp, &mut out);
     }
 
     fn save(&self, dir: &Path) -> zoo_core::error::Result<()> {
@@ -1084,6 +1180,7 @@ mod tests {
                 (sa.value_loss, sb.value_loss, "value"),
                 (sa.entropy, sb.entropy, "entropy"),
                 (sa.bounds_loss, sb.bounds_loss, "bounds"),
+                (sa.kl, sb.kl, "kl"),
                 (sa.grad_norm, sb.grad_norm, "grad norm"),
             ] {
                 assert!(
@@ -1100,24 +1197,94 @@ mod tests {
         }
     }
 
-    /// A random minibatch of `n` samples acted on by `p`'s current policy, with old log-probs
-    /// perturbed so that ratios differ from 1.
+    /// A random minibatch of `n` samples acted on by `p`'s current policy, as if from an older
+    /// policy: old log-probs, outputs and log-std perturbed so that ratios and the KL differ from
+    /// 1 and 0.
     fn random_batch(p: &mut Ppo, n: usize, seed: u64) -> Minibatch {
         let mut rng = Rng::seed_from_u64(seed);
         let obs: Vec<f32> = (0..n * 5).map(|_| rng.random_range(-2.0..2.0)).collect();
         let mut acts = vec![0.0; n * p.act_dim];
         let mut lp = vec![0.0; n];
-        p.act_batch(&obs, n, &mut acts, &mut lp);
+        let mut out = vec![0.0; n * p.fused.actor.d_output];
+        p.act_batch(&obs, n, &mut acts, &mut lp, &mut out);
         let mut jitter = |v: &[f32], by: f32| -> Vec<f32> {
             v.iter().map(|x| x + rng.random_range(-by..by)).collect()
         };
+        let old_log_std = jitter(p.log_std().unwrap_or(&[]), 0.2);
         Minibatch {
             obs,
             actions: acts,
             old_log_probs: jitter(&lp, 0.4),
+            old_outputs: jitter(&out, 0.3),
+            old_log_std,
             advantages: jitter(&vec![0.0; n], 1.0),
             returns: jitter(&vec![0.0; n], 1.0),
             old_values: jitter(&vec![0.0; n], 0.3),
+        }
+    }
+
+    /// The schedule's KL of a minibatch is the analytic KL(current || rollout), worked out here
+    /// per sample from the closed forms (or the k3 estimate when so configured).
+    #[test]
+    fn minibatch_kl_is_the_analytic_kl() {
+        for (action, kernel) in [
+            (Space::uniform_box(3, -1.0, 1.0), Kernel::Fused),
+            (Space::uniform_box(3, -1.0, 1.0), Kernel::Autodiff),
+            (Space::Discrete(4), Kernel::Fused),
+            (Space::Discrete(4), Kernel::Autodiff),
+        ] {
+            let mut p = ppo(action.clone(), kernel);
+            let n = 16;
+            let batch = random_batch(&mut p, n, 5);
+            let d = p.fused.actor.d_output;
+            let mut cur = vec![0.0; n * d];
+            p.policy_outputs(&batch.obs, n, &mut cur);
+            let log_std = p.log_std().map(<[f32]>::to_vec);
+            let mut want = 0.0f64;
+            for i in 0..n {
+                let (c, o) = (&cur[i * d..(i + 1) * d], &batch.old_outputs[i * d..(i + 1) * d]);
+                want += match &log_std {
+                    Some(ls) => (0..d)
+                        .map(|j| {
+                            let (s0, s1) = (
+                                f64::from(ls[j]).exp(),
+                                f64::from(batch.old_log_std[j]).exp(),
+                            );
+                            let dm = f64::from(o[j] - c[j]);
+                            (s1 / s0).ln() + (s0 * s0 + dm * dm) / (2.0 * s1 * s1) - 0.5
+                        })
+                        .sum::<f64>(),
+                    None => {
+                        let probs = |l: &[f32]| {
+                            let z: f64 = l.iter().map(|x| f64::from(*x).exp()).sum();
+                            l.iter().map(|x| f64::from(*x).exp() / z).collect::<Vec<_>>()
+                        };
+                        let (pc, po) = (probs(c), probs(o));
+                        pc.iter().zip(&po).map(|(a, b)| a * (a / b).ln()).sum()
+                    }
+                };
+            }
+            want /= n as f64;
+            let st = p.update_minibatch(&batch, 1).unwrap();
+            assert!(
+                (st.kl - want).abs() < 1e-5 * (1.0 + want),
+                "{action:?} {kernel:?}: {} vs {want}",
+                st.kl
+            );
+            assert!(
+                (st.kl - st.approx_kl).abs() > 1e-3,
+                "the two estimates differ on this batch"
+            );
+            let mut q = ppo_with(
+                &PpoConfig {
+                    kl_estimator: KlEstimator::K3,
+                    ..test_cfg(kernel)
+                },
+                action.clone(),
+            );
+            let batch = random_batch(&mut q, n, 5);
+            let st = q.update_minibatch(&batch, 1).unwrap();
+            assert_eq!(st.kl, st.approx_kl, "{action:?} {kernel:?}: k3 when configured");
         }
     }
 

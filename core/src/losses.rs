@@ -99,6 +99,74 @@ pub fn approx_kl(log_ratios: &[f32]) -> f64 {
         / log_ratios.len() as f64
 }
 
+/// Which KL between the rollout policy and the current one the adaptive-KL schedule steps on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KlEstimator {
+    /// The exact KL(current || rollout) per sample from the two policies' outputs, batch mean
+    /// ([`policy_kl`]): what rl_games' schedule uses.
+    Analytic,
+    /// The k3 sample estimator of KL(rollout || current) from log-ratios ([`approx_kl`], CleanRL).
+    K3,
+}
+
+/// KL(p0 || p1) of two diagonal Gaussians from their means and log-stds, summed over dims:
+/// `Σ_j log(σ1/σ0) + (σ0² + (μ1 - μ0)²) / (2 σ1²) - 1/2`.
+#[must_use]
+pub fn gaussian_kl(mu0: &[f32], log_std0: &[f32], mu1: &[f32], log_std1: &[f32]) -> f64 {
+    let mut kl = 0.0;
+    for j in 0..mu0.len() {
+        let (l0, l1) = (f64::from(log_std0[j]), f64::from(log_std1[j]));
+        let d = f64::from(mu1[j]) - f64::from(mu0[j]);
+        kl += l1 - l0 + ((2.0 * l0).exp() + d * d) / (2.0 * (2.0 * l1).exp()) - 0.5;
+    }
+    kl
+}
+
+/// KL(p0 || p1) of two categoricals from their logits (or log-probabilities):
+/// `Σ_k p0_k (log p0_k - log p1_k)`.
+#[must_use]
+pub fn categorical_kl(logits0: &[f32], logits1: &[f32]) -> f64 {
+    let lse = |l: &[f32]| {
+        let m = l.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(f64::from(b)));
+        m + l.iter().map(|&x| (f64::from(x) - m).exp()).sum::<f64>().ln()
+    };
+    let (z0, z1) = (lse(logits0), lse(logits1));
+    logits0
+        .iter()
+        .zip(logits1)
+        .map(|(&a, &b)| {
+            let lp0 = f64::from(a) - z0;
+            lp0.exp() * (lp0 - (f64::from(b) - z1))
+        })
+        .sum()
+}
+
+/// Batch mean of the exact KL(current || rollout) between two policies given by their outputs
+/// `[n][p]` (Gaussian means with state-independent log-stds when given, else categorical logits).
+/// The order is rl_games': its adaptive schedule steps on
+/// `policy_kl(mu, sigma, old_mu, old_sigma)` (`torch_ext.py`, called in `a2c_continuous.py`),
+/// which is `KL(p0 || p1)` with `p0` the current policy.
+#[must_use]
+pub fn policy_kl(
+    current: &[f32],
+    current_log_std: Option<&[f32]>,
+    rollout: &[f32],
+    rollout_log_std: Option<&[f32]>,
+    p: usize,
+) -> f64 {
+    let n = current.len() / p.max(1);
+    if n == 0 {
+        return 0.0;
+    }
+    let rows = current.chunks_exact(p).zip(rollout.chunks_exact(p));
+    let sum: f64 = match (current_log_std, rollout_log_std) {
+        (Some(l0), Some(l1)) => rows.map(|(m0, m1)| gaussian_kl(m0, l0, m1, l1)).sum(),
+        _ => rows.map(|(a, b)| categorical_kl(a, b)).sum(),
+    };
+    sum / n as f64
+}
+
 /// Fraction of samples whose ratio lies outside `[1-ε, 1+ε]`.
 #[must_use]
 pub fn clip_fraction(log_ratios: &[f32], clip: f32) -> f64 {
@@ -187,6 +255,32 @@ mod tests {
         assert_eq!(adaptive_lr(1e-3, 0.008, th, 1e-6, 1e-2), 1e-3);
         assert_eq!(adaptive_lr(9e-3, 0.0, th, 1e-6, 1e-2), 1e-2);
         assert_eq!(adaptive_lr(1.2e-6, 1.0, th, 1e-6, 1e-2), 1e-6);
+    }
+
+    /// The closed forms against numbers worked out by hand.
+    #[test]
+    fn analytic_kl_by_hand() {
+        // N(0, 1) vs N(1, 2²): KL(p0||p1) = ln 2 + (1 + 1)/(2·4) - 1/2 = 0.443147;
+        // KL(p1||p0) = ln(1/2) + (4 + 1)/2 - 1/2 = 1.306853.
+        let ln2 = std::f32::consts::LN_2;
+        let k01 = gaussian_kl(&[0.0], &[0.0], &[1.0], &[ln2]);
+        let k10 = gaussian_kl(&[1.0], &[ln2], &[0.0], &[0.0]);
+        assert!((k01 - 0.443_147).abs() < 1e-6, "{k01}");
+        assert!((k10 - 1.306_853).abs() < 1e-6, "{k10}");
+        // Dims add: the second dim, N(2, 1) vs N(1.5, 1), adds 0.5²/2 = 0.125.
+        let k = gaussian_kl(&[0.0, 2.0], &[0.0, 0.0], &[1.0, 1.5], &[ln2, 0.0]);
+        assert!((k - 0.568_147).abs() < 1e-6, "{k}");
+        assert_eq!(gaussian_kl(&[0.3], &[-0.2], &[0.3], &[-0.2]), 0.0);
+        // (1/2, 1/2) vs (1/4, 3/4): 0.5 ln 2 + 0.5 ln(2/3) = 0.143841; logits up to a constant.
+        let k = categorical_kl(&[0.0, 0.0], &[0.25f32.ln() + 3.0, 0.75f32.ln() + 3.0]);
+        assert!((k - 0.143_841).abs() < 1e-6, "{k}");
+        // The batch mean, current policy first, log-stds 0 and ln 2 for every row: the row
+        // N(0, 1) vs N(1, 2²) gives 0.443147, the row N(0.3, 1) vs N(0.3, 2²) gives
+        // ln 2 + 1/8 - 1/2 = 0.318147; mean 0.380647.
+        let kl = policy_kl(&[0.0, 0.3], Some(&[0.0]), &[1.0, 0.3], Some(&[ln2]), 1);
+        assert!((kl - 0.380_647).abs() < 1e-6, "{kl}");
+        let kl = policy_kl(&[0.0, 0.0], None, &[0.25f32.ln(), 0.75f32.ln()], None, 2);
+        assert!((kl - 0.143_841).abs() < 1e-6, "{kl}");
     }
 
     #[test]
