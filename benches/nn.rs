@@ -5,8 +5,9 @@
 //!   autodiff — the step of `shared/bench/torch/torch_mlp.py 2 4096 0` (PyTorch).
 //! - `mlp_train_step/d2rl_b16384/fused`: the reference actor (253 -> [1024, 512, 256] ELU D2RL -> 44)
 //!   at minibatch 16384 — `torch_mlp.py 2 16384 1`.
-//! - `ppo_update/mb16384`: one PPO minibatch step (actor + critic, loss, backward, Adam) of the
-//!   reference networks (253 -> [1024, 512, 256] ELU D2RL -> 44, and the same critic), minibatch 16384.
+//! - `ppo_update/mb16384`: one PPO minibatch step (loss, backward, Adam) of the reference network
+//!   (one 253 -> [1024, 512, 256] ELU D2RL trunk with a 44-mean head and a value head), minibatch
+//!   16384.
 //! - `policy_forward/b4096`: acting on 4096 observations (253) with the reference actor (forward +
 //!   Gaussian sampling), what one rollout step of 4096 envs costs.
 //!

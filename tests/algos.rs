@@ -3,7 +3,7 @@
 use zoo as _;
 use zoo_algos::ma::{MaConfig, MultiAgentPpo, Variant};
 use zoo_algos::pieces::{KlEstimator, adaptive_lr};
-use zoo_algos::ppo::{Ppo, PpoConfig};
+use zoo_algos::ppo::{Network, Ppo, PpoConfig};
 use zoo_core::algo::{AlgoContext, Algorithm};
 use zoo_core::burn::tensor::Device;
 use zoo_core::config::table_of;
@@ -203,6 +203,7 @@ fn happo_with_one_agent_is_ppo() {
         v
     };
     let ppo_cfg = PpoConfig {
+        network: Network::Separate,
         hidden: vec![32, 32],
         horizon: 64,
         minibatch_size: 64,

@@ -27,7 +27,8 @@ use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{from_table, table_of};
 use zoo_core::nn::fused::{FusedMlp, Workspace};
 use zoo_core::nn::{
-    ActionDist, Activation, Actor, ActorConfig, Adam, AdamState, Critic, CriticConfig, FlatParams, Init,
+    ActionDist, Activation, Actor, ActorConfig, ActorCritic, Adam, AdamState, Critic, CriticConfig,
+    FlatParams, Init,
     MlpConfig, RunningMeanStd, grads_of, load_params, params_of, sample_actions,
 };
 use zoo_core::rng::{Rng, rng_for};
@@ -86,7 +87,12 @@ pub struct PpoConfig {
     pub normalize_value: bool,
     /// Normalise advantages over the batch (true).
     pub normalize_advantage: bool,
-    /// Hidden sizes of the actor and the critic ([1024, 512, 256]).
+    /// `shared`: one MLP trunk for the policy and the value function, with a linear head each
+    /// (rl_games `separate: False`, the reference's network, ≈1.1 M parameters on the catch task;
+    /// the value and policy gradients both reach the trunk); `separate`: an actor MLP and a critic
+    /// MLP of the same shape (SB3's and CleanRL's choice).
+    pub network: Network,
+    /// Hidden sizes of the trunk, or of the actor and of the critic ([1024, 512, 256]).
     pub hidden: Vec<usize>,
     /// Hidden activation (`elu`).
     pub activation: Activation,
@@ -100,6 +106,16 @@ pub struct PpoConfig {
     /// default) or `autodiff` (burn's autodiff on the chosen backend, the reference). Both give the
     /// same update (tested).
     pub kernel: Kernel,
+}
+
+/// PPO's network layout (see [`PpoConfig::network`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Network {
+    /// One trunk, a policy head and a value head.
+    Shared,
+    /// An actor MLP and a critic MLP.
+    Separate,
 }
 
 /// The gradient kernel of PPO's update (see [`PpoConfig::kernel`]).
@@ -138,6 +154,7 @@ impl Default for PpoConfig {
             obs_clip: 5.0,
             normalize_value: true,
             normalize_advantage: true,
+            network: Network::Shared,
             hidden: vec![1024, 512, 256],
             activation: Activation::Elu,
             d2rl: true,
@@ -188,13 +205,56 @@ impl PpoConfig {
     }
 }
 
-/// The trained networks: a policy and a separate value network.
+/// The trained networks, as burn modules (the autodiff reference path; see [`Network`]).
 #[derive(Module, Debug)]
-pub struct PpoModel {
+pub enum PpoModel {
+    /// A policy and a value network on the observation.
+    Separate(SeparateNets),
+    /// One trunk with a policy head and a value head.
+    Shared(ActorCritic),
+}
+
+/// A policy and a separate value network.
+#[derive(Module, Debug)]
+pub struct SeparateNets {
     /// Policy.
     pub actor: Actor,
     /// Value function on the observation.
     pub critic: Critic,
+}
+
+impl PpoModel {
+    /// The policy's outputs (Gaussian means or logits, `[batch, param_dim]`) and the values
+    /// `[batch]` on `obs`.
+    fn outputs_values(&self, obs: Tensor<2>) -> (Tensor<2>, Tensor<1>) {
+        match self {
+            PpoModel::Separate(m) => (m.actor.net.forward(obs.clone()), m.critic.forward(obs)),
+            PpoModel::Shared(m) => {
+                let y = m.net.forward(obs);
+                let [b, w] = y.dims();
+                (
+                    y.clone().slice([0..b, 0..w - 1]),
+                    y.slice([0..b, w - 1..w]).squeeze_dim::<1>(1),
+                )
+            }
+        }
+    }
+
+    /// The action distribution and the values on `obs`, for the loss.
+    fn dist_values(&self, obs: Tensor<2>) -> (ActionDist, Tensor<1>) {
+        match self {
+            PpoModel::Separate(m) => (m.actor.dist(obs.clone()), m.critic.forward(obs)),
+            PpoModel::Shared(m) => m.forward(obs),
+        }
+    }
+
+    /// The device the parameters live on.
+    fn device(&self) -> Device {
+        match self {
+            PpoModel::Separate(m) => m.actor.net.head.weight.val().device(),
+            PpoModel::Shared(m) => m.net.head.weight.val().device(),
+        }
+    }
 }
 
 #[derive(Serialize, Deserialize)]
@@ -224,15 +284,21 @@ struct PpoHyper {
     kl_threshold: f64,
 }
 
-/// Host state of the fused kernels: the two networks' shapes and their buffers.
+/// Host state of the fused kernels: the networks' shapes and their buffers. Parameters, in
+/// [`params_of`] order: the actor MLP (or the shared trunk with both heads, whose last output is
+/// the value), then the log-std when Gaussian, then the critic MLP when separate.
 #[derive(Clone, Debug)]
 struct FusedNets {
+    /// The actor MLP, or the whole shared network (outputs: the policy's, then the value).
     actor: FusedMlp,
-    critic: FusedMlp,
+    /// The critic MLP (`None` with a shared trunk).
+    critic: Option<FusedMlp>,
     ws_actor: Workspace,
     ws_critic: Workspace,
     /// Number of actor-MLP tensors; `params[n_actor]` is the log-std when Gaussian.
     n_actor: usize,
+    /// The policy's outputs per sample (Gaussian means or logits).
+    param_dim: usize,
 }
 
 impl FusedNets {
@@ -244,6 +310,49 @@ impl FusedNets {
             ws_actor: std::mem::take(&mut self.ws_actor),
             ws_critic: std::mem::take(&mut self.ws_critic),
             n_actor: self.n_actor,
+            param_dim: self.param_dim,
+        }
+    }
+
+    /// Forward pass of the policy (and, when `values` is given, the value function) of `n` rows
+    /// of `x`: one trunk pass when shared. Writes the policy's outputs `[n][param_dim]` to `out`.
+    fn forward(
+        &mut self,
+        params: &FlatParams,
+        gaussian: bool,
+        x: &[f32],
+        n: usize,
+        out: &mut [f32],
+        values: Option<&mut [f32]>,
+    ) {
+        let p = self.param_dim;
+        self.actor
+            .forward(&params[..self.n_actor], x, n, &mut self.ws_actor);
+        match &self.critic {
+            None => {
+                let y = &self.ws_actor.out[..n * (p + 1)];
+                split_columns(y, p, out, values);
+            }
+            Some(critic) => {
+                out.copy_from_slice(&self.ws_actor.out[..n * p]);
+                if let Some(v) = values {
+                    let c0 = self.n_actor + usize::from(gaussian);
+                    critic.forward(&params[c0..], x, n, &mut self.ws_critic);
+                    v.copy_from_slice(&self.ws_critic.out[..n]);
+                }
+            }
+        }
+    }
+}
+
+/// Splits rows of `p + 1` columns into the first `p` (to `out`) and the last (to `values`).
+fn split_columns(y: &[f32], p: usize, out: &mut [f32], values: Option<&mut [f32]>) {
+    for (row, o) in y.chunks_exact(p + 1).zip(out.chunks_exact_mut(p.max(1))) {
+        o[..p].copy_from_slice(&row[..p]);
+    }
+    if let Some(v) = values {
+        for (row, v) in y.chunks_exact(p + 1).zip(v.iter_mut()) {
+            *v = row[p];
         }
     }
 }
@@ -257,6 +366,7 @@ pub struct Ppo {
     /// Master copy of the model's parameters, in [`params_of`] order.
     params: FlatParams,
     fused: FusedNets,
+    /// The update's optimiser: one Adam with one gradient-norm clip over every parameter.
     adam: Adam,
     adam_state: AdamState,
     lr: f64,
@@ -317,25 +427,28 @@ impl Ppo {
         let agent = &ctx.spec.agents[0];
         let obs_dim = agent.observation.flat_dim();
         let mut init_rng = rng_for(ctx.seed, "init", 0);
-        let model = PpoModel {
-            actor: ActorConfig {
-                obs_dim,
-                action: agent.action.clone(),
-                hidden: cfg.hidden.clone(),
-                activation: cfg.activation,
-                d2rl: cfg.d2rl,
-                init: cfg.init,
-                log_std_init: cfg.log_std_init as f32,
-            }
-            .init(&ctx.device, &mut init_rng),
-            critic: CriticConfig {
-                input_dim: obs_dim,
-                hidden: cfg.hidden.clone(),
-                activation: cfg.activation,
-                d2rl: cfg.d2rl,
-                init: cfg.init,
-            }
-            .init(&ctx.device, &mut init_rng),
+        let actor_cfg = ActorConfig {
+            obs_dim,
+            action: agent.action.clone(),
+            hidden: cfg.hidden.clone(),
+            activation: cfg.activation,
+            d2rl: cfg.d2rl,
+            init: cfg.init,
+            log_std_init: cfg.log_std_init as f32,
+        };
+        let model = match cfg.network {
+            Network::Shared => PpoModel::Shared(actor_cfg.init_shared(&ctx.device, &mut init_rng)),
+            Network::Separate => PpoModel::Separate(SeparateNets {
+                actor: actor_cfg.init(&ctx.device, &mut init_rng),
+                critic: CriticConfig {
+                    input_dim: obs_dim,
+                    hidden: cfg.hidden.clone(),
+                    activation: cfg.activation,
+                    d2rl: cfg.d2rl,
+                    init: cfg.init,
+                }
+                .init(&ctx.device, &mut init_rng),
+            }),
         };
         let adam = Adam {
             eps: cfg.adam_eps as f32,
@@ -353,13 +466,18 @@ impl Ppo {
                 output_gain: 1.0,
             })
         };
-        let actor = mlp(obs_dim, agent.action.param_dim());
+        let param_dim = agent.action.param_dim();
+        let actor = match cfg.network {
+            Network::Shared => mlp(obs_dim, param_dim + 1),
+            Network::Separate => mlp(obs_dim, param_dim),
+        };
         let fused = FusedNets {
             n_actor: actor.num_tensors(),
             actor,
-            critic: mlp(obs_dim, 1),
+            critic: (cfg.network == Network::Separate).then(|| mlp(obs_dim, 1)),
             ws_actor: Workspace::default(),
             ws_critic: Workspace::default(),
+            param_dim,
         };
         Ok(Self {
             params: params_of(&model),
@@ -391,20 +509,23 @@ impl Ppo {
     }
 
     /// The policy's outputs on normalised observations (Gaussian means or logits,
-    /// `[n][param_dim]`), written to `out`.
-    fn policy_outputs(&mut self, x: &[f32], n: usize, out: &mut [f32]) {
+    /// `[n][param_dim]`), written to `out`, and, when `values` is given, the normalised-scale
+    /// values (one trunk pass for both when shared).
+    fn forward_host(&mut self, x: &[f32], n: usize, out: &mut [f32], values: Option<&mut [f32]>) {
         if self.cfg.kernel == Kernel::Autodiff {
-            let net = &self.infer.actor.net;
-            let device = net.head.weight.val().device();
-            let y = net.forward(tensor2(x.to_vec(), self.obs_dim, &device));
-            out.copy_from_slice(&host2(y));
+            let xt = tensor2(x.to_vec(), self.obs_dim, &self.infer.device());
+            let (o, v) = self.infer.outputs_values(xt);
+            out.copy_from_slice(&host2(o));
+            if let Some(values) = values {
+                values.copy_from_slice(&host1(v));
+            }
             return;
         }
-        let f = &mut self.fused;
-        f.actor
-            .forward(&self.params[..f.n_actor], x, n, &mut f.ws_actor);
-        out.copy_from_slice(&f.ws_actor.out[..n * f.actor.d_output]);
+        let gaussian = !self.discrete;
+        self.fused
+            .forward(&self.params, gaussian, x, n, out, values);
     }
+
 
     /// The Gaussian policy's log-std (`None` for a categorical policy).
     fn log_std(&self) -> Option<&[f32]> {
@@ -412,7 +533,9 @@ impl Ppo {
     }
 
     /// Acts on normalised observations with the current policy, writing actions, their
-    /// log-probabilities and the policy's outputs (`[n][param_dim]`).
+    /// log-probabilities, the policy's outputs (`[n][param_dim]`) and, when `values` is given,
+    /// the values.
+    #[allow(clippy::too_many_arguments, reason = "one policy step's outputs")]
     fn act_norm(
         &mut self,
         x: &[f32],
@@ -421,8 +544,9 @@ impl Ppo {
         actions: &mut [f32],
         log_probs: &mut [f32],
         out: &mut [f32],
+        values: Option<&mut [f32]>,
     ) {
-        self.policy_outputs(x, n, out);
+        self.forward_host(x, n, out, values);
         let log_std = (!self.discrete).then(|| self.params[self.fused.n_actor].as_slice());
         sample_actions(
             out,
@@ -437,14 +561,8 @@ impl Ppo {
 
     /// Normalised-scale values of normalised observations.
     fn values_norm(&mut self, x: &[f32], n: usize, out: &mut [f32]) {
-        if self.cfg.kernel == Kernel::Autodiff {
-            self.infer.critic.values_host(x, n, out);
-            return;
-        }
-        let f = &mut self.fused;
-        let c0 = f.n_actor + usize::from(!self.discrete);
-        f.critic.forward(&self.params[c0..], x, n, &mut f.ws_critic);
-        out.copy_from_slice(&f.ws_critic.out[..n]);
+        let mut policy = vec![0.0; n * self.fused.param_dim];
+        self.forward_host(x, n, &mut policy, Some(out));
     }
 
     /// Rebuilds the burn modules from the master parameters.
@@ -559,12 +677,12 @@ impl Ppo {
         let returns = tensor1(batch.returns.clone(), dev);
         let old_v = tensor1(batch.old_values.clone(), dev);
 
-        let dist = self.model.actor.dist(obs.clone());
+        // One trunk pass for both when shared: both losses' gradients then reach the trunk.
+        let (dist, values) = self.model.dist_values(obs);
         let logp = dist.log_prob(acts);
         let log_ratio = logp - old_logp;
         let ratio = log_ratio.clone().exp();
         let pg_loss = clipped_surrogate(ratio, advantages, clip).mean();
-        let values = self.model.critic.forward(obs);
         let v_loss = value_loss(values, old_v, returns, cfg.clip_value.then_some(clip)).mean();
         let entropy = dist.entropy().mean();
         let b_loss = match (dist.mean(), self.discrete) {
@@ -633,7 +751,7 @@ impl Ppo {
         log_probs: &mut [f32],
         outputs: &mut [f32],
     ) {
-        self.act_norm(obs, n, false, actions, log_probs, outputs);
+        self.act_norm(obs, n, false, actions, log_probs, outputs, None);
     }
 
     /// The fused kernel's minibatch step: the same loss as the autodiff path, differentiated by
@@ -652,16 +770,19 @@ impl Ppo {
         let b = batch.old_log_probs.len();
         let clip = cfg.clip as f32;
         let mut f = self.fused.take_buffers();
-        let n_actor = f.n_actor;
+        let (n_actor, p) = (f.n_actor, f.param_dim);
         let gaussian = !self.discrete;
         let c0 = n_actor + usize::from(gaussian);
-        f.actor
-            .forward(&self.params[..n_actor], &batch.obs, b, &mut f.ws_actor);
-        f.critic
-            .forward(&self.params[c0..], &batch.obs, b, &mut f.ws_critic);
-        let p = f.actor.d_output;
-        let out = &f.ws_actor.out[..b * p];
-        let values = &f.ws_critic.out[..b];
+        let (mut out, mut values) = (vec![0.0; b * p], vec![0.0; b]);
+        f.forward(
+            &self.params,
+            gaussian,
+            &batch.obs,
+            b,
+            &mut out,
+            Some(&mut values),
+        );
+        let (out, values) = (out.as_slice(), values.as_slice());
         let log_std = gaussian.then(|| self.params[n_actor].as_slice());
         let samples = PolicySamples {
             actions: &batch.actions,
@@ -694,26 +815,50 @@ impl Ppo {
         let mut grads: FlatParams = self.params.iter().map(|v| vec![0.0; v.len()]).collect();
         {
             let (g_actor, rest) = grads.split_at_mut(n_actor);
-            f.actor.backward(
-                &self.params[..n_actor],
-                &batch.obs,
-                b,
-                &mut f.ws_actor,
-                &pol.d_out,
-                g_actor,
-            );
             if gaussian {
                 rest[0].copy_from_slice(&pol.d_log_std);
             }
-            let g_critic = &mut rest[usize::from(gaussian)..];
-            f.critic.backward(
-                &self.params[c0..],
-                &batch.obs,
-                b,
-                &mut f.ws_critic,
-                &d_values,
-                g_critic,
-            );
+            match &f.critic {
+                // Shared trunk: the policy's and the value's output gradients side by side, one
+                // backward pass, so both reach the trunk.
+                None => {
+                    let mut d_out = vec![0.0; b * (p + 1)];
+                    for ((row, d_pol), d_v) in d_out
+                        .chunks_exact_mut(p + 1)
+                        .zip(pol.d_out.chunks_exact(p))
+                        .zip(&d_values)
+                    {
+                        row[..p].copy_from_slice(d_pol);
+                        row[p] = *d_v;
+                    }
+                    f.actor.backward(
+                        &self.params[..n_actor],
+                        &batch.obs,
+                        b,
+                        &mut f.ws_actor,
+                        &d_out,
+                        g_actor,
+                    );
+                }
+                Some(critic) => {
+                    f.actor.backward(
+                        &self.params[..n_actor],
+                        &batch.obs,
+                        b,
+                        &mut f.ws_actor,
+                        &pol.d_out,
+                        g_actor,
+                    );
+                    critic.backward(
+                        &self.params[c0..],
+                        &batch.obs,
+                        b,
+                        &mut f.ws_critic,
+                        &d_values,
+                        &mut rest[usize::from(gaussian)..],
+                    );
+                }
+            }
         }
         self.fused = f;
         if !grads.iter().all(|g| all_finite(g)) {
@@ -746,7 +891,7 @@ impl Algorithm for Ppo {
     fn iterate(&mut self, envs: &mut VecEnv, iteration: u64) -> zoo_core::error::Result<IterStats> {
         let cfg = self.cfg.clone();
         let (n, t_len, od, ad) = (envs.len(), cfg.horizon, self.obs_dim, self.act_dim);
-        let p = self.fused.actor.d_output;
+        let p = self.fused.param_dim;
         let batch = n * t_len;
 
         // ---- Rollout: act with the current policy, [t][env] buffers. ----
@@ -778,8 +923,8 @@ impl Algorithm for Ppo {
                 acts,
                 &mut logp_buf[t * n..(t + 1) * n],
                 &mut out_buf[t * n * p..(t + 1) * n * p],
+                Some(&mut val_buf[t * n..(t + 1) * n]),
             );
-            self.values_norm(&x, n, &mut val_buf[t * n..(t + 1) * n]);
             obs_buf[t * n * od..(t + 1) * n * od].copy_from_slice(&x);
             envs.step(&[&act_buf[t * n * ad..(t + 1) * n * ad]]);
             let r = envs.rewards(0);
@@ -923,8 +1068,7 @@ impl Algorithm for Ppo {
             Scalar::new("losses/grad_norm", "1", gn_sum / u),
             Scalar::new("charts/learning_rate", "1", self.lr),
         ];
-        if let Some(ls) = &self.model.actor.log_std {
-            let v = host1(ls.val().inner());
+        if let Some(v) = self.log_std() {
             scalars.push(Scalar::new(
                 "charts/action_std",
                 "1",
@@ -949,8 +1093,8 @@ impl Algorithm for Ppo {
         debug_assert_eq!(agent, 0);
         let x = self.norm_obs(obs);
         let mut lp = vec![0.0; n];
-        let mut out = vec![0.0; n * self.fused.actor.d_output];
-        self.act_norm(&x, n, deterministic, actions, &mut lp, &mut out);
+        let mut out = vec![0.0; n * self.fused.param_dim];
+        self.act_norm(&x, n, deterministic, actions, &mut lp, &mut out, None);
     }
 
     fn save(&self, dir: &Path) -> zoo_core::error::Result<()> {
@@ -1015,8 +1159,12 @@ impl Algorithm for Ppo {
             return Err(ZooError::Checkpoint {
                 path: wpath,
                 reason: format!(
-                    "holds {} parameter tensors, this network has {n_params} (different [ppo] network config?)",
-                    params.len()
+                    "holds {} parameter tensors, this network has {n_params} (different [ppo] network config? `ppo.network` is `{}` here; checkpoints written before it existed are `separate`)",
+                    params.len(),
+                    match self.cfg.network {
+                        Network::Shared => "shared",
+                        Network::Separate => "separate",
+                    }
                 ),
             });
         }
@@ -1161,13 +1309,23 @@ mod tests {
         .unwrap()
     }
 
-    /// The fused kernel's hand-derived gradients give the same update as burn's autodiff.
+    /// The fused kernel's hand-derived gradients give the same update as burn's autodiff, for
+    /// both network layouts (a shared trunk takes both losses' gradients).
     #[test]
     fn fused_and_autodiff_updates_agree() {
-        for action in [Space::uniform_box(3, -1.0, 1.0), Space::Discrete(4)] {
+        for (action, network) in [
+            (Space::uniform_box(3, -1.0, 1.0), Network::Separate),
+            (Space::Discrete(4), Network::Separate),
+            (Space::uniform_box(3, -1.0, 1.0), Network::Shared),
+            (Space::Discrete(4), Network::Shared),
+        ] {
+            let cfg = |kernel| PpoConfig {
+                network,
+                ..test_cfg(kernel)
+            };
             let (mut a, mut b) = (
-                ppo(action.clone(), Kernel::Fused),
-                ppo(action.clone(), Kernel::Autodiff),
+                ppo_with(&cfg(Kernel::Fused), action.clone()),
+                ppo_with(&cfg(Kernel::Autodiff), action.clone()),
             );
             assert_eq!(a.flat_params(), b.flat_params());
             let batch = random_batch(&mut a, 64, 9);
@@ -1185,13 +1343,24 @@ mod tests {
             ] {
                 assert!(
                     (x - y).abs() < 1e-4 * (1.0 + y.abs()),
-                    "{action:?} {what}: {x} vs {y}"
+                    "{action:?} {network:?} {what}: {x} vs {y}"
                 );
             }
             assert!(sa.clip_fraction > 0.0, "the test batch exercises clipping");
-            for (k, (pa, pb)) in a.flat_params().iter().zip(b.flat_params()).enumerate() {
+            let before = ppo_with(&cfg(Kernel::Fused), action.clone());
+            for (k, ((pa, pb), p0)) in a
+                .flat_params()
+                .iter()
+                .zip(b.flat_params())
+                .zip(before.flat_params())
+                .enumerate()
+            {
+                assert_ne!(pa, p0, "{action:?} {network:?}: tensor {k} moved");
                 for (x, y) in pa.iter().zip(pb) {
-                    assert!((x - y).abs() < 2e-6, "{action:?} tensor {k}: {x} vs {y}");
+                    assert!(
+                        (x - y).abs() < 2e-6,
+                        "{action:?} {network:?} tensor {k}: {x} vs {y}"
+                    );
                 }
             }
         }
@@ -1205,7 +1374,7 @@ mod tests {
         let obs: Vec<f32> = (0..n * 5).map(|_| rng.random_range(-2.0..2.0)).collect();
         let mut acts = vec![0.0; n * p.act_dim];
         let mut lp = vec![0.0; n];
-        let mut out = vec![0.0; n * p.fused.actor.d_output];
+        let mut out = vec![0.0; n * p.fused.param_dim];
         p.act_batch(&obs, n, &mut acts, &mut lp, &mut out);
         let mut jitter = |v: &[f32], by: f32| -> Vec<f32> {
             v.iter().map(|x| x + rng.random_range(-by..by)).collect()
@@ -1236,9 +1405,9 @@ mod tests {
             let mut p = ppo(action.clone(), kernel);
             let n = 16;
             let batch = random_batch(&mut p, n, 5);
-            let d = p.fused.actor.d_output;
+            let d = p.fused.param_dim;
             let mut cur = vec![0.0; n * d];
-            p.policy_outputs(&batch.obs, n, &mut cur);
+            p.forward_host(&batch.obs, n, &mut cur, None);
             let log_std = p.log_std().map(<[f32]>::to_vec);
             let mut want = 0.0f64;
             for i in 0..n {
@@ -1294,11 +1463,17 @@ mod tests {
     /// `-2.0 · mean(2 (v - R))` with the values computed here before the step.
     #[test]
     fn value_loss_weight_is_the_effective_weight() {
-        for kernel in [Kernel::Fused, Kernel::Autodiff] {
+        for (kernel, network) in [
+            (Kernel::Fused, Network::Separate),
+            (Kernel::Autodiff, Network::Separate),
+            (Kernel::Fused, Network::Shared),
+            (Kernel::Autodiff, Network::Shared),
+        ] {
             let cfg = PpoConfig {
                 adam_eps: 1e4,
                 lr: 1e4,
                 clip_value: false,
+                network,
                 ..test_cfg(kernel)
             };
             assert_eq!(cfg.value_loss_weight, 2.0, "the default is MISSION's 2.0");
@@ -1314,13 +1489,89 @@ mod tests {
                 .sum::<f64>()
                 / n as f64;
             let want = -2.0 * mean_dv;
-            let before = f64::from(p.flat_params().last().unwrap()[0]);
+            // The value head's bias: the critic's last tensor, or the last output of the shared
+            // network's head bias.
+            let value_bias = |p: &Ppo| {
+                let (params, n_actor) = (p.flat_params(), p.fused.n_actor);
+                f64::from(match network {
+                    Network::Separate => params.last().unwrap()[0],
+                    Network::Shared => *params[n_actor - 1].last().unwrap(),
+                })
+            };
+            let before = value_bias(&p);
             p.update_minibatch(&batch, 1).unwrap();
-            let moved = f64::from(p.flat_params().last().unwrap()[0]) - before;
+            let moved = value_bias(&p) - before;
             assert!(
                 (moved - want).abs() < 1e-3 * (1.0 + want.abs()),
-                "{kernel:?}: the critic bias moved {moved}, weight 2 gives {want}"
+                "{kernel:?} {network:?}: the value bias moved {moved}, weight 2 gives {want}"
             );
+        }
+    }
+
+    /// With a shared trunk the value loss moves the trunk; with separate networks it does not
+    /// touch the actor. One step with value_loss_weight 0 and 2 from the same start: the first
+    /// layer's weight differs between the two only when shared.
+    #[test]
+    fn value_gradient_reaches_a_shared_trunk_only() {
+        for network in [Network::Shared, Network::Separate] {
+            let step = |w: f64| {
+                let cfg = PpoConfig {
+                    network,
+                    value_loss_weight: w,
+                    ..test_cfg(Kernel::Fused)
+                };
+                let mut p = ppo_with(&cfg, Space::uniform_box(3, -1.0, 1.0));
+                let batch = random_batch(&mut p, 32, 7);
+                p.update_minibatch(&batch, 1).unwrap();
+                p.flat_params()[0].clone()
+            };
+            let (w0, w2) = (step(0.0), step(2.0));
+            match network {
+                Network::Shared => assert_ne!(w0, w2, "the value gradient reaches the trunk"),
+                Network::Separate => assert_eq!(w0, w2, "the actor does not see the value loss"),
+            }
+        }
+    }
+
+    /// Parameter counts of the catch task's networks (obs 253, 44 actions, [1024, 512, 256] ELU
+    /// D2RL): the shared trunk is the reference's ≈1.1 M, separate networks about twice that.
+    #[test]
+    fn catch_task_parameter_counts() {
+        let trunk = 253 * 1024 + 1024 + (1024 + 253) * 512 + 512 + (512 + 253) * 256 + 256;
+        let shared = trunk + 256 * 45 + 45 + 44;
+        let separate = (trunk + 256 * 44 + 44 + 44) + (trunk + 256 + 1);
+        assert_eq!((trunk, shared, separate), (1_110_528, 1_122_137, 2_232_665));
+        for (network, want) in [(Network::Shared, shared), (Network::Separate, separate)] {
+            let cfg = PpoConfig {
+                network,
+                ..PpoConfig::default()
+            };
+            let p = Ppo::new(AlgoContext {
+                spec: EnvSpec {
+                    name: "catch-shapes".into(),
+                    agents: vec![AgentSpec {
+                        name: "catcher".into(),
+                        observation: Space::unbounded(253),
+                        action: Space::uniform_box(44, -1.0, 1.0),
+                    }],
+                    state: Space::unbounded(253),
+                    max_episode_steps: 150,
+                    info: vec![],
+                },
+                config: table_of(&cfg),
+                device: Device::flex().autodiff(),
+                seed: 0,
+                num_envs: 1,
+                total_steps: 1,
+            })
+            .unwrap();
+            let n: usize = p.flat_params().iter().map(Vec::len).sum();
+            assert_eq!(n, want, "{network:?}");
+            let burn = match &p.model {
+                PpoModel::Shared(m) => m.num_params(),
+                PpoModel::Separate(m) => m.num_params(),
+            };
+            assert_eq!(burn, want, "{network:?}: the burn module agrees");
         }
     }
 }

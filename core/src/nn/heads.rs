@@ -1,10 +1,11 @@
 //! Policy heads (diagonal Gaussian with state-independent log-std, categorical) and the value head.
 
-use super::init::Init;
+use super::init::{Init, linear_weights};
 use super::mlp::{Activation, Mlp, MlpConfig};
 use crate::rng::Rng;
 use crate::space::Space;
 use burn::module::{Module, Param};
+use burn::nn::Linear;
 use burn::tensor::{Device, Tensor, TensorData, activation};
 use rand::Rng as _;
 use rand_distr::{Distribution, StandardNormal};
@@ -53,6 +54,75 @@ impl ActorConfig {
             Space::Discrete(_) => None,
         };
         Actor { net, log_std }
+    }
+}
+
+impl ActorConfig {
+    /// Builds a shared-trunk actor-critic: the MLP trunk of this config with a linear policy head
+    /// and a linear value head on its last hidden layer (rl_games' `A2CBuilder` with
+    /// `separate: False`). The two heads are drawn one after the other (policy head gain 0.01,
+    /// value head gain 1 under orthogonal init) and stored side by side as one output layer.
+    #[must_use]
+    pub fn init_shared(&self, device: &Device, rng: &mut Rng) -> ActorCritic {
+        let Actor { mut net, log_std } = self.init(device, rng);
+        let h_last = self.hidden.last().copied().unwrap_or(self.obs_dim);
+        let (w_v, b_v) = linear_weights(self.init, h_last, 1, 1.0, rng);
+        // Side by side on the host, so the parameters stay leaves of any autodiff graph.
+        let host = |t: Tensor<2>| t.into_data().try_to_vec::<f32>().expect("f32 weights");
+        let (pd, w_pi) = (self.action.param_dim(), host(net.head.weight.val()));
+        let mut w = Vec::with_capacity(h_last * (pd + 1));
+        for r in 0..h_last {
+            w.extend_from_slice(&w_pi[r * pd..(r + 1) * pd]);
+            w.push(w_v[r]);
+        }
+        let mut b = net.head.bias.map_or_else(Vec::new, |b| {
+            b.val().into_data().try_to_vec::<f32>().expect("f32 bias")
+        });
+        b.extend(b_v);
+        net.head = Linear {
+            weight: Param::from_tensor(Tensor::from_data(
+                TensorData::new(w, [h_last, pd + 1]),
+                device,
+            )),
+            bias: Some(Param::from_tensor(Tensor::from_data(
+                TensorData::new(b, [pd + 1]),
+                device,
+            ))),
+        };
+        ActorCritic { net, log_std }
+    }
+}
+
+/// A policy and a value function on one MLP trunk (see [`ActorConfig::init_shared`]). The output
+/// layer holds both linear heads: columns `0..param_dim` are the policy's outputs (Gaussian means
+/// or logits), the last column is the value.
+#[derive(Module, Debug)]
+pub struct ActorCritic {
+    /// Trunk and both heads.
+    pub net: Mlp,
+    /// State-independent log-std of a Gaussian policy; `None` for a categorical policy.
+    pub log_std: Option<Param<Tensor<1>>>,
+}
+
+impl ActorCritic {
+    /// The action distribution and the values `[batch]` for `obs` `[batch, obs_dim]`, from one
+    /// pass of the trunk.
+    #[must_use]
+    pub fn forward(&self, obs: Tensor<2>) -> (ActionDist, Tensor<1>) {
+        let y = self.net.forward(obs);
+        let [b, w] = y.dims();
+        let out = y.clone().slice([0..b, 0..w - 1]);
+        let values = y.slice([0..b, w - 1..w]).squeeze_dim::<1>(1);
+        let dist = match &self.log_std {
+            Some(ls) => ActionDist::Gaussian {
+                mean: out,
+                log_std: ls.val(),
+            },
+            None => ActionDist::Categorical {
+                log_probs: activation::log_softmax(out, 1),
+            },
+        };
+        (dist, values)
     }
 }
 

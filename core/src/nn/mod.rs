@@ -14,7 +14,9 @@ mod normalizer;
 mod params;
 
 pub use adam::{Adam, AdamState};
-pub use heads::{ActionDist, Actor, ActorConfig, Critic, CriticConfig, sample_actions};
+pub use heads::{
+    ActionDist, Actor, ActorConfig, ActorCritic, Critic, CriticConfig, sample_actions,
+};
 pub use init::Init;
 pub use mlp::{Activation, Mlp, MlpConfig};
 pub use normalizer::RunningMeanStd;
