@@ -348,3 +348,54 @@ fn ppo_schedule_steps_on_the_configured_kl() {
     assert_eq!(lr_a, rule(kl), "analytic KL {kl}, threshold {th}");
     assert_eq!(lr_k, rule(k3), "k3 KL {k3}, threshold {th}");
 }
+
+/// HAPPO draws a fresh agent order every iteration (from the run's seed, so a rerun repeats it);
+/// `fixed_order` keeps the roster's.
+#[test]
+fn happo_order_changes_between_iterations_and_repeats_with_the_seed() {
+    let orders = |seed: u64, cfg: &MaConfig| -> Vec<u32> {
+        let mut envs = toy_envs();
+        let mut h = MultiAgentPpo::new(
+            Variant::Happo,
+            AlgoContext {
+                spec: envs.spec().clone(),
+                config: table_of(cfg),
+                device: Device::flex().autodiff(),
+                seed,
+                num_envs: 4,
+                total_steps: 10_000,
+            },
+        )
+        .unwrap();
+        (1..=10)
+            .map(|it| {
+                let stats = h.iterate(&mut envs, it).unwrap();
+                // The position of `mover` in this iteration's order (0 first, 1 second).
+                stats
+                    .scalars
+                    .iter()
+                    .find(|s| s.name == "happo/order/mover")
+                    .unwrap()
+                    .value as u32
+            })
+            .collect()
+    };
+    let cfg = MaConfig {
+        epochs: 1,
+        critic_epochs: 1,
+        ..small()
+    };
+    let a = orders(5, &cfg);
+    assert!(
+        a.contains(&0) && a.contains(&1),
+        "the order changes between iterations: {a:?}"
+    );
+    assert_eq!(orders(5, &cfg), a, "the same seed repeats the orders");
+    let b = orders(6, &cfg);
+    assert!(b.contains(&0) && b.contains(&1), "{b:?}");
+    let fixed = MaConfig {
+        fixed_order: true,
+        ..cfg
+    };
+    assert_eq!(orders(5, &fixed), vec![0; 10], "fixed_order: the roster's order");
+}
