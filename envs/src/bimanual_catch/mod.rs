@@ -38,6 +38,8 @@ pub mod throw;
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod throw_reward_tests;
 
 pub use config::CatchConfig;
 pub use env::{BimanualCatch, GOAL, NAME, NAME_SA};
