@@ -5,9 +5,10 @@
 //!   autodiff — the step of `shared/bench/torch/torch_mlp.py 2 4096 0` (PyTorch).
 //! - `mlp_train_step/d2rl_b16384/fused`: the reference actor (253 -> [1024, 512, 256] ELU D2RL -> 44)
 //!   at minibatch 16384 — `torch_mlp.py 2 16384 1`.
-//! - `ppo_update/mb16384`: one PPO minibatch step (loss, backward, Adam) of the reference network
-//!   (one 253 -> [1024, 512, 256] ELU D2RL trunk with a 44-mean head and a value head), minibatch
-//!   16384.
+//! - `ppo_update/mb16384`: one PPO minibatch step (actor + critic, loss, backward, Adam) of
+//!   separate networks (253 -> [1024, 512, 256] ELU D2RL -> 44, and the same critic), minibatch
+//!   16384; `ppo_update/mb16384_shared`: the same with the reference's shared trunk (one trunk, a
+//!   44-mean head and a value head: `ppo.network = "shared"`, the default).
 //! - `policy_forward/b4096`: acting on 4096 observations (253) with the reference actor (forward +
 //!   Gaussian sampling), what one rollout step of 4096 envs costs.
 //!
@@ -22,7 +23,7 @@ use rand::{Rng as _, SeedableRng};
 use std::hint::black_box;
 use zoo::backend::{Backend, set_threads};
 use zoo_algos::ma::{MaConfig, MultiAgentPpo, Variant};
-use zoo_algos::ppo::{Minibatch, Ppo, PpoConfig};
+use zoo_algos::ppo::{Minibatch, Network, Ppo, PpoConfig};
 use zoo_core::algo::AlgoContext;
 use zoo_core::algo::Algorithm;
 use zoo_core::burn::tensor::{Device, Tensor, TensorData};
@@ -50,7 +51,7 @@ fn random(n: usize, rng: &mut Rng) -> Vec<f32> {
     (0..n).map(|_| rng.random_range(-1.0..1.0)).collect()
 }
 
-fn reference_ppo(device: &Device) -> Ppo {
+fn reference_ppo(device: &Device, network: Network) -> Ppo {
     let spec = EnvSpec {
         name: "bench".into(),
         agents: vec![AgentSpec {
@@ -64,7 +65,10 @@ fn reference_ppo(device: &Device) -> Ppo {
     };
     Ppo::new(AlgoContext {
         spec,
-        config: table_of(&PpoConfig::default()),
+        config: table_of(&PpoConfig {
+            network,
+            ..PpoConfig::default()
+        }),
         device: device.clone(),
         seed: 0,
         num_envs: 4096,
@@ -197,9 +201,12 @@ fn benches(c: &mut Criterion) {
     }
 
     // PPO minibatch step on the reference networks.
-    {
+    for (name, network) in [
+        ("mb16384", Network::Separate),
+        ("mb16384_shared", Network::Shared),
+    ] {
         let mb = 16384;
-        let mut ppo = reference_ppo(&device);
+        let mut ppo = reference_ppo(&device, network);
         let batch = Minibatch {
             obs: random(mb * 253, &mut rng),
             actions: random(mb * 44, &mut rng),
@@ -214,7 +221,7 @@ fn benches(c: &mut Criterion) {
         let mut g = c.benchmark_group("ppo_update");
         g.sample_size(10)
             .throughput(Throughput::Elements(mb as u64));
-        g.bench_function("mb16384", |bench| {
+        g.bench_function(name, |bench| {
             bench.iter(|| black_box(ppo.update_minibatch(&batch, 0).expect("finite")));
         });
         g.finish();
@@ -223,7 +230,7 @@ fn benches(c: &mut Criterion) {
     // Policy forward + sampling for 4096 envs.
     {
         let n = 4096;
-        let mut ppo = reference_ppo(&device);
+        let mut ppo = reference_ppo(&device, Network::Separate);
         let obs = random(n * 253, &mut rng);
         let (mut acts, mut lp, mut out) = (vec![0.0; n * 44], vec![0.0; n], vec![0.0; n * 44]);
         let mut g = c.benchmark_group("policy_forward");

@@ -344,7 +344,11 @@ fn ppo_schedule_steps_on_the_configured_kl() {
     assert_ne!(rule(kl), rule(k3), "the threshold separates the two");
     let (kl_a, _, lr_a) = run(KlEstimator::Analytic, th);
     let (_, k3_k, lr_k) = run(KlEstimator::K3, th);
-    assert_eq!((kl_a, k3_k), (kl, k3), "the threshold does not change the epoch");
+    assert_eq!(
+        (kl_a, k3_k),
+        (kl, k3),
+        "the threshold does not change the epoch"
+    );
     assert_eq!(lr_a, rule(kl), "analytic KL {kl}, threshold {th}");
     assert_eq!(lr_k, rule(k3), "k3 KL {k3}, threshold {th}");
 }
@@ -397,5 +401,9 @@ fn happo_order_changes_between_iterations_and_repeats_with_the_seed() {
         fixed_order: true,
         ..cfg
     };
-    assert_eq!(orders(5, &fixed), vec![0; 10], "fixed_order: the roster's order");
+    assert_eq!(
+        orders(5, &fixed),
+        vec![0; 10],
+        "fixed_order: the roster's order"
+    );
 }

@@ -1335,7 +1335,9 @@ mod tests {
             let mut h = happo(two_agents(), seed);
             let n = 48;
             let mut rng = Rng::seed_from_u64(seed + 10);
-            let bufs: Vec<AgentBuf> = (0..2).map(|a| hand_buffer(&mut h, a, n, &mut rng)).collect();
+            let bufs: Vec<AgentBuf> = (0..2)
+                .map(|a| hand_buffer(&mut h, a, n, &mut rng))
+                .collect();
             let adv: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
             let used = h.happo_actors(&bufs, &adv, 1, &mut Vec::new()).unwrap();
             let [(first, m1), (second, m2)] = used.as_slice() else {
@@ -1345,11 +1347,10 @@ mod tests {
             assert!(m1.m.iter().all(|&m| m == 1.0), "the first agent sees M = 1");
             let new_lp = burn_log_probs(&h, *first, &bufs[*first]);
             let mut moved = 0.0f32;
-            for (i, (m, (new, old))) in m2
-                .m
-                .iter()
-                .zip(new_lp.iter().zip(&bufs[*first].log_probs))
-                .enumerate()
+            for (i, (m, (new, old))) in
+                m2.m.iter()
+                    .zip(new_lp.iter().zip(&bufs[*first].log_probs))
+                    .enumerate()
             {
                 let ratio = (new - old).exp();
                 assert!(
@@ -1366,6 +1367,10 @@ mod tests {
     /// on a hand-made batch of a 2-D Gaussian policy (entropy and bounds terms off; samples 1 and
     /// 3 have ratios past the clip in the direction that flattens the loss).
     #[test]
+    #[allow(
+        clippy::needless_range_loop,
+        reason = "samples and dims indexed together, as in the formulas"
+    )]
     fn weighted_surrogate_is_m_times_the_unweighted() {
         let out = [0.1f32, -0.2, 0.5, 0.3, -0.4, 0.0, 0.2, 0.2];
         let log_std = [-0.3f32, 0.1];
@@ -1387,7 +1392,12 @@ mod tests {
         };
         let grads = |weights: Option<&[f32]>, idx: &[usize]| {
             let pick = |v: &[f32], d: usize| gather(v, d, idx);
-            let (o, a, ol, ad) = (pick(&out, 2), pick(&actions, 2), pick(&old, 1), pick(&adv, 1));
+            let (o, a, ol, ad) = (
+                pick(&out, 2),
+                pick(&actions, 2),
+                pick(&old, 1),
+                pick(&adv, 1),
+            );
             let w = weights.map(|w| pick(w, 1));
             policy_loss_grads(
                 &o,
@@ -1407,11 +1417,19 @@ mod tests {
         for i in 0..4 {
             for j in 0..2 {
                 let (w, u) = (weighted.d_out[i * 2 + j], plain.d_out[i * 2 + j]);
-                assert!((w - m[i] * u).abs() < 1e-6, "sample {i} dim {j}: {w} vs {}", m[i] * u);
+                assert!(
+                    (w - m[i] * u).abs() < 1e-6,
+                    "sample {i} dim {j}: {w} vs {}",
+                    m[i] * u
+                );
             }
         }
         for i in [1, 3] {
-            assert_eq!(plain.d_out[i * 2..i * 2 + 2], [0.0, 0.0], "sample {i} is clipped");
+            assert_eq!(
+                plain.d_out[i * 2..i * 2 + 2],
+                [0.0, 0.0],
+                "sample {i} is clipped"
+            );
         }
         // Loss and log-std gradient: the batch mean of M_i × each sample's own (1-sample batches).
         let (mut loss, mut d_ls) = (0.0f64, [0.0f32; 2]);
@@ -1422,7 +1440,11 @@ mod tests {
                 d_ls[j] += m[i] * one.d_log_std[j] / 4.0;
             }
         }
-        assert!((weighted.policy_loss - loss).abs() < 1e-6, "{} vs {loss}", weighted.policy_loss);
+        assert!(
+            (weighted.policy_loss - loss).abs() < 1e-6,
+            "{} vs {loss}",
+            weighted.policy_loss
+        );
         for j in 0..2 {
             assert!(
                 (weighted.d_log_std[j] - d_ls[j]).abs() < 1e-6,
@@ -1431,6 +1453,12 @@ mod tests {
                 d_ls[j]
             );
         }
-        assert!(plain.d_log_std.iter().zip(&d_ls).any(|(a, b)| (a - b).abs() > 1e-3));
+        assert!(
+            plain
+                .d_log_std
+                .iter()
+                .zip(&d_ls)
+                .any(|(a, b)| (a - b).abs() > 1e-3)
+        );
     }
 }

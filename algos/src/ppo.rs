@@ -28,8 +28,7 @@ use zoo_core::config::{from_table, table_of};
 use zoo_core::nn::fused::{FusedMlp, Workspace};
 use zoo_core::nn::{
     ActionDist, Activation, Actor, ActorConfig, ActorCritic, Adam, AdamState, Critic, CriticConfig,
-    FlatParams, Init,
-    MlpConfig, RunningMeanStd, grads_of, load_params, params_of, sample_actions,
+    FlatParams, Init, MlpConfig, RunningMeanStd, grads_of, load_params, params_of, sample_actions,
 };
 use zoo_core::rng::{Rng, rng_for};
 use zoo_core::{AlgoPlugin, ConfigError, Space, VecEnv, ZooError, burn};
@@ -525,7 +524,6 @@ impl Ppo {
         self.fused
             .forward(&self.params, gaussian, x, n, out, values);
     }
-
 
     /// The Gaussian policy's log-std (`None` for a categorical policy).
     fn log_std(&self) -> Option<&[f32]> {
@@ -1411,7 +1409,10 @@ mod tests {
             let log_std = p.log_std().map(<[f32]>::to_vec);
             let mut want = 0.0f64;
             for i in 0..n {
-                let (c, o) = (&cur[i * d..(i + 1) * d], &batch.old_outputs[i * d..(i + 1) * d]);
+                let (c, o) = (
+                    &cur[i * d..(i + 1) * d],
+                    &batch.old_outputs[i * d..(i + 1) * d],
+                );
                 want += match &log_std {
                     Some(ls) => (0..d)
                         .map(|j| {
@@ -1426,7 +1427,9 @@ mod tests {
                     None => {
                         let probs = |l: &[f32]| {
                             let z: f64 = l.iter().map(|x| f64::from(*x).exp()).sum();
-                            l.iter().map(|x| f64::from(*x).exp() / z).collect::<Vec<_>>()
+                            l.iter()
+                                .map(|x| f64::from(*x).exp() / z)
+                                .collect::<Vec<_>>()
                         };
                         let (pc, po) = (probs(c), probs(o));
                         pc.iter().zip(&po).map(|(a, b)| a * (a / b).ln()).sum()
@@ -1453,7 +1456,10 @@ mod tests {
             );
             let batch = random_batch(&mut q, n, 5);
             let st = q.update_minibatch(&batch, 1).unwrap();
-            assert_eq!(st.kl, st.approx_kl, "{action:?} {kernel:?}: k3 when configured");
+            assert_eq!(
+                st.kl, st.approx_kl,
+                "{action:?} {kernel:?}: k3 when configured"
+            );
         }
     }
 

@@ -128,8 +128,14 @@ pub fn gaussian_kl(mu0: &[f32], log_std0: &[f32], mu1: &[f32], log_std1: &[f32])
 #[must_use]
 pub fn categorical_kl(logits0: &[f32], logits1: &[f32]) -> f64 {
     let lse = |l: &[f32]| {
-        let m = l.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(f64::from(b)));
-        m + l.iter().map(|&x| (f64::from(x) - m).exp()).sum::<f64>().ln()
+        let m = l
+            .iter()
+            .fold(f64::NEG_INFINITY, |a, &b| a.max(f64::from(b)));
+        m + l
+            .iter()
+            .map(|&x| (f64::from(x) - m).exp())
+            .sum::<f64>()
+            .ln()
     };
     let (z0, z1) = (lse(logits0), lse(logits1));
     logits0

@@ -169,7 +169,7 @@ fn first_throw_is_uniform_later_throws_add_the_thrower_action() {
     let mut plain = env();
     let mut bp = Bufs::new(&plain);
     plain.reset(Some(seed), bp.out());
-    plain.step(&vec![0.0; CATCHER_DOFS + 6], bp.out());
+    plain.step(&[0.0; CATCHER_DOFS + 6], bp.out());
     plain.reset(None, bp.out());
     e.step(&a, b.out());
     throw_by_hand(
@@ -217,11 +217,7 @@ fn thrower_action_is_ignored_after_the_throwing_step() {
         }
         let (de, df) = (e.step(&ae, b.out()), f.step(&af, bf.out()));
         assert_eq!(snapshot(&e), snapshot(&f), "step {step}");
-        assert_eq!(
-            b.info(&e, "r_catch"),
-            bf.info(&f, "r_catch"),
-            "step {step}"
-        );
+        assert_eq!(b.info(&e, "r_catch"), bf.info(&f, "r_catch"), "step {step}");
         let a_norm = |a: &[f32]| a.iter().map(|x| x * x).sum::<f32>().sqrt();
         let want = 0.2
             * (0.5 * (-a_norm(&ae[CATCHER_DOFS..CATCHER_DOFS + 3])).tanh()
@@ -305,7 +301,11 @@ fn reward_formulas_by_hand() {
     c.thrower_action = [0.3, 0.4, 0.0, 0.5, 0.0, 1.2];
     c.throwing_step = true;
     let ta = 0.5 * 0.5f64.tanh() + 0.5 * 1.3f64.tanh();
-    close(reward::thrower_action(&c), ta, "thrower_action, throwing step");
+    close(
+        reward::thrower_action(&c),
+        ta,
+        "thrower_action, throwing step",
+    );
     c.throwing_step = false;
     close(reward::thrower_action(&c), -ta, "thrower_action, later");
 }
@@ -361,7 +361,10 @@ fn reward_terms_for_hand_placed_geometry() {
         place_and_step(&mut e, &mut b, pos);
         let s = e.scene().clone();
         let po = s.obj_pos[CUBE];
-        assert!(dist(po, pos) < 1e-3, "{what}: the cube stayed at {pos:?}, now {po:?}");
+        assert!(
+            dist(po, pos) < 1e-3,
+            "{what}: the cube stayed at {pos:?}, now {po:?}"
+        );
         assert!(dist(s.grip_pos[0], pl) < 1e-3 && dist(s.grip_pos[1], pr) < 1e-3);
         let hand = 0.5 * (-10.0 * dist(pos, pl)).exp() + 0.5 * (-10.0 * dist(pos, pr)).exp();
         let goal = (-10.0 * dist(GOAL, pos)).exp();
