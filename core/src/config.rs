@@ -23,6 +23,14 @@ pub enum ConfigError {
         /// Valid keys at that level.
         valid: Vec<String>,
     },
+    /// A key that an earlier version had, replaced by another.
+    #[error("config key `{key}` no longer exists: {hint}")]
+    Renamed {
+        /// Full dotted key.
+        key: String,
+        /// What to write instead.
+        hint: String,
+    },
     /// A value of the wrong type.
     #[error("config key `{key}`: expected {expected}, got {got}")]
     WrongType {
@@ -220,6 +228,12 @@ fn conform(default: &Value, value: Value, key: &str) -> Result<Value, ConfigErro
     }
 }
 
+/// Keys that earlier versions had, with what to write instead (full dotted key, hint).
+const RENAMED: &[(&str, &str)] = &[(
+    "ppo.value_coef",
+    "use `ppo.value_loss_weight`, the weight of (v - R)² itself; `value_coef` was applied as 0.5 · value_coef, so value_loss_weight = value_coef / 2 (MISSION §11's 2.0 is value_coef 4)",
+)];
+
 /// Merges `overlay` into `base`, refusing keys `base` does not have and values of another type.
 pub fn merge_checked(base: &mut Table, overlay: Table, prefix: &str) -> Result<(), ConfigError> {
     for (k, v) in overlay {
@@ -229,6 +243,12 @@ pub fn merge_checked(base: &mut Table, overlay: Table, prefix: &str) -> Result<(
             format!("{prefix}.{k}")
         };
         let Some(slot) = base.get_mut(&k) else {
+            if let Some((_, hint)) = RENAMED.iter().find(|(old, _)| *old == key) {
+                return Err(ConfigError::Renamed {
+                    key,
+                    hint: (*hint).to_string(),
+                });
+            }
             return Err(ConfigError::UnknownKey {
                 key,
                 valid: base.keys().cloned().collect(),
@@ -312,6 +332,24 @@ mod tests {
         let e = c.set("nope.x=1").unwrap_err().to_string();
         assert!(e.contains("env, ppo, train"), "{e}");
         assert!(matches!(c.set("ppo.lr"), Err(ConfigError::BadSet { .. })));
+    }
+
+    /// A key an earlier version had says what replaces it, in files as in `--set`.
+    #[test]
+    fn renamed_key_says_what_replaces_it() {
+        let mut c = defaults();
+        let e = c.set("ppo.value_coef=2.0").unwrap_err();
+        assert!(matches!(e, ConfigError::Renamed { .. }), "{e}");
+        let e = e.to_string();
+        assert!(
+            e.contains("ppo.value_coef")
+                && e.contains("ppo.value_loss_weight")
+                && e.contains("/ 2"),
+            "{e}"
+        );
+        let overlay: Table = "[ppo]\nvalue_coef = 1.0\n".parse().unwrap();
+        let e = c.overlay(overlay, "old.toml").unwrap_err().to_string();
+        assert!(e.contains("ppo.value_loss_weight"), "{e}");
     }
 
     #[test]
