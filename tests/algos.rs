@@ -2,7 +2,8 @@
 
 use zoo as _;
 use zoo_algos::ma::{MaConfig, MultiAgentPpo, Variant};
-use zoo_algos::ppo::{Ppo, PpoConfig};
+use zoo_algos::pieces::{KlEstimator, adaptive_lr};
+use zoo_algos::ppo::{Network, Ppo, PpoConfig};
 use zoo_core::algo::{AlgoContext, Algorithm};
 use zoo_core::burn::tensor::Device;
 use zoo_core::config::table_of;
@@ -202,6 +203,7 @@ fn happo_with_one_agent_is_ppo() {
         v
     };
     let ppo_cfg = PpoConfig {
+        network: Network::Separate,
         hidden: vec![32, 32],
         horizon: 64,
         minibatch_size: 64,
@@ -278,4 +280,130 @@ fn ippo_plugin_iterates_and_round_trips() {
     c.load(dir.path()).unwrap();
     let s2c = c.iterate(&mut eb, 2).unwrap();
     assert_eq!(s2.scalars, s2c.scalars, "a resumed ippo continues exactly");
+}
+
+/// PPO's adaptive schedule steps on the configured KL. One iteration on Pendulum, one epoch of
+/// four minibatches; its KLs do not depend on the threshold (which acts after the epoch), so a
+/// first run gives the analytic KL and the k3 estimate, and a threshold with `threshold / 2`
+/// between them makes the rule step differently on each: the learning rate then follows the
+/// analytic KL by default and k3 with `kl_estimator = "k3"`.
+#[test]
+fn ppo_schedule_steps_on_the_configured_kl() {
+    let registry = Registry::collect().unwrap();
+    let plugin = registry.env("pendulum").unwrap();
+    let cfg_env = (plugin.default_config)(&registry);
+    let run = |kl_estimator: KlEstimator, kl_threshold: f64| {
+        let mut envs = VecEnv::new(
+            (0..4)
+                .map(|_| (plugin.build)(&cfg_env, &registry).unwrap())
+                .collect(),
+            false,
+        );
+        envs.reset(2);
+        let cfg = PpoConfig {
+            hidden: vec![16, 16],
+            horizon: 64,
+            minibatch_size: 64,
+            epochs: 1,
+            lr: 3e-3,
+            kl_threshold,
+            kl_estimator,
+            ..PpoConfig::default()
+        };
+        let mut ppo = Ppo::new(AlgoContext {
+            spec: envs.spec().clone(),
+            config: table_of(&cfg),
+            device: Device::default().autodiff(),
+            seed: 8,
+            num_envs: 4,
+            total_steps: 10_000,
+        })
+        .unwrap();
+        let stats = ppo.iterate(&mut envs, 1).unwrap();
+        let get = |name: &str| {
+            stats
+                .scalars
+                .iter()
+                .find(|s| s.name == name)
+                .unwrap_or_else(|| panic!("no scalar {name}"))
+                .value
+        };
+        (
+            get("losses/kl_last_epoch"),
+            get("losses/approx_kl"),
+            get("charts/learning_rate"),
+        )
+    };
+    let (kl, k3, _) = run(KlEstimator::Analytic, 0.008);
+    assert!(
+        kl > 0.0 && k3 > 0.0 && (kl - k3).abs() > 0.05 * kl.max(k3),
+        "the estimates differ: analytic {kl}, k3 {k3}"
+    );
+    let th = kl + k3;
+    let rule = |kl: f64| adaptive_lr(3e-3, kl, th, 1e-6, 1e-2);
+    assert_ne!(rule(kl), rule(k3), "the threshold separates the two");
+    let (kl_a, _, lr_a) = run(KlEstimator::Analytic, th);
+    let (_, k3_k, lr_k) = run(KlEstimator::K3, th);
+    assert_eq!(
+        (kl_a, k3_k),
+        (kl, k3),
+        "the threshold does not change the epoch"
+    );
+    assert_eq!(lr_a, rule(kl), "analytic KL {kl}, threshold {th}");
+    assert_eq!(lr_k, rule(k3), "k3 KL {k3}, threshold {th}");
+}
+
+/// HAPPO draws a fresh agent order every iteration (from the run's seed, so a rerun repeats it);
+/// `fixed_order` keeps the roster's.
+#[test]
+fn happo_order_changes_between_iterations_and_repeats_with_the_seed() {
+    let orders = |seed: u64, cfg: &MaConfig| -> Vec<u32> {
+        let mut envs = toy_envs();
+        let mut h = MultiAgentPpo::new(
+            Variant::Happo,
+            AlgoContext {
+                spec: envs.spec().clone(),
+                config: table_of(cfg),
+                device: Device::default().autodiff(),
+                seed,
+                num_envs: 4,
+                total_steps: 10_000,
+            },
+        )
+        .unwrap();
+        (1..=10)
+            .map(|it| {
+                let stats = h.iterate(&mut envs, it).unwrap();
+                // The position of `mover` in this iteration's order (0 first, 1 second).
+                stats
+                    .scalars
+                    .iter()
+                    .find(|s| s.name == "happo/order/mover")
+                    .unwrap()
+                    .value as u32
+            })
+            .collect()
+    };
+    let cfg = MaConfig {
+        epochs: 1,
+        critic_epochs: 1,
+        ..small()
+    };
+    let a = orders(5, &cfg);
+    assert!(
+        a.contains(&0) && a.contains(&1),
+        "the order changes between iterations: {a:?}"
+    );
+    assert_eq!(orders(5, &cfg), a, "the same seed repeats the orders");
+    let b = orders(6, &cfg);
+    assert!(b.contains(&0) && b.contains(&1), "{b:?}");
+    let fixed = MaConfig {
+        fixed_order: true,
+        ..cfg
+    };
+    assert_eq!(
+        orders(5, &fixed),
+        vec![0; 10],
+        "fixed_order: the roster's order"
+    );
 }

@@ -18,8 +18,8 @@
 //! reward when they share one, as in the bimanual catch). Gradients use zoo's fused MLP kernels.
 
 use crate::pieces::{
-    LrSchedule, PolicyLoss, PolicySamples, adaptive_lr, approx_kl, clip_fraction,
-    explained_variance, log_probs, policy_loss_grads, value_loss_grads,
+    KlEstimator, LrSchedule, PolicyLoss, PolicySamples, adaptive_lr, approx_kl, clip_fraction,
+    explained_variance, log_probs, policy_kl, policy_loss_grads, value_loss_grads,
 };
 use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
@@ -68,6 +68,9 @@ pub struct MaConfig {
     pub lr_schedule: LrSchedule,
     /// KL target of the adaptive schedule (0.008).
     pub kl_threshold: f64,
+    /// The KL the adaptive schedule steps on: `analytic`, the exact KL(current || rollout) of an
+    /// actor's two policies from their stored outputs (rl_games), or `k3`, the sample estimator.
+    pub kl_estimator: KlEstimator,
     /// Lower clamp of the adaptive schedule (1e-6).
     pub lr_min: f64,
     /// Upper clamp of the adaptive schedule (1e-2).
@@ -80,6 +83,9 @@ pub struct MaConfig {
     pub clip: f64,
     /// Clip the value update (true).
     pub clip_value: bool,
+    /// Weight of the critic's value loss `(v - R)²` (batch mean) (1.0). The critic is its own
+    /// network with its own Adam, so the weight acts only through `max_grad_norm` and Adam's eps.
+    pub value_loss_weight: f64,
     /// Entropy bonus weight (0).
     pub entropy_coef: f64,
     /// Bounds-loss weight on Gaussian means beyond ±`bound` (1e-4).
@@ -125,12 +131,14 @@ impl Default for MaConfig {
             critic_lr: 5e-4,
             lr_schedule: LrSchedule::Adaptive,
             kl_threshold: 0.008,
+            kl_estimator: KlEstimator::Analytic,
             lr_min: 1e-6,
             lr_max: 1e-2,
             gamma: 0.99,
             gae_lambda: 0.95,
             clip: 0.2,
             clip_value: true,
+            value_loss_weight: 1.0,
             entropy_coef: 0.0,
             bounds_loss_coef: 1e-4,
             bound: 1.1,
@@ -219,12 +227,52 @@ impl Net {
 }
 
 /// Per-agent rollout buffers, `[t][env]` (times `dim`).
-#[derive(Default)]
-struct AgentBuf {
-    obs: Vec<f32>,
+#[derive(Clone, Debug, Default)]
+pub(crate) struct AgentBuf {
+    /// Normalised observations.
+    pub(crate) obs: Vec<f32>,
     raw_obs: Vec<f32>,
-    actions: Vec<f32>,
-    log_probs: Vec<f32>,
+    /// Actions taken.
+    pub(crate) actions: Vec<f32>,
+    /// Their log-probabilities under the rollout policy.
+    pub(crate) log_probs: Vec<f32>,
+    /// The rollout policy's outputs (Gaussian means or logits), for the analytic KL.
+    pub(crate) outputs: Vec<f32>,
+    /// The rollout policy's log-std (empty for a categorical policy).
+    pub(crate) log_std: Vec<f32>,
+}
+
+impl AgentBuf {
+    /// Empty buffers with room for `batch` samples of an agent with observation size `od`, action
+    /// size `ad` and `p` policy outputs, so the rollout does not reallocate.
+    fn with_capacity(batch: usize, od: usize, ad: usize, p: usize) -> Self {
+        Self {
+            obs: Vec::with_capacity(batch * od),
+            raw_obs: Vec::with_capacity(batch * od),
+            actions: Vec::with_capacity(batch * ad),
+            log_probs: Vec::with_capacity(batch),
+            outputs: Vec::with_capacity(batch * p),
+            log_std: Vec::new(),
+        }
+    }
+}
+
+/// The samples of one actor update (`[sample][dim]` each).
+pub(crate) struct ActorBatch<'a> {
+    /// Normalised observations.
+    pub(crate) obs: &'a [f32],
+    /// Actions taken.
+    pub(crate) actions: &'a [f32],
+    /// Their log-probabilities under the rollout policy.
+    pub(crate) old_log_probs: &'a [f32],
+    /// The rollout policy's outputs.
+    pub(crate) old_outputs: &'a [f32],
+    /// The rollout policy's log-std (empty for a categorical policy).
+    pub(crate) old_log_std: &'a [f32],
+    /// Advantages.
+    pub(crate) advantages: &'a [f32],
+    /// HAPPO's factor `M` per sample (`None`: 1).
+    pub(crate) weights: Option<&'a [f32]>,
 }
 
 /// HAPPO or MAPPO.
@@ -317,6 +365,12 @@ impl MultiAgentPpo {
         }
         if cfg.hidden.contains(&0) {
             return Err(bad("hidden", "layer sizes must be at least 1".into()));
+        }
+        if !(cfg.value_loss_weight.is_finite() && cfg.value_loss_weight >= 0.0) {
+            return Err(bad(
+                "value_loss_weight",
+                "must be a finite number >= 0".into(),
+            ));
         }
         if cfg.share_params {
             if variant == Variant::Happo {
@@ -432,23 +486,20 @@ impl MultiAgentPpo {
         }
     }
 
-    /// Epochs of minibatch updates of actor `net` on its agents' samples, weighted by `weights`.
-    /// Returns (policy loss, entropy, KL, clip fraction, grad norm) means.
-    #[allow(clippy::too_many_arguments, reason = "the samples of one actor update")]
+    /// Epochs of minibatch updates of actor `net` on its agents' samples `s`, weighted by
+    /// `s.weights`. Returns the means of (policy loss, entropy, the schedule's KL, k3 KL, clip
+    /// fraction, grad norm).
     fn update_actor(
         &mut self,
         net: usize,
-        obs: &[f32],
-        actions: &[f32],
-        old_lp: &[f32],
-        adv: &[f32],
-        weights: Option<&[f32]>,
+        s: &ActorBatch<'_>,
         iteration: u64,
-    ) -> zoo_core::error::Result<[f64; 5]> {
+    ) -> zoo_core::error::Result<[f64; 6]> {
         let cfg = self.cfg.clone();
-        let n = old_lp.len();
-        let od = obs.len() / n;
-        let ad = actions.len() / n;
+        let n = s.old_log_probs.len();
+        let od = s.obs.len() / n;
+        let ad = s.actions.len() / n;
+        let p = self.actors[net].f.mlp.d_output;
         let loss = PolicyLoss {
             clip: cfg.clip as f32,
             entropy_coef: cfg.entropy_coef as f32,
@@ -457,19 +508,19 @@ impl MultiAgentPpo {
         };
         let mb = cfg.minibatch_size.min(n);
         let mut idx: Vec<usize> = (0..n).collect();
-        let mut sums = [0.0f64; 5];
+        let mut sums = [0.0f64; 6];
         let mut count = 0usize;
         for _ in 0..cfg.epochs {
             idx.shuffle(&mut self.rng);
             let (mut kl_e, mut nb) = (0.0, 0usize);
             for chunk in idx.chunks(mb) {
-                let x = gather(obs, od, chunk);
-                let a = gather(actions, ad, chunk);
-                let olp = gather(old_lp, 1, chunk);
-                let ad_ = gather(adv, 1, chunk);
-                let w = weights.map(|w| gather(w, 1, chunk));
+                let x = gather(s.obs, od, chunk);
+                let a = gather(s.actions, ad, chunk);
+                let olp = gather(s.old_log_probs, 1, chunk);
+                let oout = gather(s.old_outputs, p, chunk);
+                let ad_ = gather(s.advantages, 1, chunk);
+                let w = s.weights.map(|w| gather(w, 1, chunk));
                 let actor = &mut self.actors[net];
-                let p = actor.f.mlp.d_output;
                 let out = actor.forward(&x, chunk.len()).to_vec();
                 let g = policy_loss_grads(
                     &out,
@@ -486,6 +537,14 @@ impl MultiAgentPpo {
                 if !g.policy_loss.is_finite() {
                     return Err(non_finite(format!("loss/policy of actor {net}"), iteration));
                 }
+                let k3 = approx_kl(&g.log_ratios);
+                let kl = match cfg.kl_estimator {
+                    KlEstimator::Analytic => {
+                        let log_std = actor.log_std();
+                        policy_kl(&out, log_std, &oout, log_std.map(|_| s.old_log_std), p)
+                    }
+                    KlEstimator::K3 => k3,
+                };
                 let has_std = actor.log_std().is_some();
                 let gn = actor
                     .step(
@@ -496,17 +555,17 @@ impl MultiAgentPpo {
                         has_std.then_some(g.d_log_std.as_slice()),
                     )
                     .ok_or_else(|| non_finite(format!("gradient of actor {net}"), iteration))?;
-                let kl = approx_kl(&g.log_ratios);
                 kl_e += kl;
                 nb += 1;
-                for (s, v) in sums.iter_mut().zip([
+                for (sum, v) in sums.iter_mut().zip([
                     g.policy_loss,
                     g.entropy,
                     kl,
+                    k3,
                     clip_fraction(&g.log_ratios, loss.clip),
                     f64::from(gn),
                 ]) {
-                    *s += v;
+                    *sum += v;
                 }
                 count += 1;
             }
@@ -522,6 +581,56 @@ impl MultiAgentPpo {
             }
         }
         Ok(sums.map(|s| s / count.max(1) as f64))
+    }
+
+    /// HAPPO's actor phase: a fresh random agent order (the roster's with `fixed_order`); each
+    /// agent's epochs weight its surrogate per sample by the factor `M` of the agents updated
+    /// before it this iteration, then `M` absorbs the agent's own new/old ratio. Returns the order
+    /// with the `M` each agent was updated with.
+    pub(crate) fn happo_actors(
+        &mut self,
+        bufs: &[AgentBuf],
+        adv: &[f32],
+        iteration: u64,
+        scalars: &mut Vec<Scalar>,
+    ) -> zoo_core::error::Result<Vec<(usize, Factor)>> {
+        let batch = adv.len();
+        let mut order: Vec<usize> = (0..bufs.len()).collect();
+        if !self.cfg.fixed_order {
+            order.shuffle(&mut self.rng);
+        }
+        let mut factor = Factor::new(batch);
+        let mut used = Vec::with_capacity(order.len());
+        for (m, &a) in order.iter().enumerate() {
+            let (fm, fs) = factor.stats();
+            let name = self.spec.agents[a].name.clone();
+            scalars.push(Scalar::new(format!("happo/factor_mean/{name}"), "1", fm));
+            scalars.push(Scalar::new(format!("happo/factor_std/{name}"), "1", fs));
+            scalars.push(Scalar::new(
+                format!("happo/order/{name}"),
+                "position",
+                m as f64,
+            ));
+            let b = &bufs[a];
+            let samples = ActorBatch {
+                obs: &b.obs,
+                actions: &b.actions,
+                old_log_probs: &b.log_probs,
+                old_outputs: &b.outputs,
+                old_log_std: &b.log_std,
+                advantages: adv,
+                weights: Some(&factor.m),
+            };
+            let stats = self.update_actor(a, &samples, iteration)?;
+            push_actor_scalars(scalars, &name, stats, self.actors[a].lr);
+            used.push((a, factor.clone()));
+            let new_lp = self.current_log_probs(a, &b.obs, &b.actions, batch);
+            factor.absorb(&new_lp, &b.log_probs);
+        }
+        let (fm, fs) = factor.stats();
+        scalars.push(Scalar::new("happo/factor_mean/final", "1", fm));
+        scalars.push(Scalar::new("happo/factor_std/final", "1", fs));
+        Ok(used)
     }
 
     /// The flat parameters of agent `agent`'s actor (MLP tensors, then the log-std if Gaussian).
@@ -575,7 +684,20 @@ impl Algorithm for MultiAgentPpo {
         let sd = self.spec.state.flat_dim();
 
         // ---- Rollout. ----
-        let mut bufs: Vec<AgentBuf> = (0..na).map(|_| AgentBuf::default()).collect();
+        let mut bufs: Vec<AgentBuf> = (0..na)
+            .map(|a| {
+                let net = &self.actors[self.actor_of[a]];
+                let agent = &self.spec.agents[a];
+                let mut b = AgentBuf::with_capacity(
+                    batch,
+                    agent.observation.flat_dim(),
+                    agent.action.flat_dim(),
+                    net.f.mlp.d_output,
+                );
+                b.log_std = net.log_std().map_or_else(Vec::new, <[f32]>::to_vec);
+                b
+            })
+            .collect();
         let mut state_buf = Vec::with_capacity(batch * sd);
         let mut raw_state = Vec::with_capacity(batch * sd);
         let mut val = vec![0.0f32; batch];
@@ -623,6 +745,7 @@ impl Algorithm for MultiAgentPpo {
                 bufs[a].obs.extend_from_slice(&x);
                 bufs[a].actions.extend_from_slice(&acts[a]);
                 bufs[a].log_probs.extend_from_slice(&lp);
+                bufs[a].outputs.extend_from_slice(&actor.f.ws.out[..n * p]);
             }
             let s = envs.state().to_vec();
             if !all_finite(&s) {
@@ -707,40 +830,7 @@ impl Algorithm for MultiAgentPpo {
         let mut scalars = Vec::new();
         match self.variant {
             Variant::Happo => {
-                let mut order: Vec<usize> = (0..na).collect();
-                if !cfg.fixed_order {
-                    order.shuffle(&mut self.rng);
-                }
-                let mut factor = Factor::new(batch);
-                for (m, &a) in order.iter().enumerate() {
-                    let (fm, fs) = factor.stats();
-                    let name = self.spec.agents[a].name.clone();
-                    scalars.push(Scalar::new(format!("happo/factor_mean/{name}"), "1", fm));
-                    scalars.push(Scalar::new(format!("happo/factor_std/{name}"), "1", fs));
-                    scalars.push(Scalar::new(
-                        format!("happo/order/{name}"),
-                        "position",
-                        m as f64,
-                    ));
-                    let b = &bufs[a];
-                    let (obs, actions, old_lp) =
-                        (b.obs.clone(), b.actions.clone(), b.log_probs.clone());
-                    let stats = self.update_actor(
-                        a,
-                        &obs,
-                        &actions,
-                        &old_lp,
-                        &adv,
-                        Some(&factor.m),
-                        iteration,
-                    )?;
-                    push_actor_scalars(&mut scalars, &name, stats, self.actors[a].lr);
-                    let new_lp = self.current_log_probs(a, &obs, &actions, batch);
-                    factor.absorb(&new_lp, &old_lp);
-                }
-                let (fm, fs) = factor.stats();
-                scalars.push(Scalar::new("happo/factor_mean/final", "1", fm));
-                scalars.push(Scalar::new("happo/factor_std/final", "1", fs));
+                self.happo_actors(&bufs, &adv, iteration, &mut scalars)?;
             }
             Variant::Mappo => {
                 for net in 0..self.actors.len() {
@@ -751,15 +841,24 @@ impl Algorithm for MultiAgentPpo {
                             .flat_map(|&a| f(&bufs[a]).iter().copied())
                             .collect::<Vec<f32>>()
                     };
-                    let (obs, actions, old_lp) = (
+                    let (obs, actions, old_lp, old_out) = (
                         cat(&|b| &b.obs),
                         cat(&|b| &b.actions),
                         cat(&|b| &b.log_probs),
+                        cat(&|b| &b.outputs),
                     );
                     let adv_all: Vec<f32> =
                         agents.iter().flat_map(|_| adv.iter().copied()).collect();
-                    let stats =
-                        self.update_actor(net, &obs, &actions, &old_lp, &adv_all, None, iteration)?;
+                    let samples = ActorBatch {
+                        obs: &obs,
+                        actions: &actions,
+                        old_log_probs: &old_lp,
+                        old_outputs: &old_out,
+                        old_log_std: &bufs[agents[0]].log_std,
+                        advantages: &adv_all,
+                        weights: None,
+                    };
+                    let stats = self.update_actor(net, &samples, iteration)?;
                     let name = if self.cfg.share_params {
                         "shared".to_string()
                     } else {
@@ -784,7 +883,7 @@ impl Algorithm for MultiAgentPpo {
                     &gather(&old_values_norm, 1, chunk),
                     &gather(&ret, 1, chunk),
                     cfg.clip_value.then_some(cfg.clip as f32),
-                    1.0,
+                    cfg.value_loss_weight as f32,
                 );
                 if !loss.is_finite() {
                     return Err(non_finite("loss/value".into(), iteration));
@@ -1052,16 +1151,17 @@ impl Algorithm for MultiAgentPpo {
     }
 }
 
-fn push_actor_scalars(out: &mut Vec<Scalar>, name: &str, s: [f64; 5], lr: f64) {
+fn push_actor_scalars(out: &mut Vec<Scalar>, name: &str, s: [f64; 6], lr: f64) {
     out.push(Scalar::new(format!("losses/policy_loss/{name}"), "1", s[0]));
     out.push(Scalar::new(format!("losses/entropy/{name}"), "nats", s[1]));
+    out.push(Scalar::new(format!("losses/kl/{name}"), "nats", s[2]));
     out.push(Scalar::new(
         format!("losses/approx_kl/{name}"),
         "nats",
-        s[2],
+        s[3],
     ));
-    out.push(Scalar::new(format!("losses/clipfrac/{name}"), "1", s[3]));
-    out.push(Scalar::new(format!("losses/grad_norm/{name}"), "1", s[4]));
+    out.push(Scalar::new(format!("losses/clipfrac/{name}"), "1", s[4]));
+    out.push(Scalar::new(format!("losses/grad_norm/{name}"), "1", s[5]));
     out.push(Scalar::new(format!("charts/learning_rate/{name}"), "1", lr));
 }
 
@@ -1114,5 +1214,251 @@ mod tests {
         }
         let (mean, std) = f.stats();
         assert!((mean - f64::from(want1[0] + want1[1]) / 2.0).abs() < 1e-6 && std > 0.0);
+    }
+
+    use rand::{Rng as _, SeedableRng};
+    use zoo_core::burn::tensor::{Device, Tensor, TensorData};
+    use zoo_core::config::table_of;
+    use zoo_core::nn::load_params;
+    use zoo_core::{AgentSpec, EnvSpec, Space};
+
+    /// Two heterogeneous agents: `mover` (obs 3, Box(2)) and `chooser` (obs 2, Discrete(3)).
+    fn two_agents() -> EnvSpec {
+        EnvSpec {
+            name: "two".into(),
+            agents: vec![
+                AgentSpec {
+                    name: "mover".into(),
+                    observation: Space::unbounded(3),
+                    action: Space::uniform_box(2, -1.0, 1.0),
+                },
+                AgentSpec {
+                    name: "chooser".into(),
+                    observation: Space::unbounded(2),
+                    action: Space::Discrete(3),
+                },
+            ],
+            state: Space::unbounded(4),
+            max_episode_steps: 10,
+            info: vec![],
+        }
+    }
+
+    fn happo(spec: EnvSpec, seed: u64) -> MultiAgentPpo {
+        let cfg = MaConfig {
+            hidden: vec![8],
+            minibatch_size: 16,
+            epochs: 3,
+            lr: 1e-2,
+            ..MaConfig::default()
+        };
+        MultiAgentPpo::new(
+            Variant::Happo,
+            AlgoContext {
+                spec,
+                config: table_of(&cfg),
+                device: Device::default().autodiff(),
+                seed,
+                num_envs: 1,
+                total_steps: 1000,
+            },
+        )
+        .unwrap()
+    }
+
+    /// A rollout buffer made by hand: random normalised observations, actions sampled from the
+    /// agent's current actor, with their log-probabilities and the actor's outputs.
+    fn hand_buffer(h: &mut MultiAgentPpo, agent: usize, n: usize, rng: &mut Rng) -> AgentBuf {
+        let od = h.spec.agents[agent].observation.flat_dim();
+        let ad = h.spec.agents[agent].action.flat_dim();
+        let obs: Vec<f32> = (0..n * od).map(|_| rng.random_range(-1.5..1.5)).collect();
+        let actor = &mut h.actors[agent];
+        let out = actor.forward(&obs, n).to_vec();
+        let log_std = actor.log_std().map(<[f32]>::to_vec);
+        let (mut actions, mut log_probs) = (vec![0.0; n * ad], vec![0.0; n]);
+        sample_actions(
+            &out,
+            log_std.as_deref(),
+            n,
+            false,
+            rng,
+            &mut actions,
+            &mut log_probs,
+        );
+        AgentBuf {
+            obs,
+            actions,
+            log_probs,
+            outputs: out,
+            log_std: log_std.unwrap_or_default(),
+            ..AgentBuf::default()
+        }
+    }
+
+    /// Log-probabilities of `b`'s actions under `agent`'s actor now, through burn's `Actor` (not
+    /// the fused kernel or the loss code HAPPO itself uses).
+    fn burn_log_probs(h: &MultiAgentPpo, agent: usize, b: &AgentBuf) -> Vec<f32> {
+        let device = Device::default();
+        let spec = &h.spec.agents[agent];
+        let actor = ActorConfig {
+            obs_dim: spec.observation.flat_dim(),
+            action: spec.action.clone(),
+            hidden: h.cfg.hidden.clone(),
+            activation: h.cfg.activation,
+            d2rl: h.cfg.d2rl,
+            init: h.cfg.init,
+            log_std_init: 0.0,
+        }
+        .init(&device, &mut Rng::seed_from_u64(0));
+        let actor = load_params(actor, h.actor_params(agent)).unwrap();
+        let n = b.log_probs.len();
+        let (od, ad) = (b.obs.len() / n, b.actions.len() / n);
+        let dist = actor.dist(Tensor::from_data(
+            TensorData::new(b.obs.clone(), [n, od]),
+            &device,
+        ));
+        dist.log_prob(Tensor::from_data(
+            TensorData::new(b.actions.clone(), [n, ad]),
+            &device,
+        ))
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap()
+    }
+
+    /// Inside HAPPO's actor phase with two agents: the first agent in the order is updated with
+    /// M = 1, the second with M = the first agent's new/old probability ratio per sample, the
+    /// new probabilities computed here from the first agent's updated parameters.
+    #[test]
+    fn second_agent_is_weighted_by_the_first_agents_ratio() {
+        for seed in [1, 2] {
+            let mut h = happo(two_agents(), seed);
+            let n = 48;
+            let mut rng = Rng::seed_from_u64(seed + 10);
+            let bufs: Vec<AgentBuf> = (0..2)
+                .map(|a| hand_buffer(&mut h, a, n, &mut rng))
+                .collect();
+            let adv: Vec<f32> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let used = h.happo_actors(&bufs, &adv, 1, &mut Vec::new()).unwrap();
+            let [(first, m1), (second, m2)] = used.as_slice() else {
+                panic!("two agents updated, got {}", used.len());
+            };
+            assert_ne!(first, second);
+            assert!(m1.m.iter().all(|&m| m == 1.0), "the first agent sees M = 1");
+            let new_lp = burn_log_probs(&h, *first, &bufs[*first]);
+            let mut moved = 0.0f32;
+            for (i, (m, (new, old))) in
+                m2.m.iter()
+                    .zip(new_lp.iter().zip(&bufs[*first].log_probs))
+                    .enumerate()
+            {
+                let ratio = (new - old).exp();
+                assert!(
+                    (m - ratio).abs() < 1e-4 * ratio,
+                    "seed {seed}, sample {i}: M {m} vs ratio {ratio}"
+                );
+                moved = moved.max((ratio - 1.0).abs());
+            }
+            assert!(moved > 1e-3, "the first agent's update changed its policy");
+        }
+    }
+
+    /// The weighted surrogate's value and gradient are M × the unweighted ones, sample by sample,
+    /// on a hand-made batch of a 2-D Gaussian policy (entropy and bounds terms off; samples 1 and
+    /// 3 have ratios past the clip in the direction that flattens the loss).
+    #[test]
+    #[allow(
+        clippy::needless_range_loop,
+        reason = "samples and dims indexed together, as in the formulas"
+    )]
+    fn weighted_surrogate_is_m_times_the_unweighted() {
+        let out = [0.1f32, -0.2, 0.5, 0.3, -0.4, 0.0, 0.2, 0.2];
+        let log_std = [-0.3f32, 0.1];
+        let actions = [0.3f32, -0.1, 0.2, 0.9, -0.6, 0.4, 0.0, -0.3];
+        let lp = log_probs(&out, Some(&log_std), 2, &actions);
+        // log-ratios 0.05, 0.4 (A > 0: clipped), -0.1, -0.5 (A < 0: clipped).
+        let old: Vec<f32> = lp
+            .iter()
+            .zip([0.05f32, 0.4, -0.1, -0.5])
+            .map(|(l, r)| l - r)
+            .collect();
+        let adv = [1.0f32, 0.7, -0.8, -1.2];
+        let m = [1.3f32, 0.6, 2.0, 0.9];
+        let cfg = PolicyLoss {
+            clip: 0.2,
+            entropy_coef: 0.0,
+            bounds_coef: 0.0,
+            bound: 1.1,
+        };
+        let grads = |weights: Option<&[f32]>, idx: &[usize]| {
+            let pick = |v: &[f32], d: usize| gather(v, d, idx);
+            let (o, a, ol, ad) = (
+                pick(&out, 2),
+                pick(&actions, 2),
+                pick(&old, 1),
+                pick(&adv, 1),
+            );
+            let w = weights.map(|w| pick(w, 1));
+            policy_loss_grads(
+                &o,
+                Some(&log_std),
+                2,
+                &PolicySamples {
+                    actions: &a,
+                    old_log_probs: &ol,
+                    advantages: &ad,
+                    weights: w.as_deref(),
+                },
+                &cfg,
+            )
+        };
+        let all = [0, 1, 2, 3];
+        let (plain, weighted) = (grads(None, &all), grads(Some(&m), &all));
+        for i in 0..4 {
+            for j in 0..2 {
+                let (w, u) = (weighted.d_out[i * 2 + j], plain.d_out[i * 2 + j]);
+                assert!(
+                    (w - m[i] * u).abs() < 1e-6,
+                    "sample {i} dim {j}: {w} vs {}",
+                    m[i] * u
+                );
+            }
+        }
+        for i in [1, 3] {
+            assert_eq!(
+                plain.d_out[i * 2..i * 2 + 2],
+                [0.0, 0.0],
+                "sample {i} is clipped"
+            );
+        }
+        // Loss and log-std gradient: the batch mean of M_i × each sample's own (1-sample batches).
+        let (mut loss, mut d_ls) = (0.0f64, [0.0f32; 2]);
+        for i in 0..4 {
+            let one = grads(None, &[i]);
+            loss += f64::from(m[i]) * one.policy_loss / 4.0;
+            for j in 0..2 {
+                d_ls[j] += m[i] * one.d_log_std[j] / 4.0;
+            }
+        }
+        assert!(
+            (weighted.policy_loss - loss).abs() < 1e-6,
+            "{} vs {loss}",
+            weighted.policy_loss
+        );
+        for j in 0..2 {
+            assert!(
+                (weighted.d_log_std[j] - d_ls[j]).abs() < 1e-6,
+                "log-std {j}: {} vs {}",
+                weighted.d_log_std[j],
+                d_ls[j]
+            );
+        }
+        assert!(
+            plain
+                .d_log_std
+                .iter()
+                .zip(&d_ls)
+                .any(|(a, b)| (a - b).abs() > 1e-3)
+        );
     }
 }

@@ -9,8 +9,9 @@
 //! `assets/presets/` adapt them per env (e.g. CartPole takes rl-baselines3-zoo's settings).
 
 use crate::pieces::{
-    LrSchedule, PolicyLoss, PolicySamples, adaptive_lr, approx_kl, bounds_loss, clip_fraction,
-    clipped_surrogate, explained_variance, policy_loss_grads, value_loss, value_loss_grads,
+    KlEstimator, LrSchedule, PolicyLoss, PolicySamples, adaptive_lr, approx_kl, bounds_loss,
+    clip_fraction, clipped_surrogate, explained_variance, policy_kl, policy_loss_grads, value_loss,
+    value_loss_grads,
 };
 use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -26,8 +27,8 @@ use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{from_table, table_of};
 use zoo_core::nn::fused::{FusedMlp, Workspace};
 use zoo_core::nn::{
-    Activation, Actor, ActorConfig, Adam, AdamState, Critic, CriticConfig, FlatParams, Init,
-    MlpConfig, RunningMeanStd, grads_of, load_params, params_of, sample_actions,
+    ActionDist, Activation, Actor, ActorConfig, ActorCritic, Adam, AdamState, Critic, CriticConfig,
+    FlatParams, Init, MlpConfig, RunningMeanStd, grads_of, load_params, params_of, sample_actions,
 };
 use zoo_core::rng::{Rng, rng_for};
 use zoo_core::{AlgoPlugin, ConfigError, Space, VecEnv, ZooError, burn};
@@ -48,6 +49,9 @@ pub struct PpoConfig {
     pub lr_schedule: LrSchedule,
     /// KL target of the adaptive schedule (0.008).
     pub kl_threshold: f64,
+    /// The KL the adaptive schedule steps on: `analytic`, the exact KL(current || rollout) of the
+    /// two policies from their stored outputs (rl_games), or `k3`, CleanRL's sample estimator.
+    pub kl_estimator: KlEstimator,
     /// Lower clamp of the adaptive schedule (1e-6).
     pub lr_min: f64,
     /// Upper clamp of the adaptive schedule (1e-2).
@@ -60,8 +64,10 @@ pub struct PpoConfig {
     pub clip: f64,
     /// Clip the value update like the ratio (rl_games `clip_value`: true).
     pub clip_value: bool,
-    /// Value loss weight (rl_games `critic_coef` 2.0; the loss is `0.5·coef·(v-R)²`).
-    pub value_coef: f64,
+    /// Weight of the value loss `(v - R)²` (batch mean, clipped as `clip_value` says) in the
+    /// total loss (2.0: rl_games writes `0.5 · critic_coef · c_loss` with `critic_coef` 4, MISSION
+    /// §11). SB3's `vf_coef` multiplies the same squared error, so it carries over as is.
+    pub value_loss_weight: f64,
     /// Entropy bonus weight (0).
     pub entropy_coef: f64,
     /// Bounds-loss weight on the Gaussian mean beyond ±`bound` (1e-4).
@@ -80,7 +86,12 @@ pub struct PpoConfig {
     pub normalize_value: bool,
     /// Normalise advantages over the batch (true).
     pub normalize_advantage: bool,
-    /// Hidden sizes of the actor and the critic ([1024, 512, 256]).
+    /// `shared`: one MLP trunk for the policy and the value function, with a linear head each
+    /// (rl_games `separate: False`, the reference's network, ≈1.1 M parameters on the catch task;
+    /// the value and policy gradients both reach the trunk); `separate`: an actor MLP and a critic
+    /// MLP of the same shape (SB3's and CleanRL's choice).
+    pub network: Network,
+    /// Hidden sizes of the trunk, or of the actor and of the critic ([1024, 512, 256]).
     pub hidden: Vec<usize>,
     /// Hidden activation (`elu`).
     pub activation: Activation,
@@ -94,6 +105,16 @@ pub struct PpoConfig {
     /// default) or `autodiff` (burn's autodiff on the chosen backend, the reference). Both give the
     /// same update (tested).
     pub kernel: Kernel,
+}
+
+/// PPO's network layout (see [`PpoConfig::network`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Network {
+    /// One trunk, a policy head and a value head.
+    Shared,
+    /// An actor MLP and a critic MLP.
+    Separate,
 }
 
 /// The gradient kernel of PPO's update (see [`PpoConfig::kernel`]).
@@ -115,13 +136,14 @@ impl Default for PpoConfig {
             lr: 5e-4,
             lr_schedule: LrSchedule::Adaptive,
             kl_threshold: 0.008,
+            kl_estimator: KlEstimator::Analytic,
             lr_min: 1e-6,
             lr_max: 1e-2,
             gamma: 0.99,
             gae_lambda: 0.95,
             clip: 0.2,
             clip_value: true,
-            value_coef: 2.0,
+            value_loss_weight: 2.0,
             entropy_coef: 0.0,
             bounds_loss_coef: 1e-4,
             bound: 1.1,
@@ -131,6 +153,7 @@ impl Default for PpoConfig {
             obs_clip: 5.0,
             normalize_value: true,
             normalize_advantage: true,
+            network: Network::Shared,
             hidden: vec![1024, 512, 256],
             activation: Activation::Elu,
             d2rl: true,
@@ -174,17 +197,63 @@ impl PpoConfig {
         if self.hidden.contains(&0) {
             return bad("hidden", "layer sizes must be at least 1");
         }
+        if !(self.value_loss_weight.is_finite() && self.value_loss_weight >= 0.0) {
+            return bad("value_loss_weight", "must be a finite number >= 0");
+        }
         Ok(())
     }
 }
 
-/// The trained networks: a policy and a separate value network.
+/// The trained networks, as burn modules (the autodiff reference path; see [`Network`]).
 #[derive(Module, Debug)]
-pub struct PpoModel {
+pub enum PpoModel {
+    /// A policy and a value network on the observation.
+    Separate(SeparateNets),
+    /// One trunk with a policy head and a value head.
+    Shared(ActorCritic),
+}
+
+/// A policy and a separate value network.
+#[derive(Module, Debug)]
+pub struct SeparateNets {
     /// Policy.
     pub actor: Actor,
     /// Value function on the observation.
     pub critic: Critic,
+}
+
+impl PpoModel {
+    /// The policy's outputs (Gaussian means or logits, `[batch, param_dim]`) and the values
+    /// `[batch]` on `obs`.
+    fn outputs_values(&self, obs: Tensor<2>) -> (Tensor<2>, Tensor<1>) {
+        match self {
+            PpoModel::Separate(m) => (m.actor.net.forward(obs.clone()), m.critic.forward(obs)),
+            PpoModel::Shared(m) => {
+                let y = m.net.forward(obs);
+                let [b, w] = y.dims();
+                (
+                    y.clone().slice([0..b, 0..w - 1]),
+                    y.slice([0..b, w - 1..w]).squeeze_dim::<1>(1),
+                )
+            }
+        }
+    }
+
+    /// The action distribution and the values on `obs`, for the loss.
+    fn dist_values(&self, obs: Tensor<2>) -> (ActionDist, Tensor<1>) {
+        match self {
+            PpoModel::Separate(m) => (m.actor.dist(obs.clone()), m.critic.forward(obs)),
+            PpoModel::Shared(m) => m.forward(obs),
+        }
+    }
+
+    /// The device the parameters live on.
+    fn device(&self) -> Device {
+        match self {
+            PpoModel::Separate(m) => m.actor.net.head.weight.val().device(),
+            PpoModel::Shared(m) => m.net.head.weight.val().device(),
+        }
+    }
 }
 
 #[derive(Serialize, Deserialize)]
@@ -214,15 +283,21 @@ struct PpoHyper {
     kl_threshold: f64,
 }
 
-/// Host state of the fused kernels: the two networks' shapes and their buffers.
+/// Host state of the fused kernels: the networks' shapes and their buffers. Parameters, in
+/// [`params_of`] order: the actor MLP (or the shared trunk with both heads, whose last output is
+/// the value), then the log-std when Gaussian, then the critic MLP when separate.
 #[derive(Clone, Debug)]
 struct FusedNets {
+    /// The actor MLP, or the whole shared network (outputs: the policy's, then the value).
     actor: FusedMlp,
-    critic: FusedMlp,
+    /// The critic MLP (`None` with a shared trunk).
+    critic: Option<FusedMlp>,
     ws_actor: Workspace,
     ws_critic: Workspace,
     /// Number of actor-MLP tensors; `params[n_actor]` is the log-std when Gaussian.
     n_actor: usize,
+    /// The policy's outputs per sample (Gaussian means or logits).
+    param_dim: usize,
 }
 
 impl FusedNets {
@@ -234,6 +309,49 @@ impl FusedNets {
             ws_actor: std::mem::take(&mut self.ws_actor),
             ws_critic: std::mem::take(&mut self.ws_critic),
             n_actor: self.n_actor,
+            param_dim: self.param_dim,
+        }
+    }
+
+    /// Forward pass of the policy (and, when `values` is given, the value function) of `n` rows
+    /// of `x`: one trunk pass when shared. Writes the policy's outputs `[n][param_dim]` to `out`.
+    fn forward(
+        &mut self,
+        params: &FlatParams,
+        gaussian: bool,
+        x: &[f32],
+        n: usize,
+        out: &mut [f32],
+        values: Option<&mut [f32]>,
+    ) {
+        let p = self.param_dim;
+        self.actor
+            .forward(&params[..self.n_actor], x, n, &mut self.ws_actor);
+        match &self.critic {
+            None => {
+                let y = &self.ws_actor.out[..n * (p + 1)];
+                split_columns(y, p, out, values);
+            }
+            Some(critic) => {
+                out.copy_from_slice(&self.ws_actor.out[..n * p]);
+                if let Some(v) = values {
+                    let c0 = self.n_actor + usize::from(gaussian);
+                    critic.forward(&params[c0..], x, n, &mut self.ws_critic);
+                    v.copy_from_slice(&self.ws_critic.out[..n]);
+                }
+            }
+        }
+    }
+}
+
+/// Splits rows of `p + 1` columns into the first `p` (to `out`) and the last (to `values`).
+fn split_columns(y: &[f32], p: usize, out: &mut [f32], values: Option<&mut [f32]>) {
+    for (row, o) in y.chunks_exact(p + 1).zip(out.chunks_exact_mut(p.max(1))) {
+        o[..p].copy_from_slice(&row[..p]);
+    }
+    if let Some(v) = values {
+        for (row, v) in y.chunks_exact(p + 1).zip(v.iter_mut()) {
+            *v = row[p];
         }
     }
 }
@@ -247,6 +365,7 @@ pub struct Ppo {
     /// Master copy of the model's parameters, in [`params_of`] order.
     params: FlatParams,
     fused: FusedNets,
+    /// The update's optimiser: one Adam with one gradient-norm clip over every parameter.
     adam: Adam,
     adam_state: AdamState,
     lr: f64,
@@ -281,6 +400,10 @@ fn host1(t: Tensor<1>) -> Vec<f32> {
     t.into_data().try_to_vec::<f32>().expect("f32 tensor")
 }
 
+fn host2(t: Tensor<2>) -> Vec<f32> {
+    t.into_data().try_to_vec::<f32>().expect("f32 tensor")
+}
+
 fn scalar(t: Tensor<1>) -> f64 {
     f64::from(host1(t)[0])
 }
@@ -303,25 +426,28 @@ impl Ppo {
         let agent = &ctx.spec.agents[0];
         let obs_dim = agent.observation.flat_dim();
         let mut init_rng = rng_for(ctx.seed, "init", 0);
-        let model = PpoModel {
-            actor: ActorConfig {
-                obs_dim,
-                action: agent.action.clone(),
-                hidden: cfg.hidden.clone(),
-                activation: cfg.activation,
-                d2rl: cfg.d2rl,
-                init: cfg.init,
-                log_std_init: cfg.log_std_init as f32,
-            }
-            .init(&ctx.device, &mut init_rng),
-            critic: CriticConfig {
-                input_dim: obs_dim,
-                hidden: cfg.hidden.clone(),
-                activation: cfg.activation,
-                d2rl: cfg.d2rl,
-                init: cfg.init,
-            }
-            .init(&ctx.device, &mut init_rng),
+        let actor_cfg = ActorConfig {
+            obs_dim,
+            action: agent.action.clone(),
+            hidden: cfg.hidden.clone(),
+            activation: cfg.activation,
+            d2rl: cfg.d2rl,
+            init: cfg.init,
+            log_std_init: cfg.log_std_init as f32,
+        };
+        let model = match cfg.network {
+            Network::Shared => PpoModel::Shared(actor_cfg.init_shared(&ctx.device, &mut init_rng)),
+            Network::Separate => PpoModel::Separate(SeparateNets {
+                actor: actor_cfg.init(&ctx.device, &mut init_rng),
+                critic: CriticConfig {
+                    input_dim: obs_dim,
+                    hidden: cfg.hidden.clone(),
+                    activation: cfg.activation,
+                    d2rl: cfg.d2rl,
+                    init: cfg.init,
+                }
+                .init(&ctx.device, &mut init_rng),
+            }),
         };
         let adam = Adam {
             eps: cfg.adam_eps as f32,
@@ -339,13 +465,18 @@ impl Ppo {
                 output_gain: 1.0,
             })
         };
-        let actor = mlp(obs_dim, agent.action.param_dim());
+        let param_dim = agent.action.param_dim();
+        let actor = match cfg.network {
+            Network::Shared => mlp(obs_dim, param_dim + 1),
+            Network::Separate => mlp(obs_dim, param_dim),
+        };
         let fused = FusedNets {
             n_actor: actor.num_tensors(),
             actor,
-            critic: mlp(obs_dim, 1),
+            critic: (cfg.network == Network::Separate).then(|| mlp(obs_dim, 1)),
             ws_actor: Workspace::default(),
             ws_critic: Workspace::default(),
+            param_dim,
         };
         Ok(Self {
             params: params_of(&model),
@@ -376,7 +507,33 @@ impl Ppo {
         x
     }
 
-    /// Acts on normalised observations with the current policy.
+    /// The policy's outputs on normalised observations (Gaussian means or logits,
+    /// `[n][param_dim]`), written to `out`, and, when `values` is given, the normalised-scale
+    /// values (one trunk pass for both when shared).
+    fn forward_host(&mut self, x: &[f32], n: usize, out: &mut [f32], values: Option<&mut [f32]>) {
+        if self.cfg.kernel == Kernel::Autodiff {
+            let xt = tensor2(x.to_vec(), self.obs_dim, &self.infer.device());
+            let (o, v) = self.infer.outputs_values(xt);
+            out.copy_from_slice(&host2(o));
+            if let Some(values) = values {
+                values.copy_from_slice(&host1(v));
+            }
+            return;
+        }
+        let gaussian = !self.discrete;
+        self.fused
+            .forward(&self.params, gaussian, x, n, out, values);
+    }
+
+    /// The Gaussian policy's log-std (`None` for a categorical policy).
+    fn log_std(&self) -> Option<&[f32]> {
+        (!self.discrete).then(|| self.params[self.fused.n_actor].as_slice())
+    }
+
+    /// Acts on normalised observations with the current policy, writing actions, their
+    /// log-probabilities, the policy's outputs (`[n][param_dim]`) and, when `values` is given,
+    /// the values.
+    #[allow(clippy::too_many_arguments, reason = "one policy step's outputs")]
     fn act_norm(
         &mut self,
         x: &[f32],
@@ -384,18 +541,11 @@ impl Ppo {
         deterministic: bool,
         actions: &mut [f32],
         log_probs: &mut [f32],
+        out: &mut [f32],
+        values: Option<&mut [f32]>,
     ) {
-        if self.cfg.kernel == Kernel::Autodiff {
-            self.infer
-                .actor
-                .act_host(x, n, deterministic, &mut self.rng, actions, log_probs);
-            return;
-        }
-        let f = &mut self.fused;
-        f.actor
-            .forward(&self.params[..f.n_actor], x, n, &mut f.ws_actor);
-        let log_std = (!self.discrete).then(|| self.params[f.n_actor].as_slice());
-        let out = &f.ws_actor.out[..n * f.actor.d_output];
+        self.forward_host(x, n, out, values);
+        let log_std = (!self.discrete).then(|| self.params[self.fused.n_actor].as_slice());
         sample_actions(
             out,
             log_std,
@@ -409,14 +559,8 @@ impl Ppo {
 
     /// Normalised-scale values of normalised observations.
     fn values_norm(&mut self, x: &[f32], n: usize, out: &mut [f32]) {
-        if self.cfg.kernel == Kernel::Autodiff {
-            self.infer.critic.values_host(x, n, out);
-            return;
-        }
-        let f = &mut self.fused;
-        let c0 = f.n_actor + usize::from(!self.discrete);
-        f.critic.forward(&self.params[c0..], x, n, &mut f.ws_critic);
-        out.copy_from_slice(&f.ws_critic.out[..n]);
+        let mut policy = vec![0.0; n * self.fused.param_dim];
+        self.forward_host(x, n, &mut policy, Some(out));
     }
 
     /// Rebuilds the burn modules from the master parameters.
@@ -450,6 +594,34 @@ pub struct Minibatch {
     pub returns: Vec<f32>,
     /// Values predicted at rollout time (same scale as `returns`).
     pub old_values: Vec<f32>,
+    /// The rollout policy's outputs on `obs`, `[sample][param_dim]` (Gaussian means or logits),
+    /// for the analytic KL.
+    pub old_outputs: Vec<f32>,
+    /// The rollout policy's log-std (empty for a categorical policy).
+    pub old_log_std: Vec<f32>,
+}
+
+impl Minibatch {
+    /// KL between the rollout policy and the current one (outputs `out`, log-std `log_std`) on
+    /// this minibatch, as `estimator` says; `log_ratios` are `log(π_current / π_rollout)`.
+    fn kl(
+        &self,
+        estimator: KlEstimator,
+        out: &[f32],
+        log_std: Option<&[f32]>,
+        log_ratios: &[f32],
+    ) -> f64 {
+        match estimator {
+            KlEstimator::Analytic => policy_kl(
+                out,
+                log_std,
+                &self.old_outputs,
+                log_std.map(|_| self.old_log_std.as_slice()),
+                out.len() / self.old_log_probs.len().max(1),
+            ),
+            KlEstimator::K3 => approx_kl(log_ratios),
+        }
+    }
 }
 
 /// What one minibatch step measured.
@@ -463,7 +635,10 @@ pub struct MinibatchStats {
     pub entropy: f64,
     /// Bounds loss.
     pub bounds_loss: f64,
-    /// k3 estimate of KL(old || new), nats.
+    /// KL between the rollout and the current policy as `kl_estimator` says (what the adaptive
+    /// schedule steps on), nats.
+    pub kl: f64,
+    /// k3 estimate of KL(rollout || current), nats (logged whatever the schedule uses).
     pub approx_kl: f64,
     /// Fraction of clipped ratios.
     pub clip_fraction: f64,
@@ -500,12 +675,12 @@ impl Ppo {
         let returns = tensor1(batch.returns.clone(), dev);
         let old_v = tensor1(batch.old_values.clone(), dev);
 
-        let dist = self.model.actor.dist(obs.clone());
+        // One trunk pass for both when shared: both losses' gradients then reach the trunk.
+        let (dist, values) = self.model.dist_values(obs);
         let logp = dist.log_prob(acts);
         let log_ratio = logp - old_logp;
         let ratio = log_ratio.clone().exp();
         let pg_loss = clipped_surrogate(ratio, advantages, clip).mean();
-        let values = self.model.critic.forward(obs);
         let v_loss = value_loss(values, old_v, returns, cfg.clip_value.then_some(clip)).mean();
         let entropy = dist.entropy().mean();
         let b_loss = match (dist.mean(), self.discrete) {
@@ -514,12 +689,26 @@ impl Ppo {
             }
             _ => Tensor::<1>::zeros([1], dev),
         };
-        let loss = pg_loss.clone() + v_loss.clone().mul_scalar(0.5 * cfg.value_coef)
+        let loss = pg_loss.clone() + v_loss.clone().mul_scalar(cfg.value_loss_weight)
             - entropy.clone().mul_scalar(cfg.entropy_coef)
             + b_loss.clone().mul_scalar(cfg.bounds_loss_coef);
         if !scalar(loss.clone().detach()).is_finite() {
             return Err(non_finite("loss/total", iteration));
         }
+        let out_host = host2(
+            match &dist {
+                ActionDist::Gaussian { mean, .. } => mean.clone(),
+                ActionDist::Categorical { log_probs } => log_probs.clone(),
+            }
+            .detach()
+            .inner(),
+        );
+        let kl = batch.kl(
+            cfg.kl_estimator,
+            &out_host,
+            (!self.discrete).then(|| self.params[self.fused.n_actor].as_slice()),
+            &host1(log_ratio.clone().detach().inner()),
+        );
         let grads = loss.backward();
         let g = grads_of(&self.model, &grads);
         if !g.iter().all(|v| all_finite(v)) {
@@ -536,6 +725,7 @@ impl Ppo {
             value_loss: scalar(v_loss.detach()),
             entropy: scalar(entropy.detach()),
             bounds_loss: scalar(b_loss.detach()),
+            kl,
             approx_kl: approx_kl(&lr_host),
             clip_fraction: clip_fraction(&lr_host, clip),
             grad_norm: f64::from(grad_norm),
@@ -550,8 +740,16 @@ impl Ppo {
 
     /// Acts with the rollout policy on a host batch of normalised observations (what a rollout
     /// step costs), writing actions and log-probabilities.
-    pub fn act_batch(&mut self, obs: &[f32], n: usize, actions: &mut [f32], log_probs: &mut [f32]) {
-        self.act_norm(obs, n, false, actions, log_probs);
+    /// `outputs` receives the policy's outputs (`[n][param_dim]`: Gaussian means or logits).
+    pub fn act_batch(
+        &mut self,
+        obs: &[f32],
+        n: usize,
+        actions: &mut [f32],
+        log_probs: &mut [f32],
+        outputs: &mut [f32],
+    ) {
+        self.act_norm(obs, n, false, actions, log_probs, outputs, None);
     }
 
     /// The fused kernel's minibatch step: the same loss as the autodiff path, differentiated by
@@ -570,16 +768,19 @@ impl Ppo {
         let b = batch.old_log_probs.len();
         let clip = cfg.clip as f32;
         let mut f = self.fused.take_buffers();
-        let n_actor = f.n_actor;
+        let (n_actor, p) = (f.n_actor, f.param_dim);
         let gaussian = !self.discrete;
         let c0 = n_actor + usize::from(gaussian);
-        f.actor
-            .forward(&self.params[..n_actor], &batch.obs, b, &mut f.ws_actor);
-        f.critic
-            .forward(&self.params[c0..], &batch.obs, b, &mut f.ws_critic);
-        let p = f.actor.d_output;
-        let out = &f.ws_actor.out[..b * p];
-        let values = &f.ws_critic.out[..b];
+        let (mut out, mut values) = (vec![0.0; b * p], vec![0.0; b]);
+        f.forward(
+            &self.params,
+            gaussian,
+            &batch.obs,
+            b,
+            &mut out,
+            Some(&mut values),
+        );
+        let (out, values) = (out.as_slice(), values.as_slice());
         let log_std = gaussian.then(|| self.params[n_actor].as_slice());
         let samples = PolicySamples {
             actions: &batch.actions,
@@ -594,7 +795,8 @@ impl Ppo {
             bound: cfg.bound as f32,
         };
         let pol = policy_loss_grads(out, log_std, p, &samples, &loss_cfg);
-        let vc = (0.5 * cfg.value_coef) as f32;
+        let kl = batch.kl(cfg.kl_estimator, out, log_std, &pol.log_ratios);
+        let vc = cfg.value_loss_weight as f32;
         let (d_values, vl) = value_loss_grads(
             values,
             &batch.old_values,
@@ -611,26 +813,50 @@ impl Ppo {
         let mut grads: FlatParams = self.params.iter().map(|v| vec![0.0; v.len()]).collect();
         {
             let (g_actor, rest) = grads.split_at_mut(n_actor);
-            f.actor.backward(
-                &self.params[..n_actor],
-                &batch.obs,
-                b,
-                &mut f.ws_actor,
-                &pol.d_out,
-                g_actor,
-            );
             if gaussian {
                 rest[0].copy_from_slice(&pol.d_log_std);
             }
-            let g_critic = &mut rest[usize::from(gaussian)..];
-            f.critic.backward(
-                &self.params[c0..],
-                &batch.obs,
-                b,
-                &mut f.ws_critic,
-                &d_values,
-                g_critic,
-            );
+            match &f.critic {
+                // Shared trunk: the policy's and the value's output gradients side by side, one
+                // backward pass, so both reach the trunk.
+                None => {
+                    let mut d_out = vec![0.0; b * (p + 1)];
+                    for ((row, d_pol), d_v) in d_out
+                        .chunks_exact_mut(p + 1)
+                        .zip(pol.d_out.chunks_exact(p))
+                        .zip(&d_values)
+                    {
+                        row[..p].copy_from_slice(d_pol);
+                        row[p] = *d_v;
+                    }
+                    f.actor.backward(
+                        &self.params[..n_actor],
+                        &batch.obs,
+                        b,
+                        &mut f.ws_actor,
+                        &d_out,
+                        g_actor,
+                    );
+                }
+                Some(critic) => {
+                    f.actor.backward(
+                        &self.params[..n_actor],
+                        &batch.obs,
+                        b,
+                        &mut f.ws_actor,
+                        &pol.d_out,
+                        g_actor,
+                    );
+                    critic.backward(
+                        &self.params[c0..],
+                        &batch.obs,
+                        b,
+                        &mut f.ws_critic,
+                        &d_values,
+                        &mut rest[usize::from(gaussian)..],
+                    );
+                }
+            }
         }
         self.fused = f;
         if !grads.iter().all(|g| all_finite(g)) {
@@ -647,6 +873,7 @@ impl Ppo {
             value_loss: vl,
             entropy: pol.entropy,
             bounds_loss: pol.bounds_loss,
+            kl,
             approx_kl: approx_kl(&pol.log_ratios),
             clip_fraction: clip_fraction(&pol.log_ratios, clip),
             grad_norm: f64::from(grad_norm),
@@ -662,6 +889,7 @@ impl Algorithm for Ppo {
     fn iterate(&mut self, envs: &mut VecEnv, iteration: u64) -> zoo_core::error::Result<IterStats> {
         let cfg = self.cfg.clone();
         let (n, t_len, od, ad) = (envs.len(), cfg.horizon, self.obs_dim, self.act_dim);
+        let p = self.fused.param_dim;
         let batch = n * t_len;
 
         // ---- Rollout: act with the current policy, [t][env] buffers. ----
@@ -669,6 +897,9 @@ impl Algorithm for Ppo {
         let mut raw_obs = vec![0.0f32; batch * od];
         let mut act_buf = vec![0.0f32; batch * ad];
         let mut logp_buf = vec![0.0f32; batch];
+        // The rollout policy's outputs and log-std, for the analytic KL of the schedule.
+        let mut out_buf = vec![0.0f32; batch * p];
+        let old_log_std = self.log_std().map_or_else(Vec::new, <[f32]>::to_vec);
         let mut val_buf = vec![0.0f32; batch];
         let mut rew_buf = vec![0.0f32; batch];
         let mut term_buf = vec![false; batch];
@@ -683,8 +914,15 @@ impl Algorithm for Ppo {
             raw_obs[t * n * od..(t + 1) * n * od].copy_from_slice(raw);
             let x = self.norm_obs(raw);
             let acts = &mut act_buf[t * n * ad..(t + 1) * n * ad];
-            self.act_norm(&x, n, false, acts, &mut logp_buf[t * n..(t + 1) * n]);
-            self.values_norm(&x, n, &mut val_buf[t * n..(t + 1) * n]);
+            self.act_norm(
+                &x,
+                n,
+                false,
+                acts,
+                &mut logp_buf[t * n..(t + 1) * n],
+                &mut out_buf[t * n * p..(t + 1) * n * p],
+                Some(&mut val_buf[t * n..(t + 1) * n]),
+            );
             obs_buf[t * n * od..(t + 1) * n * od].copy_from_slice(&x);
             envs.step(&[&act_buf[t * n * ad..(t + 1) * n * ad]]);
             let r = envs.rewards(0);
@@ -762,8 +1000,9 @@ impl Algorithm for Ppo {
         // ---- Update: epochs of shuffled minibatches. ----
         let mb = cfg.minibatch_size.min(batch);
         let mut idx: Vec<usize> = (0..batch).collect();
-        let (mut pg_sum, mut v_sum, mut ent_sum, mut b_sum, mut kl_sum, mut cf_sum, mut gn_sum) =
-            (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let (mut pg_sum, mut v_sum, mut ent_sum, mut b_sum, mut cf_sum, mut gn_sum) =
+            (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let (mut kl_sum, mut k3_sum) = (0.0, 0.0);
         let mut updates = 0usize;
 
         let mut kl_epoch = 0.0;
@@ -785,15 +1024,18 @@ impl Algorithm for Ppo {
                     advantages: gather(&adv, 1),
                     returns: gather(&ret, 1),
                     old_values: gather(&old_values_norm, 1),
+                    old_outputs: gather(&out_buf, p),
+                    old_log_std: old_log_std.clone(),
                 };
                 let st = self.update_minibatch(&batch, iteration)?;
-                kl_e += st.approx_kl;
+                kl_e += st.kl;
                 nb += 1;
                 pg_sum += st.policy_loss;
                 v_sum += st.value_loss;
                 ent_sum += st.entropy;
                 b_sum += st.bounds_loss;
-                kl_sum += st.approx_kl;
+                kl_sum += st.kl;
+                k3_sum += st.approx_kl;
                 cf_sum += st.clip_fraction;
                 gn_sum += st.grad_norm;
                 updates += 1;
@@ -816,15 +1058,15 @@ impl Algorithm for Ppo {
             Scalar::new("losses/value_loss", "1", v_sum / u),
             Scalar::new("losses/entropy", "nats", ent_sum / u),
             Scalar::new("losses/bounds_loss", "1", b_sum / u),
-            Scalar::new("losses/approx_kl", "nats", kl_sum / u),
-            Scalar::new("losses/approx_kl_last_epoch", "nats", kl_epoch),
+            Scalar::new("losses/kl", "nats", kl_sum / u),
+            Scalar::new("losses/kl_last_epoch", "nats", kl_epoch),
+            Scalar::new("losses/approx_kl", "nats", k3_sum / u),
             Scalar::new("losses/clipfrac", "1", cf_sum / u),
             Scalar::new("losses/explained_variance", "1", explained_var),
             Scalar::new("losses/grad_norm", "1", gn_sum / u),
             Scalar::new("charts/learning_rate", "1", self.lr),
         ];
-        if let Some(ls) = &self.model.actor.log_std {
-            let v = host1(ls.val().inner());
+        if let Some(v) = self.log_std() {
             scalars.push(Scalar::new(
                 "charts/action_std",
                 "1",
@@ -849,7 +1091,8 @@ impl Algorithm for Ppo {
         debug_assert_eq!(agent, 0);
         let x = self.norm_obs(obs);
         let mut lp = vec![0.0; n];
-        self.act_norm(&x, n, deterministic, actions, &mut lp);
+        let mut out = vec![0.0; n * self.fused.param_dim];
+        self.act_norm(&x, n, deterministic, actions, &mut lp, &mut out, None);
     }
 
     fn save(&self, dir: &Path) -> zoo_core::error::Result<()> {
@@ -914,8 +1157,12 @@ impl Algorithm for Ppo {
             return Err(ZooError::Checkpoint {
                 path: wpath,
                 reason: format!(
-                    "holds {} parameter tensors, this network has {n_params} (different [ppo] network config?)",
-                    params.len()
+                    "holds {} parameter tensors, this network has {n_params} (different [ppo] network config? `ppo.network` is `{}` here; checkpoints written before it existed are `separate`)",
+                    params.len(),
+                    match self.cfg.network {
+                        Network::Shared => "shared",
+                        Network::Separate => "separate",
+                    }
                 ),
             });
         }
@@ -1018,8 +1265,9 @@ mod tests {
     use rand::{Rng as _, SeedableRng};
     use zoo_core::{AgentSpec, EnvSpec};
 
-    fn ppo(action: Space, kernel: Kernel) -> Ppo {
-        let cfg = PpoConfig {
+    /// The small test config: a loss with every term active, no gradient clipping.
+    fn test_cfg(kernel: Kernel) -> PpoConfig {
+        PpoConfig {
             hidden: vec![16, 8],
             kernel,
             entropy_coef: 0.01,
@@ -1029,7 +1277,14 @@ mod tests {
             max_grad_norm: 0.0,
             lr: 1e-2,
             ..PpoConfig::default()
-        };
+        }
+    }
+
+    fn ppo(action: Space, kernel: Kernel) -> Ppo {
+        ppo_with(&test_cfg(kernel), action)
+    }
+
+    fn ppo_with(cfg: &PpoConfig, action: Space) -> Ppo {
         let spec = EnvSpec {
             name: "t".into(),
             agents: vec![AgentSpec {
@@ -1043,7 +1298,7 @@ mod tests {
         };
         Ppo::new(AlgoContext {
             spec,
-            config: table_of(&cfg),
+            config: table_of(cfg),
             device: Device::default().autodiff(),
             seed: 4,
             num_envs: 1,
@@ -1052,29 +1307,26 @@ mod tests {
         .unwrap()
     }
 
-    /// The fused kernel's hand-derived gradients give the same update as burn's autodiff.
+    /// The fused kernel's hand-derived gradients give the same update as burn's autodiff, for
+    /// both network layouts (a shared trunk takes both losses' gradients).
     #[test]
     fn fused_and_autodiff_updates_agree() {
-        for action in [Space::uniform_box(3, -1.0, 1.0), Space::Discrete(4)] {
+        for (action, network) in [
+            (Space::uniform_box(3, -1.0, 1.0), Network::Separate),
+            (Space::Discrete(4), Network::Separate),
+            (Space::uniform_box(3, -1.0, 1.0), Network::Shared),
+            (Space::Discrete(4), Network::Shared),
+        ] {
+            let cfg = |kernel| PpoConfig {
+                network,
+                ..test_cfg(kernel)
+            };
             let (mut a, mut b) = (
-                ppo(action.clone(), Kernel::Fused),
-                ppo(action.clone(), Kernel::Autodiff),
+                ppo_with(&cfg(Kernel::Fused), action.clone()),
+                ppo_with(&cfg(Kernel::Autodiff), action.clone()),
             );
             assert_eq!(a.flat_params(), b.flat_params());
-            let n = 64;
-            let mut rng = Rng::seed_from_u64(9);
-            let obs: Vec<f32> = (0..n * 5).map(|_| rng.random_range(-2.0..2.0)).collect();
-            let mut acts = vec![0.0; n * action.flat_dim()];
-            let mut lp = vec![0.0; n];
-            a.act_batch(&obs, n, &mut acts, &mut lp);
-            let batch = Minibatch {
-                obs,
-                actions: acts,
-                old_log_probs: lp.iter().map(|l| l + rng.random_range(-0.4..0.4)).collect(),
-                advantages: (0..n).map(|_| rng.random_range(-1.0..1.0)).collect(),
-                returns: (0..n).map(|_| rng.random_range(-1.0..1.0)).collect(),
-                old_values: (0..n).map(|_| rng.random_range(-0.3..0.3)).collect(),
-            };
+            let batch = random_batch(&mut a, 64, 9);
             let (sa, sb) = (
                 a.update_minibatch(&batch, 1).unwrap(),
                 b.update_minibatch(&batch, 1).unwrap(),
@@ -1084,19 +1336,248 @@ mod tests {
                 (sa.value_loss, sb.value_loss, "value"),
                 (sa.entropy, sb.entropy, "entropy"),
                 (sa.bounds_loss, sb.bounds_loss, "bounds"),
+                (sa.kl, sb.kl, "kl"),
                 (sa.grad_norm, sb.grad_norm, "grad norm"),
             ] {
                 assert!(
                     (x - y).abs() < 1e-4 * (1.0 + y.abs()),
-                    "{action:?} {what}: {x} vs {y}"
+                    "{action:?} {network:?} {what}: {x} vs {y}"
                 );
             }
             assert!(sa.clip_fraction > 0.0, "the test batch exercises clipping");
-            for (k, (pa, pb)) in a.flat_params().iter().zip(b.flat_params()).enumerate() {
+            let before = ppo_with(&cfg(Kernel::Fused), action.clone());
+            for (k, ((pa, pb), p0)) in a
+                .flat_params()
+                .iter()
+                .zip(b.flat_params())
+                .zip(before.flat_params())
+                .enumerate()
+            {
+                assert_ne!(pa, p0, "{action:?} {network:?}: tensor {k} moved");
                 for (x, y) in pa.iter().zip(pb) {
-                    assert!((x - y).abs() < 2e-6, "{action:?} tensor {k}: {x} vs {y}");
+                    assert!(
+                        (x - y).abs() < 2e-6,
+                        "{action:?} {network:?} tensor {k}: {x} vs {y}"
+                    );
                 }
             }
+        }
+    }
+
+    /// A random minibatch of `n` samples acted on by `p`'s current policy, as if from an older
+    /// policy: old log-probs, outputs and log-std perturbed so that ratios and the KL differ from
+    /// 1 and 0.
+    fn random_batch(p: &mut Ppo, n: usize, seed: u64) -> Minibatch {
+        let mut rng = Rng::seed_from_u64(seed);
+        let obs: Vec<f32> = (0..n * 5).map(|_| rng.random_range(-2.0..2.0)).collect();
+        let mut acts = vec![0.0; n * p.act_dim];
+        let mut lp = vec![0.0; n];
+        let mut out = vec![0.0; n * p.fused.param_dim];
+        p.act_batch(&obs, n, &mut acts, &mut lp, &mut out);
+        let mut jitter = |v: &[f32], by: f32| -> Vec<f32> {
+            v.iter().map(|x| x + rng.random_range(-by..by)).collect()
+        };
+        let old_log_std = jitter(p.log_std().unwrap_or(&[]), 0.2);
+        Minibatch {
+            obs,
+            actions: acts,
+            old_log_probs: jitter(&lp, 0.4),
+            old_outputs: jitter(&out, 0.3),
+            old_log_std,
+            advantages: jitter(&vec![0.0; n], 1.0),
+            returns: jitter(&vec![0.0; n], 1.0),
+            old_values: jitter(&vec![0.0; n], 0.3),
+        }
+    }
+
+    /// The schedule's KL of a minibatch is the analytic KL(current || rollout), worked out here
+    /// per sample from the closed forms (or the k3 estimate when so configured).
+    #[test]
+    fn minibatch_kl_is_the_analytic_kl() {
+        for (action, kernel) in [
+            (Space::uniform_box(3, -1.0, 1.0), Kernel::Fused),
+            (Space::uniform_box(3, -1.0, 1.0), Kernel::Autodiff),
+            (Space::Discrete(4), Kernel::Fused),
+            (Space::Discrete(4), Kernel::Autodiff),
+        ] {
+            let mut p = ppo(action.clone(), kernel);
+            let n = 16;
+            let batch = random_batch(&mut p, n, 5);
+            let d = p.fused.param_dim;
+            let mut cur = vec![0.0; n * d];
+            p.forward_host(&batch.obs, n, &mut cur, None);
+            let log_std = p.log_std().map(<[f32]>::to_vec);
+            let mut want = 0.0f64;
+            for i in 0..n {
+                let (c, o) = (
+                    &cur[i * d..(i + 1) * d],
+                    &batch.old_outputs[i * d..(i + 1) * d],
+                );
+                want += match &log_std {
+                    Some(ls) => (0..d)
+                        .map(|j| {
+                            let (s0, s1) = (
+                                f64::from(ls[j]).exp(),
+                                f64::from(batch.old_log_std[j]).exp(),
+                            );
+                            let dm = f64::from(o[j] - c[j]);
+                            (s1 / s0).ln() + (s0 * s0 + dm * dm) / (2.0 * s1 * s1) - 0.5
+                        })
+                        .sum::<f64>(),
+                    None => {
+                        let probs = |l: &[f32]| {
+                            let z: f64 = l.iter().map(|x| f64::from(*x).exp()).sum();
+                            l.iter()
+                                .map(|x| f64::from(*x).exp() / z)
+                                .collect::<Vec<_>>()
+                        };
+                        let (pc, po) = (probs(c), probs(o));
+                        pc.iter().zip(&po).map(|(a, b)| a * (a / b).ln()).sum()
+                    }
+                };
+            }
+            want /= n as f64;
+            let st = p.update_minibatch(&batch, 1).unwrap();
+            assert!(
+                (st.kl - want).abs() < 1e-5 * (1.0 + want),
+                "{action:?} {kernel:?}: {} vs {want}",
+                st.kl
+            );
+            assert!(
+                (st.kl - st.approx_kl).abs() > 1e-3,
+                "the two estimates differ on this batch"
+            );
+            let mut q = ppo_with(
+                &PpoConfig {
+                    kl_estimator: KlEstimator::K3,
+                    ..test_cfg(kernel)
+                },
+                action.clone(),
+            );
+            let batch = random_batch(&mut q, n, 5);
+            let st = q.update_minibatch(&batch, 1).unwrap();
+            assert_eq!(
+                st.kl, st.approx_kl,
+                "{action:?} {kernel:?}: k3 when configured"
+            );
+        }
+    }
+
+    /// The value loss enters the total loss with weight `value_loss_weight` (2.0 by default,
+    /// MISSION §11), not half of it: one Adam step with lr = eps = 1e4 moves a parameter by its
+    /// gradient `g` to a relative 1e-4 (`-lr·g / (|g| + eps)`), so the critic head's bias moves by
+    /// `-2.0 · mean(2 (v - R))` with the values computed here before the step.
+    #[test]
+    fn value_loss_weight_is_the_effective_weight() {
+        for (kernel, network) in [
+            (Kernel::Fused, Network::Separate),
+            (Kernel::Autodiff, Network::Separate),
+            (Kernel::Fused, Network::Shared),
+            (Kernel::Autodiff, Network::Shared),
+        ] {
+            let cfg = PpoConfig {
+                adam_eps: 1e4,
+                lr: 1e4,
+                clip_value: false,
+                network,
+                ..test_cfg(kernel)
+            };
+            assert_eq!(cfg.value_loss_weight, 2.0, "the default is MISSION's 2.0");
+            let mut p = ppo_with(&cfg, Space::uniform_box(3, -1.0, 1.0));
+            let n = 32;
+            let batch = random_batch(&mut p, n, 3);
+            let mut v = vec![0.0; n];
+            p.values_norm(&batch.obs, n, &mut v);
+            let mean_dv: f64 = v
+                .iter()
+                .zip(&batch.returns)
+                .map(|(v, r)| 2.0 * f64::from(v - r))
+                .sum::<f64>()
+                / n as f64;
+            let want = -2.0 * mean_dv;
+            // The value head's bias: the critic's last tensor, or the last output of the shared
+            // network's head bias.
+            let value_bias = |p: &Ppo| {
+                let (params, n_actor) = (p.flat_params(), p.fused.n_actor);
+                f64::from(match network {
+                    Network::Separate => params.last().unwrap()[0],
+                    Network::Shared => *params[n_actor - 1].last().unwrap(),
+                })
+            };
+            let before = value_bias(&p);
+            p.update_minibatch(&batch, 1).unwrap();
+            let moved = value_bias(&p) - before;
+            assert!(
+                (moved - want).abs() < 1e-3 * (1.0 + want.abs()),
+                "{kernel:?} {network:?}: the value bias moved {moved}, weight 2 gives {want}"
+            );
+        }
+    }
+
+    /// With a shared trunk the value loss moves the trunk; with separate networks it does not
+    /// touch the actor. One step with value_loss_weight 0 and 2 from the same start: the first
+    /// layer's weight differs between the two only when shared.
+    #[test]
+    fn value_gradient_reaches_a_shared_trunk_only() {
+        for network in [Network::Shared, Network::Separate] {
+            let step = |w: f64| {
+                let cfg = PpoConfig {
+                    network,
+                    value_loss_weight: w,
+                    ..test_cfg(Kernel::Fused)
+                };
+                let mut p = ppo_with(&cfg, Space::uniform_box(3, -1.0, 1.0));
+                let batch = random_batch(&mut p, 32, 7);
+                p.update_minibatch(&batch, 1).unwrap();
+                p.flat_params()[0].clone()
+            };
+            let (w0, w2) = (step(0.0), step(2.0));
+            match network {
+                Network::Shared => assert_ne!(w0, w2, "the value gradient reaches the trunk"),
+                Network::Separate => assert_eq!(w0, w2, "the actor does not see the value loss"),
+            }
+        }
+    }
+
+    /// Parameter counts of the catch task's networks (obs 253, 44 actions, [1024, 512, 256] ELU
+    /// D2RL): the shared trunk is the reference's ≈1.1 M, separate networks about twice that.
+    #[test]
+    fn catch_task_parameter_counts() {
+        let trunk = 253 * 1024 + 1024 + (1024 + 253) * 512 + 512 + (512 + 253) * 256 + 256;
+        let shared = trunk + 256 * 45 + 45 + 44;
+        let separate = (trunk + 256 * 44 + 44 + 44) + (trunk + 256 + 1);
+        assert_eq!((trunk, shared, separate), (1_110_528, 1_122_137, 2_232_665));
+        for (network, want) in [(Network::Shared, shared), (Network::Separate, separate)] {
+            let cfg = PpoConfig {
+                network,
+                ..PpoConfig::default()
+            };
+            let p = Ppo::new(AlgoContext {
+                spec: EnvSpec {
+                    name: "catch-shapes".into(),
+                    agents: vec![AgentSpec {
+                        name: "catcher".into(),
+                        observation: Space::unbounded(253),
+                        action: Space::uniform_box(44, -1.0, 1.0),
+                    }],
+                    state: Space::unbounded(253),
+                    max_episode_steps: 150,
+                    info: vec![],
+                },
+                config: table_of(&cfg),
+                device: Device::default().autodiff(),
+                seed: 0,
+                num_envs: 1,
+                total_steps: 1,
+            })
+            .unwrap();
+            let n: usize = p.flat_params().iter().map(Vec::len).sum();
+            assert_eq!(n, want, "{network:?}");
+            let burn = match &p.model {
+                PpoModel::Shared(m) => m.num_params(),
+                PpoModel::Separate(m) => m.num_params(),
+            };
+            assert_eq!(burn, want, "{network:?}: the burn module agrees");
         }
     }
 }

@@ -40,6 +40,8 @@ pub mod throw;
 mod physics_tests;
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod throw_reward_tests;
 
 pub use config::CatchConfig;
 pub use env::{BimanualCatch, GOAL, NAME, NAME_SA};
