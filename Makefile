@@ -8,9 +8,10 @@ setup:
 run: setup
 	cargo run --release -- train --algo happo --env bimanual-catch --steps 4096
 
-# The test suite (release: tests simulate and train).
+# The test suite (release: tests simulate and train), then the Python package's (python/test.sh).
 test: setup
 	cargo test --release --workspace
+	python/test.sh
 
 bench: setup
 	cargo bench --bench nn

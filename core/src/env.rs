@@ -141,6 +141,17 @@ impl Done {
     }
 }
 
+/// An 8-bit RGB picture of an env's current state (Gymnasium's `rgb_array` render mode).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RgbImage {
+    /// Width (pixels).
+    pub width: u32,
+    /// Height (pixels).
+    pub height: u32,
+    /// `width * height` pixels as `[r, g, b]` triples, row-major from the top-left.
+    pub rgb: Vec<u8>,
+}
+
 /// A multi-agent environment with simultaneous actions.
 pub trait MultiAgentEnv: Send {
     /// The env's agents, spaces and limits.
@@ -156,6 +167,12 @@ pub trait MultiAgentEnv: Send {
 
     /// Tells the env the current training iteration (for schedules such as a decaying alpha).
     fn set_training_iteration(&mut self, _iteration: u64) {}
+
+    /// A picture of the current state, if the env can draw itself (Gymnasium's `render()` in
+    /// `rgb_array` mode); `None` by default.
+    fn render_rgb(&self) -> Option<RgbImage> {
+        None
+    }
 
     /// The env's whole state (physics and random generator) for exact resume, if it supports it.
     fn save_state(&self) -> Option<Vec<u8>> {

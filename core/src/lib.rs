@@ -36,9 +36,9 @@ pub use toml;
 
 pub use algo::{AlgoContext, Algorithm, IterStats};
 pub use config::{Config, ConfigError};
-pub use env::{AgentSpec, EnvOut, EnvSpec, InfoSpec, MultiAgentEnv, Reduce};
+pub use env::{AgentSpec, EnvOut, EnvSpec, InfoSpec, MultiAgentEnv, Reduce, RgbImage};
 pub use error::ZooError;
 pub use registry::{AlgoPlugin, EnvPlugin, Registry, RewardTermPlugin};
 pub use reward::{RewardSet, RewardTerm};
 pub use space::Space;
-pub use vec_env::VecEnv;
+pub use vec_env::{Autoreset, VecEnv};

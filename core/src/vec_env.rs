@@ -2,15 +2,30 @@
 //!
 //! [`VecEnv`] owns `N` envs and every buffer they write. After [`VecEnv::step`], each agent's
 //! observations are one flat `[env][dim]` slice ([`VecEnv::obs`]); rewards, `terminated` and
-//! `truncated` are per env. An env whose episode ended is reset at once ("same-step" autoreset, as
-//! SB3): its observation is then the first of the next episode, and the observation the episode ended
-//! on is kept in [`VecEnv::final_obs`] / [`VecEnv::final_state`] for bootstrapping a truncated
-//! episode. Env `i` is first seeded with `derive_seed(root, "env", i)`; later resets continue its
-//! own generator, so a run is reproducible from its root seed.
+//! `truncated` are per env. By default an env whose episode ended is reset at once
+//! ([`Autoreset::SameStep`], as SB3): its observation is then the first of the next episode, and the
+//! observation the episode ended on is kept in [`VecEnv::final_obs`] / [`VecEnv::final_state`] for
+//! bootstrapping a truncated episode. [`Autoreset::NextStep`] (Gymnasium 1.x's default) resets it in
+//! its next step instead. Env `i` is first seeded with `derive_seed(root, "env", i)`; later resets
+//! continue its own generator, so a run is reproducible from its root seed.
 
 use crate::env::{Done, EnvOut, EnvSpec, MultiAgentEnv, Reduce};
 use crate::rng::derive_seed;
 use rayon::prelude::*;
+
+/// When a [`VecEnv`] resets an env whose episode ended: Gymnasium's autoreset modes
+/// (`gymnasium/vector/vector_env.py`, `AutoresetMode`), of which zoo implements two.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Autoreset {
+    /// In the step that ended the episode: that step's observation is the next episode's first
+    /// and the final one is kept in [`VecEnv::final_obs`] (Gymnasium's `SAME_STEP`, SB3's scheme).
+    #[default]
+    SameStep,
+    /// In the env's next step: the step that ended the episode reports the final observation; the
+    /// env's next step ignores its action, resets the env (continuing its generator) and reports
+    /// the first observation, zero reward and neither flag (Gymnasium 1.x's default `NEXT_STEP`).
+    NextStep,
+}
 
 /// Summary of one finished episode.
 #[derive(Clone, Debug, PartialEq)]
@@ -71,6 +86,7 @@ pub struct VecEnv {
     actions: Vec<f32>,
     finished: Vec<EpisodeStats>,
     parallel: bool,
+    autoreset: Autoreset,
 }
 
 impl VecEnv {
@@ -122,7 +138,21 @@ impl VecEnv {
             spec,
             finished: Vec::new(),
             parallel,
+            autoreset: Autoreset::SameStep,
         }
+    }
+
+    /// The same VecEnv resetting finished envs as `mode` says (default [`Autoreset::SameStep`]).
+    #[must_use]
+    pub fn with_autoreset(mut self, mode: Autoreset) -> Self {
+        self.autoreset = mode;
+        self
+    }
+
+    /// When finished envs are reset.
+    #[must_use]
+    pub fn autoreset(&self) -> Autoreset {
+        self.autoreset
     }
 
     /// The envs' spec.
@@ -155,7 +185,8 @@ impl VecEnv {
         self.gather();
     }
 
-    /// Steps every env with per-agent actions, each `[env][act_dim]`; resets finished envs.
+    /// Steps every env with per-agent actions, each `[env][act_dim]`; resets finished envs (in this
+    /// step or, with [`Autoreset::NextStep`], in the next one, which ignores their actions).
     ///
     /// # Panics
     /// If the number of agents or an action buffer's length is wrong.
@@ -176,7 +207,15 @@ impl VecEnv {
             }
         }
         let info_spec = &self.spec.info;
+        let next_step = self.autoreset == Autoreset::NextStep;
         let work = |((env, slot), act): ((&mut Box<dyn MultiAgentEnv>, &mut Slot), &[f32])| {
+            if next_step && slot.done.any() {
+                // The episode ended in the previous step: this step is the reset.
+                env.reset(None, slot.out());
+                slot.rewards.iter_mut().for_each(|r| *r = 0.0);
+                slot.done = Done::default();
+                return;
+            }
             let done = env.step(act, slot.out());
             slot.done = done;
             slot.ep_len += 1;
@@ -215,6 +254,9 @@ impl VecEnv {
                 slot.ep_return.iter_mut().for_each(|v| *v = 0.0);
                 slot.ep_info.iter_mut().for_each(|v| *v = 0.0);
                 slot.ep_len = 0;
+                if next_step {
+                    return;
+                }
                 // Keep the step's rewards: the reset must not overwrite them.
                 let rewards = std::mem::take(&mut slot.rewards);
                 let info = std::mem::take(&mut slot.info);
@@ -478,6 +520,38 @@ mod tests {
             (0, 3, true, 3.0)
         );
         assert_eq!(eps[1].returns, vec![3.0]);
+    }
+
+    #[test]
+    fn next_step_autoreset_reports_the_final_observation_then_resets() {
+        let (mut same, mut next) = (venv(2, false), venv(2, false).with_autoreset(Autoreset::NextStep));
+        assert_eq!(next.autoreset(), Autoreset::NextStep);
+        same.reset(9);
+        next.reset(9);
+        let base: Vec<f32> = next.obs(0).to_vec();
+        same.step(&[&[0.0, 1.0]]);
+        next.step(&[&[0.0, 1.0]]);
+        // Env 1 terminated: the step reports the observation it ended on.
+        assert_eq!(next.terminated(), &[false, true]);
+        assert_eq!(next.obs(0), &[base[0] + 1.0, base[1] + 1.0]);
+        assert_eq!(next.final_obs(0)[1], base[1] + 1.0);
+        assert_eq!(next.rewards(0), &[1.0, 1.0]);
+        // Its next step resets it (the action 1 is ignored): first observation, no reward, no flag.
+        next.step(&[&[0.0, 1.0]]);
+        assert_eq!(next.terminated(), &[false, false]);
+        assert_eq!(next.truncated(), &[false, false]);
+        assert_eq!(next.obs(0), &[base[0] + 2.0, base[1]]);
+        assert_eq!(next.rewards(0), &[1.0, 0.0]);
+        // The same episodes as same-step autoreset, once the reset step is left out.
+        same.step(&[&[0.0, 0.0]]);
+        next.step(&[&[0.0, 0.0]]);
+        assert_eq!(next.truncated(), &[true, false]);
+        assert_eq!(next.obs(0), &[base[0] + 3.0, base[1] + 1.0]);
+        assert_eq!(same.obs(0)[1], next.obs(0)[1]);
+        let eps = next.drain_finished();
+        assert_eq!(eps.len(), 2);
+        assert_eq!((eps[0].env, eps[0].length), (1, 1));
+        assert_eq!((eps[1].env, eps[1].length, eps[1].truncated), (0, 3, true));
     }
 
     #[test]

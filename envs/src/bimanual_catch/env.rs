@@ -6,7 +6,7 @@ use super::obs::{catcher_dim, write_catcher};
 use super::reward::{CatchCtx, catcher_terms, thrower_terms};
 use super::sim::{CATCHER_DOFS, CatchSim, ROBOT_DOFS, SceneSpec, SceneState, TABLE_TOP};
 use super::throw::{self, Throw};
-use crate::render::Primitive;
+use crate::render::{Camera, Primitive, render};
 use rand::{Rng as _, SeedableRng};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -14,7 +14,7 @@ use zoo_core::env::Done;
 use zoo_core::rng::Rng;
 use zoo_core::{
     AgentSpec, ConfigError, EnvOut, EnvSpec, InfoSpec, MultiAgentEnv, Reduce, Registry, RewardSet,
-    Space, ZooError,
+    RgbImage, Space, ZooError,
 };
 
 /// Name of the two-agent env.
@@ -374,6 +374,16 @@ fn clamp_action(a: f32) -> f32 {
 impl MultiAgentEnv for BimanualCatch {
     fn spec(&self) -> &EnvSpec {
         &self.spec
+    }
+
+    /// The scene from `zoo replay`'s camera ([`Camera::bimanual_default`], 480 x 360).
+    fn render_rgb(&self) -> Option<RgbImage> {
+        let image = render(&self.scene_primitives(), &Camera::bimanual_default());
+        Some(RgbImage {
+            width: image.width,
+            height: image.height,
+            rgb: image.rgb,
+        })
     }
 
     fn reset(&mut self, seed: Option<u64>, mut out: EnvOut<'_>) {
