@@ -14,6 +14,7 @@ if [ ! -x "$venv/bin/python" ]; then
     exit 1
   fi
 fi
+export PATH="$PWD/$venv/bin:$PATH"  # the venv's maturin
 "$venv/bin/python" -m pip install -q --disable-pip-version-check -r python/requirements-test.txt
 # --no-build-isolation: build with the venv's maturin (no fresh build env per run).
 "$venv/bin/python" -m pip install -q --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps ./python

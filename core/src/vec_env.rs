@@ -524,7 +524,10 @@ mod tests {
 
     #[test]
     fn next_step_autoreset_reports_the_final_observation_then_resets() {
-        let (mut same, mut next) = (venv(2, false), venv(2, false).with_autoreset(Autoreset::NextStep));
+        let (mut same, mut next) = (
+            venv(2, false),
+            venv(2, false).with_autoreset(Autoreset::NextStep),
+        );
         assert_eq!(next.autoreset(), Autoreset::NextStep);
         same.reset(9);
         next.reset(9);

@@ -134,8 +134,7 @@ fn spec_to_py<'py>(py: Python<'py>, spec: &EnvSpec) -> PyResult<Bound<'py, PyDic
 
 /// A C-contiguous buffer of `T` holding exactly `len` items, or a `ValueError` naming `what`.
 fn buffer<T: Element>(obj: &Bound<'_, PyAny>, what: &str, len: usize) -> PyResult<PyBuffer<T>> {
-    let b = PyBuffer::<T>::get(obj)
-        .map_err(|e| PyValueError::new_err(format!("{what}: {e}")))?;
+    let b = PyBuffer::<T>::get(obj).map_err(|e| PyValueError::new_err(format!("{what}: {e}")))?;
     if !b.is_c_contiguous() || b.item_count() != len {
         return Err(PyValueError::new_err(format!(
             "{what}: expected a C-contiguous array of {len} items, got {} items",
@@ -392,7 +391,10 @@ impl VecEnv {
     /// Steps every env with `actions` (float32 `[env][act_dim]`) on rayon's threads without the
     /// GIL, and writes observations, rewards, terminated/truncated flags (uint8 buffers, e.g. NumPy
     /// bool arrays viewed as uint8) and info scalars.
-    #[allow(clippy::too_many_arguments, reason = "one output array per Gymnasium step result")]
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "one output array per Gymnasium step result"
+    )]
     fn step(
         &mut self,
         py: Python<'_>,

@@ -12,8 +12,13 @@ from gymnasium.utils.env_checker import check_env
 import zoo
 
 # Warnings Gymnasium's checker gives its own envs too: Pendulum-v1's torque Box is [-2, 2], not
-# [-1, 1]; zoo's envs have no Gymnasium registry id, so alternative render modes are not re-made.
-ALLOWED = ("We recommend you to use a symmetric and normalized Box action space",)
+# [-1, 1]; the catch's observations are an unbounded Box, as those of Gymnasium's MuJoCo envs (Ant-v5,
+# Humanoid-v5). Any other warning fails the test.
+ALLOWED = (
+    "we recommend using a symmetric and normalized space",
+    "A Box observation space minimum value is -infinity",
+    "A Box observation space maximum value is infinity",
+)
 
 
 @pytest.mark.parametrize(
