@@ -143,6 +143,7 @@ impl VecEnv {
     }
 
     /// The same VecEnv resetting finished envs as `mode` says (default [`Autoreset::SameStep`]).
+    /// [`VecEnv::save_state`] does not record a next-step reset still pending.
     #[must_use]
     pub fn with_autoreset(mut self, mode: Autoreset) -> Self {
         self.autoreset = mode;
