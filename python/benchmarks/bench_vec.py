@@ -4,7 +4,8 @@
 
 Both step `N` envs `steps` times with uniform random actions (the CLI draws them in Rust, this
 script with NumPy, inside the timed loop) and auto-reset; rounds alternate CLI and Python so load
-from other processes falls on both. Needs `target/release/zoo` (`cargo build --release --workspace`).
+from other processes falls on both. Env steps per CPU second (all threads of the process) are the
+measure robust to other load on the machine. Needs `target/release/zoo` (`cargo build --release --workspace`).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import zoo
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def cli_rate(env: str, n: int, steps: int) -> float:
+def cli_rate(env: str, n: int, steps: int) -> tuple[float, float]:
     out = subprocess.run(
         [
             str(ROOT / "target/release/zoo"),
@@ -38,18 +39,20 @@ def cli_rate(env: str, n: int, steps: int) -> float:
         capture_output=True,
         text=True,
     ).stdout
-    return float(re.search(r"([0-9.]+) env steps/s wall", out).group(1))
+    wall = float(re.search(r"([0-9.]+) env steps/s wall", out).group(1))
+    cpu = float(re.search(r"([0-9.]+) env steps per CPU second", out).group(1))
+    return wall, cpu
 
 
-def python_rate(env: str, n: int, steps: int) -> float:
+def python_rate(env: str, n: int, steps: int) -> tuple[float, float]:
     envs = zoo.make_vec(env, n, copy=False)
     envs.reset(seed=1)
     rng = np.random.default_rng(1)
     space = envs.action_space
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
         envs.step(rng.uniform(space.low, space.high).astype(np.float32))
-    return n * steps / (time.perf_counter() - t0)
+    return n * steps / (time.perf_counter() - t0), n * steps / (time.process_time() - c0)
 
 
 def main() -> None:
@@ -63,9 +66,15 @@ def main() -> None:
     for r in range(a.rounds):
         cli.append(cli_rate(a.env, a.num_envs, a.steps))
         py.append(python_rate(a.env, a.num_envs, a.steps))
-        print(f"round {r}: zoo bench {cli[-1]:.0f} env steps/s, zoo.make_vec {py[-1]:.0f} env steps/s")
-    c, q = float(np.mean(cli)), float(np.mean(py))
-    print(f"{a.env} x {a.num_envs}: zoo bench {c:.0f}, Python make_vec {q:.0f} env steps/s: {q / c:.2f}x")
+        print(
+            f"round {r}: zoo bench {cli[-1][0]:.0f} env steps/s ({cli[-1][1]:.0f} per CPU s), "
+            f"zoo.make_vec {py[-1][0]:.0f} env steps/s ({py[-1][1]:.0f} per CPU s)"
+        )
+    (cw, cc), (pw, pc) = np.mean(cli, axis=0), np.mean(py, axis=0)
+    print(
+        f"{a.env} x {a.num_envs}: wall {pw:.0f} vs {cw:.0f} env steps/s ({pw / cw:.2f}x), "
+        f"per CPU second {pc:.0f} vs {cc:.0f} ({pc / cc:.2f}x) (Python make_vec vs zoo bench)"
+    )
 
 
 if __name__ == "__main__":

@@ -890,3 +890,16 @@ fn saved_state_size() {
     let s = e.save_state().unwrap();
     eprintln!("saved state: {} bytes", s.len());
 }
+
+/// `render_rgb` (the Python package's `render()`) is the scene drawn from `zoo replay`'s camera.
+#[test]
+fn render_rgb_draws_the_scene_from_the_replay_camera() {
+    use crate::render::{Camera, render};
+    let mut e = env(false);
+    let mut b = Bufs::new(&e);
+    e.reset(Some(1), b.out());
+    let img = e.render_rgb().expect("the catch env draws itself");
+    let camera = Camera::bimanual_default();
+    assert_eq!((img.width, img.height), (camera.width, camera.height));
+    assert_eq!(img.rgb, render(&e.scene_primitives(), &camera).rgb);
+}
