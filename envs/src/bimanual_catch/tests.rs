@@ -770,15 +770,10 @@ fn scene_primitives_cover_table_robots_and_object() {
     );
 }
 
-/// 10,000 random-action episodes: no explosion (non-finite state, joint velocity past its limit,
-/// object speed beyond 50 m/s). Long: `cargo test --release -p zoo-envs -- --ignored many_random`.
-#[test]
-#[ignore = "long: 10,000 episodes (about 10 minutes per core)"]
-fn many_random_episodes_do_not_explode() {
-    let episodes: u64 = std::env::var("ZOO_EPISODES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(10_000);
+/// Random-action episodes on two threads (half each, seeds 1000 + thread): returns episodes,
+/// exploded steps (non-finite state, joint velocity past its limit, object speed beyond 50 m/s),
+/// terminated and time-limit episodes, and episodes per object slot.
+fn random_episodes(episodes: u64) -> (u64, u64, u64, u64, [u64; 15]) {
     let threads = 2;
     let handles: Vec<_> = (0..threads)
         .map(|t| {
@@ -793,6 +788,7 @@ fn many_random_episodes_do_not_explode() {
                 let mut rng = Rng::seed_from_u64(1000 + t);
                 let mut act = vec![0.0; 50];
                 let (mut done, mut bad, mut terminated, mut success) = (0u64, 0u64, 0u64, 0u64);
+                let mut per_object = [0u64; 15];
                 e.reset(Some(t), b.out());
                 while done < episodes / threads {
                     act.iter_mut()
@@ -812,21 +808,52 @@ fn many_random_episodes_do_not_explode() {
                     }
                     if d.any() {
                         done += 1;
+                        per_object[o] += 1;
                         terminated += u64::from(d.terminated);
                         success += u64::from(d.truncated && !d.terminated);
                         e.reset(None, b.out());
                     }
                 }
-                (done, bad, terminated, success)
+                (done, bad, terminated, success, per_object)
             })
         })
         .collect();
-    let (mut done, mut bad, mut term, mut succ) = (0, 0, 0, 0);
+    let (mut done, mut bad, mut term, mut succ, mut per_object) = (0, 0, 0, 0, [0u64; 15]);
     for h in handles {
-        let (d, b, t, s) = h.join().unwrap();
+        let (d, b, t, s, p) = h.join().unwrap();
         (done, bad, term, succ) = (done + d, bad + b, term + t, succ + s);
+        for (a, x) in per_object.iter_mut().zip(p) {
+            *a += x;
+        }
     }
-    eprintln!("{done} episodes: {bad} bad steps, {term} terminated, {succ} reached the time limit");
+    eprintln!(
+        "{done} episodes: {bad} bad steps, {term} terminated, {succ} reached the time limit; per object {per_object:?}"
+    );
+    (done, bad, term, succ, per_object)
+}
+
+/// 500 random-action episodes over all 15 objects: no explosion (the default suite's check).
+#[test]
+fn random_episodes_over_all_objects_do_not_explode() {
+    let (done, bad, _, _, per_object) = random_episodes(500);
+    assert_eq!(done, 500);
+    assert!(
+        per_object.iter().all(|&n| n > 0),
+        "not every object was thrown: {per_object:?}"
+    );
+    assert_eq!(bad, 0, "{bad} steps exploded in {done} episodes");
+}
+
+/// 10,000 random-action episodes: no explosion. Long:
+/// `cargo test --release --workspace -- --ignored many_random`.
+#[test]
+#[ignore = "long: 10,000 episodes (about 3 minutes on 2 cores)"]
+fn many_random_episodes_do_not_explode() {
+    let episodes: u64 = std::env::var("ZOO_EPISODES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(10_000);
+    let (done, bad, ..) = random_episodes(episodes);
     assert_eq!(bad, 0, "{bad} steps exploded in {done} episodes");
 }
 
