@@ -31,15 +31,16 @@ fn env(ma: bool) -> BimanualCatch {
     )
 }
 
-struct Bufs {
-    obs: Vec<f32>,
-    state: Vec<f32>,
-    rew: Vec<f32>,
-    info: Vec<f32>,
+/// Output buffers of one env (shared with the sibling test modules).
+pub(super) struct Bufs {
+    pub(super) obs: Vec<f32>,
+    pub(super) state: Vec<f32>,
+    pub(super) rew: Vec<f32>,
+    pub(super) info: Vec<f32>,
 }
 
 impl Bufs {
-    fn new(e: &BimanualCatch) -> Self {
+    pub(super) fn new(e: &BimanualCatch) -> Self {
         let s = e.spec();
         Self {
             obs: vec![0.0; s.total_obs_dim()],
@@ -48,13 +49,18 @@ impl Bufs {
             info: vec![0.0; s.info.len()],
         }
     }
-    fn out(&mut self) -> EnvOut<'_> {
+    pub(super) fn out(&mut self) -> EnvOut<'_> {
         EnvOut {
             obs: &mut self.obs,
             state: &mut self.state,
             rewards: &mut self.rew,
             info: &mut self.info,
         }
+    }
+
+    /// The info scalar called `name` of the last step.
+    pub(super) fn info(&self, e: &BimanualCatch, name: &str) -> f32 {
+        info(e, self, name)
     }
 }
 

@@ -5,9 +5,9 @@ use super::config::CatchConfig;
 use super::env::{BimanualCatch, GOAL};
 use super::reward::{self, CatchCtx};
 use super::sim::{CATCHER_DOFS, GRAVITY, TABLE_TOP};
+use super::tests::Bufs;
 use super::throw::{self, Throw};
 use rand::{Rng as _, SeedableRng};
-use zoo_core::env::EnvOut;
 use zoo_core::rng::Rng;
 use zoo_core::{MultiAgentEnv, Registry};
 
@@ -17,44 +17,6 @@ const CUBE: usize = 2;
 fn env() -> BimanualCatch {
     let registry = Registry::from_parts(vec![], vec![], vec![]).unwrap();
     BimanualCatch::new(&CatchConfig::default(), true, &registry).unwrap()
-}
-
-struct Bufs {
-    obs: Vec<f32>,
-    state: Vec<f32>,
-    rew: Vec<f32>,
-    info: Vec<f32>,
-}
-
-impl Bufs {
-    fn new(e: &BimanualCatch) -> Self {
-        let s = e.spec();
-        Self {
-            obs: vec![0.0; s.total_obs_dim()],
-            state: vec![0.0; s.state.flat_dim()],
-            rew: vec![0.0; s.num_agents()],
-            info: vec![0.0; s.info.len()],
-        }
-    }
-
-    fn out(&mut self) -> EnvOut<'_> {
-        EnvOut {
-            obs: &mut self.obs,
-            state: &mut self.state,
-            rewards: &mut self.rew,
-            info: &mut self.info,
-        }
-    }
-
-    fn info(&self, e: &BimanualCatch, name: &str) -> f32 {
-        let i = e
-            .spec()
-            .info
-            .iter()
-            .position(|s| s.name == name)
-            .unwrap_or_else(|| panic!("no info {name}"));
-        self.info[i]
-    }
 }
 
 /// What `start_episode` draws from the env's generator, replayed: 44 joint-noise values, the
