@@ -9,17 +9,8 @@ use zoo_core::checkpoint::read_arrays;
 use zoo_core::env::Done;
 use zoo_core::{AgentSpec, EnvOut, EnvPlugin, EnvSpec, MultiAgentEnv, Registry, Space, ZooError};
 
-fn zoo(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_zoo"))
-        .args(args)
-        .output()
-        .expect("zoo runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod common;
+use common::{s, zoo};
 
 fn in_process(args: &[&str]) -> Result<(), ZooError> {
     let mut full = vec!["zoo"];
@@ -29,10 +20,6 @@ fn in_process(args: &[&str]) -> Result<(), ZooError> {
 
 fn tmp() -> tempfile::TempDir {
     tempfile::tempdir().expect("temp dir")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
 }
 
 fn latest_weights(run: &Path) -> PathBuf {

@@ -8,21 +8,8 @@ use std::time::{Duration, Instant};
 use zoo_core::checkpoint::read_arrays;
 use zoo_core::pbt::{Record, all_records, member_run_dir, read_history};
 
-fn zoo(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_zoo"))
-        .args(args)
-        .output()
-        .expect("zoo runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
+mod common;
+use common::{s, zoo};
 
 /// Small CartPole members: the preset's network and 8 envs x 32 steps, one thread.
 const SMALL: &[&str] = &[

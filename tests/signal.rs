@@ -8,9 +8,8 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 use zoo_core::pbt::{all_records, member_run_dir};
 
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
+mod common;
+use common::s;
 
 fn send(child: &Child, signal: &str) {
     let ok = Command::new("kill")

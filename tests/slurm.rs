@@ -14,16 +14,15 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 use zoo_core::pbt::{Record, all_records, member_run_dir, read_history};
 
+mod common;
+use common::s;
+
 /// The test's time bound, package installation and cluster start included.
 const DEADLINE: Duration = Duration::from_secs(290);
 /// Env steps of the members that run to the end (CartPole: 256 per iteration, a PBT record every
 /// 2048).
 const STEPS: u64 = 24576;
 const POPULATION: usize = 4;
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
 
 /// `name` on PATH or in the usual system folders (CI's PATH may lack the sbin folders).
 fn which(name: &str) -> Option<PathBuf> {
