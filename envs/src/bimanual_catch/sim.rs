@@ -223,6 +223,18 @@ fn groups(member: Group) -> InteractionGroups {
     InteractionGroups::new(member, filter, InteractionTestMode::And)
 }
 
+/// Sets the robots' multibodies to the dense reference dynamics or the tree-sparse ones.
+fn set_dynamics(world: &mut PhysicsWorld, sides: &[Side], dense: bool) {
+    for side in sides {
+        if let Some(mb) = world
+            .multibody_joints
+            .get_multibody_mut(side.robot.multibody_index())
+        {
+            mb.set_dense_dynamics(dense);
+        }
+    }
+}
+
 fn quat(q: [f32; 4]) -> Rotation {
     Rotation::from_xyzw(q[0], q[1], q[2], q[3]).normalize()
 }
@@ -382,14 +394,7 @@ impl CatchSim {
             objects.push(ObjectBody { body, colliders });
         }
 
-        for side in &sides {
-            if let Some(mb) = world
-                .multibody_joints
-                .get_multibody_mut(side.robot.multibody_index())
-            {
-                mb.set_dense_dynamics(p.dense_multibody_dynamics);
-            }
-        }
+        set_dynamics(&mut world, &sides, p.dense_multibody_dynamics);
         let mut sim = Self {
             template: clone_world(&world),
             world,
@@ -739,15 +744,11 @@ impl CatchSim {
         self.active = active;
         self.unstable = false;
         // The dynamics switch is not part of the saved world.
-        for side in &self.sides {
-            if let Some(mb) = self
-                .world
-                .multibody_joints
-                .get_multibody_mut(side.robot.multibody_index())
-            {
-                mb.set_dense_dynamics(self.physics.dense_multibody_dynamics);
-            }
-        }
+        set_dynamics(
+            &mut self.world,
+            &self.sides,
+            self.physics.dense_multibody_dynamics,
+        );
         Ok(())
     }
 
