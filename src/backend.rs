@@ -39,8 +39,13 @@ unsafe extern "C" {
     fn openblas_set_num_threads(num_threads: std::ffi::c_int);
 }
 
-/// Sets the number of worker threads for env stepping (rayon) and matrix kernels (OpenBLAS).
-/// `0` means one per core. Call once, before any parallel work.
+/// Sets the number of worker threads (rayon's pool) for env stepping and zoo's fused network
+/// kernels, which split each matrix product into blocks on that pool. `0` means one per core.
+/// OpenBLAS itself runs on the calling thread: its own workers spin after every call, and so took
+/// a core from the env steps between inference calls (measured: training 0.69x the env-only rate
+/// on 2 threads with OpenBLAS threading, see README "Training throughput"). burn's ndarray
+/// backend (the `autodiff` kernel) is therefore single-threaded in its matrix products. Call
+/// once, before any parallel work.
 pub fn set_threads(threads: usize) {
     let n = if threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -52,5 +57,5 @@ pub fn set_threads(threads: usize) {
         .num_threads(n)
         .build_global();
     // SAFETY: plain setter of OpenBLAS's thread count, no pointers involved.
-    unsafe { openblas_set_num_threads(n as std::ffi::c_int) };
+    unsafe { openblas_set_num_threads(1) };
 }

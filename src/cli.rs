@@ -72,10 +72,17 @@ pub enum Command {
         /// Env steps per env.
         #[arg(long, default_value_t = 3000)]
         steps: u64,
-        /// Env config override `env.KEY=VALUE` (repeatable), e.g.
-        /// `--set env.physics.dense_multibody_dynamics=true`.
-        #[arg(long = "set", value_name = "env.KEY=VALUE")]
+        /// Config override `KEY=VALUE` (repeatable), e.g.
+        /// `--set env.physics.dense_multibody_dynamics=true`: `env.` keys apply to both
+        /// measurements, other keys (`ppo.hidden=[256, 128]`, `train.threads=1`) only to the
+        /// training one.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Then train ALGO on the same number of envs for the same steps per env (a scratch run,
+        /// removed afterwards) and print its rate with learning, the share of its time spent
+        /// stepping envs, and the ratio to the env-only rate.
+        #[arg(long, value_name = "ALGO")]
+        train: Option<String>,
     },
     /// Evaluate a run's latest checkpoint with deterministic actions; writes `eval.json`.
     ///
@@ -295,10 +302,39 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
             num_envs,
             steps,
             set,
+            train,
         } => {
             crate::memory::check_envs(&registry, &env, num_envs, "--num-envs")?;
-            set_threads(0);
-            let table = if set.is_empty() {
+            let (env_sets, train_sets): (Vec<String>, Vec<String>) = set
+                .iter()
+                .cloned()
+                .partition(|s| s.trim_start().starts_with("env."));
+            // `train.threads=N` sets the thread count of both measurements (the pool is built
+            // once per process).
+            let threads = train_sets
+                .iter()
+                .filter_map(|s| s.trim().strip_prefix("train.threads="))
+                .next_back()
+                .map(|v| {
+                    v.trim().parse::<usize>().map_err(|_| {
+                        ZooError::Config(ConfigError::Invalid {
+                            key: "train.threads".into(),
+                            reason: format!("`{v}` is not a thread count"),
+                        })
+                    })
+                })
+                .transpose()?
+                .unwrap_or(0);
+            set_threads(threads);
+            if train.is_none()
+                && let Some(s) = train_sets.first()
+            {
+                return Err(ZooError::Config(ConfigError::Invalid {
+                    key: "--set".into(),
+                    reason: format!("`{s}`: without --train only env.KEY=VALUE applies"),
+                }));
+            }
+            let table = if env_sets.is_empty() {
                 None
             } else {
                 let plugin = registry.env(&env)?;
@@ -308,7 +344,7 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
                     toml::Value::Table((plugin.default_config)(&registry)),
                 );
                 let mut config = zoo_core::Config::new(doc);
-                for s in &set {
+                for s in &env_sets {
                     config.set(s)?;
                 }
                 Some(config.section("env")?.clone())
@@ -324,6 +360,27 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
                 r.steps_per_sec(),
                 r.episodes
             );
+            if let Some(algo) = train {
+                let t = crate::bench::train_throughput(
+                    &registry,
+                    &cli.backend.device(),
+                    &env,
+                    &algo,
+                    num_envs,
+                    steps,
+                    &set,
+                )?;
+                println!(
+                    "{algo} on {env}: {num_envs} envs, {} iterations after the first: {:.0} env steps/s wall with learning, {:.0} % of it stepping envs",
+                    t.iterations,
+                    t.steps_per_sec(),
+                    100.0 * t.env_fraction()
+                );
+                println!(
+                    "training / env-only = {:.2}x",
+                    t.steps_per_sec() / r.steps_per_sec()
+                );
+            }
             Ok(())
         }
         Command::Compare { spec, out, quiet } => {

@@ -3,6 +3,7 @@
 //! It links every plugin crate, so their registrations are present.
 
 pub mod backend;
+pub mod bench;
 pub mod cli;
 pub mod experiment;
 pub mod memory;

@@ -633,3 +633,71 @@ fn a_run_that_cannot_fit_in_memory_is_refused_naming_the_key_and_the_sizes() {
     ]);
     assert_eq!(code, 0, "{err}");
 }
+
+/// `zoo bench --train`: the env-only rate, the training rate with its env share, and their ratio;
+/// algorithm keys reach the training run only (a bad one is refused), and without `--train` only
+/// `env.` keys are accepted.
+#[test]
+fn bench_train_prints_both_rates_and_their_ratio() {
+    let (code, out, err) = zoo(&[
+        "bench",
+        "--env",
+        "cartpole",
+        "--num-envs",
+        "4",
+        "--steps",
+        "512",
+        "--train",
+        "ppo",
+        "--set",
+        "ppo.horizon=64",
+        "--set",
+        "train.threads=1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines.len(), 3, "{out}");
+    assert!(
+        lines[0].starts_with("cartpole: 4 envs x 512 steps: "),
+        "{out}"
+    );
+    // 512 steps / 64 per iteration = 8 iterations, 7 measured.
+    assert!(
+        lines[1].starts_with("ppo on cartpole: 4 envs, 7 iterations after the first: "),
+        "{out}"
+    );
+    let pct: f64 = lines[1]
+        .split(", ")
+        .last()
+        .and_then(|t| t.split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .expect("env share");
+    assert!((0.0..=100.0).contains(&pct), "{out}");
+    let ratio: f64 = lines[2]
+        .strip_prefix("training / env-only = ")
+        .and_then(|v| v.strip_suffix('x'))
+        .and_then(|v| v.parse().ok())
+        .expect("ratio");
+    assert!(ratio > 0.0 && ratio.is_finite(), "{out}");
+
+    let (code, _, err) = zoo(&[
+        "bench",
+        "--env",
+        "cartpole",
+        "--num-envs",
+        "4",
+        "--steps",
+        "64",
+        "--train",
+        "ppo",
+        "--set",
+        "ppo.nope=1",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("ppo.nope"), "{err}");
+    let (code, _, err) = zoo(&[
+        "bench", "--env", "cartpole", "--steps", "64", "--set", "ppo.lr=1",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("without --train"), "{err}");
+}

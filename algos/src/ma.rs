@@ -782,6 +782,7 @@ impl Algorithm for MultiAgentPpo {
         let mut last_val = self.values(envs.state(), n);
 
         // ---- Advantages: GAE on the team reward with the centralised critic. ----
+        let update_start = std::time::Instant::now();
         self.denorm(&mut val);
         self.denorm(&mut final_val);
         self.denorm(&mut last_val);
@@ -918,6 +919,11 @@ impl Algorithm for MultiAgentPpo {
             "charts/critic_learning_rate",
             "1",
             self.critic.lr,
+        ));
+        scalars.push(Scalar::new(
+            "time/update_s",
+            "s",
+            update_start.elapsed().as_secs_f64(),
         ));
         Ok(IterStats {
             env_steps: batch as u64,

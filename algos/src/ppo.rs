@@ -956,6 +956,7 @@ impl Algorithm for Ppo {
         self.values_norm(&x, n, &mut last_val);
 
         // ---- Advantages: GAE on denormalised values. ----
+        let update_start = std::time::Instant::now();
         self.denorm_values(&mut val_buf);
         self.denorm_values(&mut final_val);
         self.denorm_values(&mut last_val);
@@ -1065,6 +1066,7 @@ impl Algorithm for Ppo {
             Scalar::new("losses/explained_variance", "1", explained_var),
             Scalar::new("losses/grad_norm", "1", gn_sum / u),
             Scalar::new("charts/learning_rate", "1", self.lr),
+            Scalar::new("time/update_s", "s", update_start.elapsed().as_secs_f64()),
         ];
         if let Some(v) = self.log_std() {
             scalars.push(Scalar::new(

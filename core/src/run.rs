@@ -311,7 +311,9 @@ pub fn train_with(
     let info_names: Vec<String> = envs.spec().info.iter().map(|i| i.name.clone()).collect();
     while env_steps < settings.steps {
         envs.set_training_iteration(iteration);
+        let env_s_before = envs.step_seconds();
         let stats = algo.iterate(&mut envs, iteration + 1)?;
+        let env_s = envs.step_seconds() - env_s_before;
         iteration += 1;
         env_steps += stats.env_steps;
         let dt = last.elapsed().as_secs_f64();
@@ -337,6 +339,10 @@ pub fn train_with(
             "steps/s",
             stats.env_steps as f64 / dt.max(1e-9),
         ));
+        // Where the iteration's wall time went: stepping the envs, and everything else
+        // (inference, advantages, the update, logging).
+        scalars.push(Scalar::new("time/env_s", "s", env_s));
+        scalars.push(Scalar::new("time/other_s", "s", (dt - env_s).max(0.0)));
         scalars.extend(stats.scalars);
         metrics.write(iteration, env_steps, &scalars)?;
         let return_mean = if recent.is_empty() {

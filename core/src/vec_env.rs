@@ -12,6 +12,7 @@
 use crate::env::{Done, EnvOut, EnvSpec, MultiAgentEnv, Reduce};
 use crate::rng::derive_seed;
 use rayon::prelude::*;
+use std::time::Instant;
 
 /// When a [`VecEnv`] resets an env whose episode ended: Gymnasium's autoreset modes
 /// (`gymnasium/vector/vector_env.py`, `AutoresetMode`), of which zoo implements two.
@@ -87,6 +88,7 @@ pub struct VecEnv {
     finished: Vec<EpisodeStats>,
     parallel: bool,
     autoreset: Autoreset,
+    step_seconds: f64,
 }
 
 impl VecEnv {
@@ -139,6 +141,7 @@ impl VecEnv {
             finished: Vec::new(),
             parallel,
             autoreset: Autoreset::SameStep,
+            step_seconds: 0.0,
         }
     }
 
@@ -154,6 +157,14 @@ impl VecEnv {
     #[must_use]
     pub fn autoreset(&self) -> Autoreset {
         self.autoreset
+    }
+
+    /// Wall-clock seconds spent in [`VecEnv::step`] since this VecEnv was made (stepping,
+    /// resetting and gathering the outputs): with the run's wall time it splits training into
+    /// env time and the rest (inference, the update, logging).
+    #[must_use]
+    pub fn step_seconds(&self) -> f64 {
+        self.step_seconds
     }
 
     /// The envs' spec.
@@ -192,6 +203,7 @@ impl VecEnv {
     /// # Panics
     /// If the number of agents or an action buffer's length is wrong.
     pub fn step(&mut self, actions: &[&[f32]]) {
+        let t0 = Instant::now();
         let n = self.len();
         assert_eq!(
             actions.len(),
@@ -290,6 +302,7 @@ impl VecEnv {
                 .for_each(work);
         }
         self.gather();
+        self.step_seconds += t0.elapsed().as_secs_f64();
     }
 
     fn gather(&mut self) {

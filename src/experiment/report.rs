@@ -477,6 +477,31 @@ pub fn write(
          (rolling mean over 10 iterations); band = the seeds' min..max"
             .into(),
     ));
+    let mut success = Vec::new();
+    for arm in &spec.arms {
+        let per_seed: Vec<Vec<(f64, f64)>> = spec
+            .seeds(arm)
+            .iter()
+            .map(|s| success_curve(&policy_run(out, arm, *s)?))
+            .collect::<Result<_, _>>()?;
+        success.push(seed_band(&arm.name, &per_seed));
+    }
+    plot::line_chart(
+        &figures.join("success_curves"),
+        &LineChart {
+            title: "Training: catch success".into(),
+            x_label: "env steps".into(),
+            y_label: "success rate of training episodes".into(),
+            series: success,
+        },
+    )?;
+    figs.push((
+        "success_curves".into(),
+        "Success curves: mean over seeds of the per-iteration success rate of finished training \
+         episodes (stochastic actions, the arm's training throws; rolling mean over 10 \
+         iterations); band = the seeds' min..max"
+            .into(),
+    ));
     let _ = writeln!(md, "## Figures\n");
     for (f, caption) in &figs {
         let _ = writeln!(
@@ -500,6 +525,18 @@ fn range(v: &[f64]) -> (f64, f64) {
 /// `env/r_catch` where the env logs it (multi-agent), else `return_mean` (single-agent, whose
 /// reward is r_catch). Iterations without finished episodes are skipped.
 pub fn learning_curve(run: &Path) -> Result<Vec<(f64, f64)>, ZooError> {
+    metric_curve(run, &["env/r_catch", "return_mean"])
+}
+
+/// `(env steps, training success rate)` per iteration of a run (`env/success`: the fraction of
+/// the iteration's finished training episodes that were successes).
+pub fn success_curve(run: &Path) -> Result<Vec<(f64, f64)>, ZooError> {
+    metric_curve(run, &["env/success"])
+}
+
+/// `(env steps, value)` per iteration of a run's `metrics.csv`, the value from the first of
+/// `columns` present; iterations where it is empty or not a number are skipped.
+fn metric_curve(run: &Path, columns: &[&str]) -> Result<Vec<(f64, f64)>, ZooError> {
     let path = run.join("metrics.csv");
     let text = std::fs::read_to_string(&path).map_err(|e| ZooError::Checkpoint {
         path: path.clone(),
@@ -508,19 +545,17 @@ pub fn learning_curve(run: &Path) -> Result<Vec<(f64, f64)>, ZooError> {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let col = |n: &str| header.iter().position(|h| *h == n);
-    let (Some(x), Some(y)) = (
-        col("env_steps"),
-        col("env/r_catch").or_else(|| col("return_mean")),
-    ) else {
+    let (Some(x), Some(y)) = (col("env_steps"), columns.iter().find_map(|c| col(c))) else {
         return Err(ZooError::Checkpoint {
             path,
-            reason: "no env_steps / return_mean columns".into(),
+            reason: format!("no env_steps / {} column", columns.join(" or ")),
         });
     };
     Ok(lines
         .filter_map(|l| {
             let f: Vec<&str> = l.split(',').collect();
-            Some((f.get(x)?.parse().ok()?, f.get(y)?.parse().ok()?))
+            let y: f64 = f.get(y)?.parse().ok()?;
+            Some((f.get(x)?.parse().ok()?, y)).filter(|_| y.is_finite())
         })
         .collect())
 }

@@ -39,7 +39,62 @@ unsafe extern "C" {
     );
 }
 
-/// `C = alpha · op(A) · op(B) + beta · C`, all row-major; `op(A)` is `m x k`, `op(B)` is `k x n`.
+/// Rows (or columns) of `C` per parallel block of [`gemm`]. Fixed, so the blocks, and with them
+/// every bit of the result, do not depend on the thread count.
+const GEMM_BLOCK: usize = 64;
+
+/// One single-threaded `C = op(A) · op(B) + beta · C` on raw row-major operands with explicit
+/// leading dimensions.
+///
+/// # Safety
+/// `a`, `b` and `c` must address `op(A)` (`m x k`), `op(B)` (`k x n`) and `C` (`m x n`) with the
+/// leading dimensions given, and no other thread may write what `c` addresses.
+#[allow(clippy::too_many_arguments, reason = "the BLAS signature")]
+unsafe fn sgemm_raw(
+    ta: bool,
+    tb: bool,
+    (m, n, k): (usize, usize, usize),
+    (a, lda): (*const f32, usize),
+    (b, ldb): (*const f32, usize),
+    beta: f32,
+    (c, ldc): (*mut f32, usize),
+) {
+    // SAFETY: the caller's contract.
+    unsafe {
+        cblas_sgemm(
+            ROW_MAJOR,
+            if ta { TRANS } else { NO_TRANS },
+            if tb { TRANS } else { NO_TRANS },
+            m as c_int,
+            n as c_int,
+            k as c_int,
+            1.0,
+            a,
+            lda as c_int,
+            b,
+            ldb as c_int,
+            beta,
+            c,
+            ldc as c_int,
+        );
+    }
+}
+
+/// A raw pointer that may cross to rayon's threads (each block writes a disjoint part of `C`).
+#[derive(Clone, Copy)]
+struct SendPtr<T>(T);
+// SAFETY: only used for disjoint blocks of one output matrix, read-only inputs.
+unsafe impl<T> Send for SendPtr<T> {}
+// SAFETY: as above.
+unsafe impl<T> Sync for SendPtr<T> {}
+
+/// `C = op(A) · op(B) + beta · C`, all row-major; `op(A)` is `m x k`, `op(B)` is `k x n`.
+///
+/// `C` is cut into blocks of [`GEMM_BLOCK`] rows (or columns, when it has more columns than rows)
+/// and each block is one single-threaded `sgemm` on rayon's pool: the parallelism is rayon's, whose
+/// idle workers sleep, rather than OpenBLAS's, whose workers spin after each call and so take a
+/// core from the env steps that follow (the CLI runs OpenBLAS on one thread). Every element of `C`
+/// is still one dot product over the whole `k`, so the blocking does not change the result.
 #[allow(clippy::too_many_arguments, reason = "the BLAS signature")]
 fn gemm(
     ta: bool,
@@ -61,25 +116,52 @@ fn gemm(
     if m == 0 || n == 0 {
         return;
     }
-    // SAFETY: the slices hold at least the m*k, k*n and m*n elements BLAS reads and writes, with
-    // the leading dimensions computed above for row-major storage.
-    unsafe {
-        cblas_sgemm(
-            ROW_MAJOR,
-            if ta { TRANS } else { NO_TRANS },
-            if tb { TRANS } else { NO_TRANS },
-            m as c_int,
-            n as c_int,
-            k as c_int,
-            1.0,
-            a.as_ptr(),
-            lda as c_int,
-            b.as_ptr(),
-            ldb as c_int,
-            beta,
-            c.as_mut_ptr(),
-            n as c_int,
-        );
+    let (pa, pb, pc) = (
+        SendPtr(a.as_ptr()),
+        SendPtr(b.as_ptr()),
+        SendPtr(c.as_mut_ptr()),
+    );
+    let by_rows = m >= n;
+    let len = if by_rows { m } else { n };
+    let blocks = len.div_ceil(GEMM_BLOCK);
+    let block = |j: usize| {
+        let (lo, hi) = (j * GEMM_BLOCK, ((j + 1) * GEMM_BLOCK).min(len));
+        let (pa, pb, pc) = (pa, pb, pc);
+        // SAFETY: the slices hold at least the m*k, k*n and m*n elements BLAS reads and writes
+        // (checked above); block `j` offsets into them by whole rows or columns of op(A), op(B)
+        // and C, within bounds, and the blocks of C are disjoint.
+        unsafe {
+            if by_rows {
+                // Rows lo..hi of op(A): rows of A, or columns of A when transposed.
+                let a0 = if ta { pa.0.add(lo) } else { pa.0.add(lo * lda) };
+                sgemm_raw(
+                    ta,
+                    tb,
+                    (hi - lo, n, k),
+                    (a0, lda),
+                    (pb.0, ldb),
+                    beta,
+                    (pc.0.add(lo * n), n),
+                );
+            } else {
+                // Columns lo..hi of op(B): columns of B, or rows of B when transposed.
+                let b0 = if tb { pb.0.add(lo * ldb) } else { pb.0.add(lo) };
+                sgemm_raw(
+                    ta,
+                    tb,
+                    (m, hi - lo, k),
+                    (pa.0, lda),
+                    (b0, ldb),
+                    beta,
+                    (pc.0.add(lo), n),
+                );
+            }
+        }
+    };
+    if blocks == 1 {
+        block(0);
+    } else {
+        (0..blocks).into_par_iter().for_each(block);
     }
 }
 
@@ -87,8 +169,11 @@ fn gemm(
 /// reduction `x = k ln2 + r`, degree-6 polynomial for `exp(r)`, `2^k` from the exponent bits).
 #[inline]
 fn exp_nonpositive(x: f32) -> f32 {
+    // Round to nearest by the 1.5·2^23 shift, which (unlike `f32::round` without SSE4.1) is
+    // plain adds and so vectorises.
+    const SHIFT: f32 = 12_582_912.0;
     let x = x.max(-87.0);
-    let k = (x * std::f32::consts::LOG2_E).round();
+    let k = (x * std::f32::consts::LOG2_E + SHIFT) - SHIFT;
     let r = x - k * 0.693_145_75 - k * 1.428_606_8e-6;
     let p = 1.0
         + r * (1.0
@@ -197,9 +282,7 @@ impl FusedMlp {
             let act = self.activation;
             z.par_chunks_mut(h * ROWS_PER_TASK).for_each(|rows| {
                 for row in rows.chunks_exact_mut(h) {
-                    for (v, bias) in row.iter_mut().zip(b) {
-                        *v = activate(act, *v + bias);
-                    }
+                    bias_activate(act, row, b);
                 }
             });
             ws.hidden[i] = buf;
@@ -305,11 +388,7 @@ impl FusedMlp {
             next[..batch * pd]
                 .par_chunks_mut(pd * ROWS_PER_TASK)
                 .zip(h.par_chunks(pd * ROWS_PER_TASK))
-                .for_each(|(g, h)| {
-                    for (g, h) in g.iter_mut().zip(h) {
-                        *g *= activation_grad(act, *h);
-                    }
-                });
+                .for_each(|(g, h)| scale_by_activation_grad(act, g, h));
             std::mem::swap(&mut cur, &mut next);
             d_cur = pd;
         }
@@ -418,34 +497,40 @@ fn column_sums(m: &[f32], cols: usize, out: &mut [f32]) {
     }
 }
 
-#[inline]
-fn activate(act: Activation, z: f32) -> f32 {
+/// `row[j] = act(row[j] + bias[j])`: one loop per activation, branch-free, so each vectorises.
+fn bias_activate(act: Activation, row: &mut [f32], bias: &[f32]) {
     match act {
         Activation::Elu => {
-            if z > 0.0 {
-                z
-            } else {
-                exp_nonpositive(z) - 1.0
+            for (v, b) in row.iter_mut().zip(bias) {
+                let z = *v + b;
+                let neg = exp_nonpositive(z.min(0.0)) - 1.0;
+                *v = if z > 0.0 { z } else { neg };
             }
         }
-        Activation::Tanh => z.tanh(),
-        Activation::Relu => z.max(0.0),
+        Activation::Tanh => row
+            .iter_mut()
+            .zip(bias)
+            .for_each(|(v, b)| *v = (*v + b).tanh()),
+        Activation::Relu => row
+            .iter_mut()
+            .zip(bias)
+            .for_each(|(v, b)| *v = (*v + b).max(0.0)),
     }
 }
 
-/// The activation's derivative expressed through its output `h`.
-#[inline]
-fn activation_grad(act: Activation, h: f32) -> f32 {
+/// `g[j] *= act'` expressed through the activation's output `h[j]`, one loop per activation.
+fn scale_by_activation_grad(act: Activation, g: &mut [f32], h: &[f32]) {
     match act {
-        Activation::Elu => {
-            if h > 0.0 {
-                1.0
-            } else {
-                h + 1.0
-            }
-        }
-        Activation::Tanh => 1.0 - h * h,
-        Activation::Relu => f32::from(h > 0.0),
+        // ELU: 1 for h > 0, else exp(z) = h + 1.
+        Activation::Elu => g
+            .iter_mut()
+            .zip(h)
+            .for_each(|(g, h)| *g *= if *h > 0.0 { 1.0 } else { *h + 1.0 }),
+        Activation::Tanh => g.iter_mut().zip(h).for_each(|(g, h)| *g *= 1.0 - h * h),
+        Activation::Relu => g
+            .iter_mut()
+            .zip(h)
+            .for_each(|(g, h)| *g *= f32::from(*h > 0.0)),
     }
 }
 
@@ -466,6 +551,41 @@ mod tests {
                 (a - b).abs() <= 3e-7 * b.max(1e-30) + 1e-38,
                 "{x}: {a} vs {b}"
             );
+        }
+    }
+
+    /// The blocked product equals a plain triple loop (to f32 rounding of a length-k dot product)
+    /// for every transpose combination, for row and column blocking and ragged last blocks, and
+    /// keeps `beta` (accumulate or overwrite).
+    #[test]
+    fn blocked_gemm_is_the_matrix_product() {
+        let mut rng = Rng::seed_from_u64(3);
+        // (m, n, k): rows blocked (m >= n, 2 blocks + a ragged one), columns blocked, one block.
+        for (m, n, k) in [(150, 7, 33), (5, 200, 19), (64, 64, 8), (1, 1, 1)] {
+            for (ta, tb) in [(false, false), (true, false), (false, true), (true, true)] {
+                for beta in [0.0f32, 1.0] {
+                    let a: Vec<f32> = (0..m * k).map(|_| rng.random_range(-1.0..1.0)).collect();
+                    let b: Vec<f32> = (0..k * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+                    let c0: Vec<f32> = (0..m * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+                    let mut c = c0.clone();
+                    gemm(ta, tb, m, n, k, &a, &b, beta, &mut c);
+                    let at = |i: usize, l: usize| if ta { a[l * m + i] } else { a[i * k + l] };
+                    let bt = |l: usize, j: usize| if tb { b[j * k + l] } else { b[l * n + j] };
+                    for i in 0..m {
+                        for j in 0..n {
+                            let dot: f64 = (0..k)
+                                .map(|l| f64::from(at(i, l)) * f64::from(bt(l, j)))
+                                .sum();
+                            let want = dot + f64::from(beta * c0[i * n + j]);
+                            let got = f64::from(c[i * n + j]);
+                            assert!(
+                                (got - want).abs() <= 1e-5 * (k as f64 + 1.0),
+                                "m{m} n{n} k{k} ta{ta} tb{tb} beta{beta} ({i},{j}): {got} vs {want}"
+                            );
+                        }
+                    }
+                }
+            }
         }
     }
 

@@ -1,0 +1,73 @@
+#!/usr/bin/env python3
+"""The recipe table: one row per zoo run directory, from its config.toml, metrics.csv and the
+eval.json that `zoo eval --run DIR --episodes 500 --noise-scales 1.0` wrote.
+
+usage: table.py RUN_DIR...   (markdown on stdout)
+
+Columns: the knobs a CPU recipe varies (read from the run's own config, so the row says what ran),
+env steps and training wall time, the training success rate over the run's last 10 % of env steps,
+and the evaluation at ns 1.0: mean ± std of the per-episode sum of r_catch and the success rate."""
+import csv
+import json
+import math
+import os
+import sys
+import tomllib
+
+KNOBS = [("algo", "train.algo"), ("envs", "train.num_envs"), ("threads", "train.threads"),
+         ("hidden", "{a}.hidden"), ("init", "{a}.init"), ("log_std", "{a}.log_std_init"),
+         ("lr", "{a}.lr"), ("schedule", "{a}.lr_schedule"), ("horizon", "{a}.horizon"),
+         ("minibatch", "{a}.minibatch_size"), ("epochs", "{a}.epochs"), ("gamma", "{a}.gamma"),
+         ("alpha", "env.alpha")]
+
+
+def get(cfg, dotted):
+    v = cfg
+    for p in dotted.split("."):
+        if not isinstance(v, dict) or p not in v:
+            return ""
+        v = v[p]
+    return v
+
+
+def row(run):
+    cfg = tomllib.load(open(os.path.join(run, "config.toml"), "rb"))
+    algo = cfg["train"]["algo"]
+    cells = [os.path.basename(run.rstrip("/"))]
+    for _, key in KNOBS:
+        v = get(cfg, key.format(a=algo))
+        if key == "env.alpha" and cfg["train"]["env"] != "bimanual-catch":
+            v = ""
+        cells.append(str(v).replace(" ", ""))
+    rows = list(csv.DictReader(open(os.path.join(run, "metrics.csv"))))
+    steps = float(rows[-1]["env_steps"]) if rows else 0.0
+    wall = float(rows[-1]["wall_s"]) if rows else 0.0
+    tail = [r for r in rows if float(r["env_steps"]) > 0.9 * steps and float(r["episodes"] or 0) > 0]
+    n = sum(float(r["episodes"]) for r in tail)
+    succ = sum(float(r["episodes"]) * float(r["env/success"]) for r in tail) / n if n else math.nan
+    cells += [f"{steps / 1e6:.2f}M", f"{wall / 60:.0f}", f"{succ:.3f}"]
+    ev = os.path.join(run, "eval.json")
+    ns = None
+    if os.path.exists(ev):
+        for e in json.load(open(ev)).get("noise_scales", []):
+            if abs(e["noise_scale"] - 1.0) < 1e-9:
+                ns = e
+    if ns:
+        c = ns["catch_reward"]
+        cells += [f"{c['mean']:.2f} ± {c['std']:.2f}", f"{ns['success_rate']:.3f}", str(c["n"])]
+    else:
+        cells += ["not evaluated", "", ""]
+    return cells
+
+
+def main():
+    head = ["run"] + [k for k, _ in KNOBS] + ["env steps", "train min", "train success (last 10 %)",
+                                           "eval r_catch (ns 1.0)", "eval success", "eval episodes"]
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    for run in sys.argv[1:]:
+        print("| " + " | ".join(row(run)) + " |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,124 @@
+//! `zoo bench --train ALGO`: the training rate beside the env-only rate of the same envs, measured
+//! in one process, so that the cost of learning (inference, advantages, the update, logging) is a
+//! ratio rather than a guess.
+
+use crate::run::{TrainRequest, train};
+use std::path::{Path, PathBuf};
+use zoo_core::burn::tensor::Device;
+use zoo_core::{Registry, ZooError};
+
+/// Training throughput of one `zoo bench --train` measurement.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainThroughput {
+    /// Iterations measured (the first, warm-up iteration is left out).
+    pub iterations: usize,
+    /// Env steps of the measured iterations.
+    pub env_steps: f64,
+    /// Wall seconds of the measured iterations.
+    pub seconds: f64,
+    /// Seconds of those spent stepping the envs (`time/env_s`).
+    pub env_seconds: f64,
+}
+
+impl TrainThroughput {
+    /// Env steps per wall second with learning.
+    #[must_use]
+    pub fn steps_per_sec(&self) -> f64 {
+        self.env_steps / self.seconds.max(1e-12)
+    }
+
+    /// Fraction of the wall time spent stepping envs.
+    #[must_use]
+    pub fn env_fraction(&self) -> f64 {
+        self.env_seconds / self.seconds.max(1e-12)
+    }
+}
+
+/// Trains `algo` on `num_envs` envs `env` for `steps` steps per env (seed 1, the config's
+/// defaults and preset, then `sets`) in a scratch run directory, which is removed afterwards, and
+/// returns the steady-state rate read back from the run's `metrics.csv`.
+///
+/// # Errors
+/// Bad names or keys (as `zoo train` reports them), a failed run, or a run too short to measure
+/// (fewer than two iterations).
+pub fn train_throughput(
+    registry: &Registry,
+    device: &Device,
+    env: &str,
+    algo: &str,
+    num_envs: usize,
+    steps: u64,
+    sets: &[String],
+) -> Result<TrainThroughput, ZooError> {
+    let out = scratch_dir();
+    let mut all_sets = vec![
+        format!("train.num_envs={num_envs}"),
+        // No checkpoint inside the measured iterations, and a token final evaluation.
+        format!("train.checkpoint_every={}", u32::MAX),
+        "train.eval_episodes=1".to_string(),
+    ];
+    all_sets.extend(sets.iter().cloned());
+    let req = TrainRequest {
+        algo: Some(algo.into()),
+        env: Some(env.into()),
+        sets: all_sets,
+        seed: Some(1),
+        steps: Some(steps * num_envs as u64),
+        out: Some(out.clone()),
+        quiet: true,
+        ..TrainRequest::default()
+    };
+    let result = train(registry, device, &req).and_then(|_| read_throughput(&out));
+    let _ = std::fs::remove_dir_all(&out);
+    result
+}
+
+fn scratch_dir() -> PathBuf {
+    let stamp = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    std::env::temp_dir().join(format!("zoo-bench-{}-{stamp}", std::process::id()))
+}
+
+/// Sums `charts/SPS`-defining columns of a run's `metrics.csv` over every iteration but the first.
+fn read_throughput(run: &Path) -> Result<TrainThroughput, ZooError> {
+    let path = run.join("metrics.csv");
+    let bad = |reason: String| ZooError::Checkpoint {
+        path: path.clone(),
+        reason,
+    };
+    let text = std::fs::read_to_string(&path).map_err(|e| bad(e.to_string()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let col = |n: &str| {
+        header
+            .iter()
+            .position(|h| *h == n)
+            .ok_or_else(|| bad(format!("no `{n}` column")))
+    };
+    let (sps, env_s, other_s) = (col("charts/SPS")?, col("time/env_s")?, col("time/other_s")?);
+    let mut t = TrainThroughput {
+        iterations: 0,
+        env_steps: 0.0,
+        seconds: 0.0,
+        env_seconds: 0.0,
+    };
+    for line in lines.skip(1) {
+        let f: Vec<f64> = line
+            .split(',')
+            .map(|v| v.parse().unwrap_or(f64::NAN))
+            .collect();
+        let (rate, e, o) = (f[sps], f[env_s], f[other_s]);
+        let dt = e + o;
+        t.iterations += 1;
+        t.env_steps += rate * dt;
+        t.seconds += dt;
+        t.env_seconds += e;
+    }
+    if t.iterations == 0 || !t.seconds.is_finite() {
+        return Err(bad(
+            "fewer than two iterations: raise --steps to measure training".into(),
+        ));
+    }
+    Ok(t)
+}
