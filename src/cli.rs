@@ -1,4 +1,4 @@
-//! The command line: `zoo list | info | train | pbt | replay | bench | eval | compare`.
+//! The command line: `zoo list | info | train | pbt | replay | bench | eval | plot | compare`.
 //!
 //! Thin by design: parse, choose the backend, call the library ([`crate::run`] and the rest),
 //! print. Errors are printed as one chain; bad input exits with code 2, other failures with 1.
@@ -105,6 +105,22 @@ pub enum Command {
         /// Parallel envs of the noise-scale evaluation.
         #[arg(long, default_value_t = 64)]
         num_envs: usize,
+    },
+    /// Plot training curves of runs side by side: one figure (PNG and SVG) per metric, each a
+    /// column of the runs' `metrics.csv` against env steps, smoothed by a rolling mean.
+    Plot {
+        /// A run directory, or `LABEL=DIR` (repeatable; the legend shows LABEL or the folder name).
+        #[arg(long = "run", value_name = "[LABEL=]DIR", required = true)]
+        runs: Vec<String>,
+        /// A metrics column, e.g. `env/success` or `return_mean` (repeatable).
+        #[arg(long = "metric", value_name = "COLUMN", required = true)]
+        metrics: Vec<String>,
+        /// Output folder; each figure is named after its metric (`/` becomes `_`).
+        #[arg(long)]
+        out: PathBuf,
+        /// Rolling-mean window in iterations.
+        #[arg(long, default_value_t = 10)]
+        smooth: usize,
     },
     /// Train, evaluate and report the arms of a comparison spec (e.g. assets/experiments/cpu.toml).
     ///
@@ -380,6 +396,54 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
                     "training / env-only = {:.2}x",
                     t.steps_per_sec() / r.steps_per_sec()
                 );
+            }
+            Ok(())
+        }
+        Command::Plot {
+            runs,
+            metrics,
+            out,
+            smooth,
+        } => {
+            let runs: Vec<(String, PathBuf)> = runs
+                .iter()
+                .map(|r| match r.split_once('=') {
+                    Some((label, dir)) => (label.to_string(), PathBuf::from(dir)),
+                    None => {
+                        let dir = PathBuf::from(r);
+                        let label = dir
+                            .file_name()
+                            .map_or_else(|| r.clone(), |n| n.to_string_lossy().into_owned());
+                        (label, dir)
+                    }
+                })
+                .collect();
+            std::fs::create_dir_all(&out).map_err(|e| ZooError::io(&out, e))?;
+            for metric in &metrics {
+                let mut series = Vec::new();
+                for (label, dir) in &runs {
+                    let curve = crate::experiment::report::metric_curve(dir, &[metric.as_str()])?;
+                    let curve = crate::experiment::report::rolling_mean(&curve, smooth);
+                    series.push(crate::plot::Series {
+                        name: label.clone(),
+                        x: curve.iter().map(|p| p.0).collect(),
+                        y: curve.iter().map(|p| p.1).collect(),
+                        band: None,
+                    });
+                }
+                let stem = out.join(metric.replace('/', "_"));
+                let files = crate::plot::line_chart(
+                    &stem,
+                    &crate::plot::LineChart {
+                        title: format!("{metric} (rolling mean over {smooth} iterations)"),
+                        x_label: "env steps".into(),
+                        y_label: metric.clone(),
+                        series,
+                    },
+                )?;
+                for f in files {
+                    println!("wrote {}", f.display());
+                }
             }
             Ok(())
         }

@@ -701,3 +701,65 @@ fn bench_train_prints_both_rates_and_their_ratio() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("without --train"), "{err}");
 }
+
+/// `zoo plot`: one PNG and one SVG per metric over the runs given; a missing column is refused
+/// (exit 2) naming it.
+#[test]
+fn plot_writes_one_figure_per_metric() {
+    let dir = tmp();
+    let run = dir.path().join("run");
+    let (code, _, err) = zoo(&[
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--steps",
+        "1024",
+        "--quiet",
+        "--out",
+        s(&run),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let figs = dir.path().join("figs");
+    let label = format!("mine={}", s(&run));
+    let (code, out, err) = zoo(&[
+        "plot",
+        "--run",
+        &label,
+        "--run",
+        s(&run),
+        "--metric",
+        "return_mean",
+        "--metric",
+        "charts/SPS",
+        "--out",
+        s(&figs),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    for f in [
+        "return_mean.png",
+        "return_mean.svg",
+        "charts_SPS.png",
+        "charts_SPS.svg",
+    ] {
+        let p = figs.join(f);
+        assert!(p.metadata().is_ok_and(|m| m.len() > 0), "{f}: {out}");
+    }
+    let svg = std::fs::read_to_string(figs.join("return_mean.svg")).expect("svg");
+    assert!(
+        svg.contains("mine") && svg.contains(">run<"),
+        "legend names both runs"
+    );
+    let (code, _, err) = zoo(&[
+        "plot",
+        "--run",
+        s(&run),
+        "--metric",
+        "nope",
+        "--out",
+        s(&figs),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("nope"), "{err}");
+}

@@ -536,7 +536,10 @@ pub fn success_curve(run: &Path) -> Result<Vec<(f64, f64)>, ZooError> {
 
 /// `(env steps, value)` per iteration of a run's `metrics.csv`, the value from the first of
 /// `columns` present; iterations where it is empty or not a number are skipped.
-fn metric_curve(run: &Path, columns: &[&str]) -> Result<Vec<(f64, f64)>, ZooError> {
+///
+/// # Errors
+/// The file cannot be read, or has none of the columns.
+pub fn metric_curve(run: &Path, columns: &[&str]) -> Result<Vec<(f64, f64)>, ZooError> {
     let path = run.join("metrics.csv");
     let text = std::fs::read_to_string(&path).map_err(|e| ZooError::Checkpoint {
         path: path.clone(),
@@ -560,18 +563,20 @@ fn metric_curve(run: &Path, columns: &[&str]) -> Result<Vec<(f64, f64)>, ZooErro
         .collect())
 }
 
+/// Rolling mean of `v`'s values over the last `window` points (at least 1).
+#[must_use]
+pub fn rolling_mean(v: &[(f64, f64)], window: usize) -> Vec<(f64, f64)> {
+    (0..v.len())
+        .map(|i| {
+            let w = &v[i.saturating_sub(window.max(1) - 1)..=i];
+            (v[i].0, w.iter().map(|p| p.1).sum::<f64>() / w.len() as f64)
+        })
+        .collect()
+}
+
 /// Mean over seeds (aligned by iteration), smoothed over 10 iterations, with the min..max band.
 fn seed_band(name: &str, per_seed: &[Vec<(f64, f64)>]) -> Series {
-    let smooth = |v: &[(f64, f64)]| -> Vec<(f64, f64)> {
-        (0..v.len())
-            .map(|i| {
-                let lo = i.saturating_sub(9);
-                let w = &v[lo..=i];
-                (v[i].0, w.iter().map(|p| p.1).sum::<f64>() / w.len() as f64)
-            })
-            .collect()
-    };
-    let s: Vec<Vec<(f64, f64)>> = per_seed.iter().map(|v| smooth(v)).collect();
+    let s: Vec<Vec<(f64, f64)>> = per_seed.iter().map(|v| rolling_mean(v, 10)).collect();
     let len = s.iter().map(Vec::len).min().unwrap_or(0);
     let mut out = Series {
         name: name.into(),
