@@ -748,7 +748,9 @@ fn plot_writes_one_figure_per_metric() {
     }
     let svg = std::fs::read_to_string(figs.join("return_mean.svg")).expect("svg");
     assert!(
-        svg.contains("mine") && svg.contains(">run<"),
+        ["mine", "run"]
+            .iter()
+            .all(|n| svg.lines().any(|l| l.trim() == *n)),
         "legend names both runs"
     );
     let (code, _, err) = zoo(&[

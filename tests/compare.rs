@@ -81,6 +81,7 @@ fn smoke_comparison_writes_every_file_and_its_tables_match_the_csvs() {
         "fig7_noise_scales",
         "fig8_per_object",
         "learning_curves",
+        "success_curves",
     ] {
         expected.push(format!("figures/{f}.png"));
         expected.push(format!("figures/{f}.svg"));
@@ -314,4 +315,48 @@ fn shipped_specs_resolve() {
             }
         }
     }
+}
+
+/// `[compare] workers = 2`: the runs train as `zoo train` child processes, two at a time, with a
+/// log each; the report is written, and a second invocation reuses the runs.
+#[test]
+fn workers_train_runs_as_child_processes() {
+    let dir = tempfile::tempdir().unwrap();
+    let smoke = std::fs::read_to_string("assets/experiments/smoke.toml").unwrap();
+    let spec_text = smoke
+        .replace("baseline = \"SA\"", "baseline = \"SA\"\nworkers = 2")
+        .replace("set = [\n", "set = [\n  \"train.threads=1\",\n");
+    assert_ne!(spec_text, smoke);
+    let spec = dir.path().join("workers.toml");
+    std::fs::write(&spec, &spec_text).unwrap();
+    let out = dir.path().join("cmp");
+    let args = [
+        "compare",
+        "--spec",
+        spec.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let (code, stdout, stderr) = zoo(&args);
+    assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
+    for (arm, tag) in [("SA", "SA seed 1"), ("HA-fixed-0.7", "HA-fixed-0.7 seed 1")] {
+        assert!(
+            stderr.contains(&format!("{tag}: training in a child process")),
+            "{stderr}"
+        );
+        assert!(stderr.contains(&format!("{tag}: trained in")), "{stderr}");
+        let log = out.join(format!("logs/{arm}-seed1.log"));
+        assert!(log.exists(), "{}", log.display());
+        assert!(out.join(format!("runs/{arm}/seed1/summary.json")).exists());
+        assert!(
+            out.join(format!("runs/{arm}/seed1/eval/ns1.0.csv"))
+                .exists()
+        );
+    }
+    assert!(out.join("report/report.md").exists());
+    assert!(out.join("report/figures/success_curves.png").exists());
+    let (code, _, stderr) = zoo(&args);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stderr.contains("SA seed 1: trained\n"), "{stderr}");
+    assert!(!stderr.contains("child process"), "{stderr}");
 }

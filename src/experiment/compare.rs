@@ -67,6 +67,16 @@ pub struct Settings {
     /// The arm the others are compared with; `still` and `random` run in its env and config.
     #[serde(default = "default_baseline")]
     pub baseline: String,
+    /// Runs trained at the same time (1: one after the other in this process). With more, each
+    /// run is a `zoo train` child process (log: `OUT/logs/<arm>-seed<S>.log`), restarted from its
+    /// last checkpoint up to 3 times if it dies; give each a share of the cores with
+    /// `train.threads` in `set` (e.g. 2 workers x `train.threads=1` on 2 cores).
+    #[serde(default = "default_compare_workers")]
+    pub workers: usize,
+}
+
+fn default_compare_workers() -> usize {
+    1
 }
 
 fn default_eval_seed() -> u64 {
@@ -188,6 +198,9 @@ impl Spec {
                 ));
             }
             names.push(&arm.name);
+            if spec.compare.workers == 0 {
+                return Err(invalid("compare.workers", "must be at least 1".into()));
+            }
             if arm
                 .pbt
                 .as_ref()
@@ -332,6 +345,144 @@ fn population_finished(ws: &Path, p: &PbtArm) -> bool {
     })
 }
 
+/// One run that `zoo compare` trains as a child process (`[compare] workers` > 1).
+struct ChildRun {
+    /// `[k/n] ARM seed S`.
+    tag: String,
+    /// Its run directory.
+    dir: PathBuf,
+    /// `zoo train` arguments.
+    args: Vec<String>,
+    /// Where its output goes.
+    log: PathBuf,
+}
+
+/// The `zoo train` arguments of one run: a resume of its directory, or the equivalent command of
+/// [`train_command`] (the same sets, so the same config, which `check_same_config` checks again
+/// on the next invocation).
+fn child_args(spec: &Spec, arm: &Arm, seed: u64, dir: &Path, resume: bool) -> Vec<String> {
+    let d = dir.display().to_string();
+    if resume {
+        return vec!["train".into(), "--resume".into(), d, "--quiet".into()];
+    }
+    let mut args = vec![
+        "train".into(),
+        "--algo".into(),
+        arm.algo.clone(),
+        "--env".into(),
+        arm.env.clone(),
+    ];
+    for s in spec.run_sets(arm, seed) {
+        args.push("--set".into());
+        args.push(s);
+    }
+    args.extend(["--out".into(), d, "--quiet".into()]);
+    args
+}
+
+/// Trains `runs` as `zoo train` child processes, at most `workers` at a time. A child that dies
+/// (not exit code 2, bad input, nor 130/143, stopped by a signal) is restarted from its last
+/// checkpoint up to 3 times; returns an error naming the runs that failed or were stopped, after
+/// the others finished.
+fn train_children(runs: &[ChildRun], workers: usize, say: &dyn Fn(String)) -> Result<(), ZooError> {
+    if runs.is_empty() {
+        return Ok(());
+    }
+    let exe = std::env::current_exe().map_err(|e| ZooError::io("current executable", e))?;
+    let mut queue: std::collections::VecDeque<(usize, u32)> =
+        (0..runs.len()).map(|i| (i, 0)).collect();
+    let mut running: Vec<(usize, u32, std::process::Child, Instant)> = Vec::new();
+    let mut failed: Vec<String> = Vec::new();
+    loop {
+        while running.len() < workers {
+            let Some((i, restarts)) = queue.pop_front() else {
+                break;
+            };
+            let r = &runs[i];
+            if let Some(parent) = r.log.parent() {
+                std::fs::create_dir_all(parent).map_err(|e| ZooError::io(parent, e))?;
+            }
+            let log = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(&r.log)
+                .map_err(|e| ZooError::io(&r.log, e))?;
+            let err = log.try_clone().map_err(|e| ZooError::io(&r.log, e))?;
+            // A restart resumes the checkpoint the dead child left.
+            let args = if restarts > 0 && CheckpointDir::of_run(&r.dir).latest().is_ok() {
+                vec![
+                    "train".into(),
+                    "--resume".into(),
+                    r.dir.display().to_string(),
+                    "--quiet".into(),
+                ]
+            } else {
+                r.args.clone()
+            };
+            let child = std::process::Command::new(&exe)
+                .args(&args)
+                .stdin(std::process::Stdio::null())
+                .stdout(log)
+                .stderr(err)
+                .spawn()
+                .map_err(|e| ZooError::io(&exe, e))?;
+            say(format!(
+                "{}: training in a child process (pid {}, log {})",
+                r.tag,
+                child.id(),
+                r.log.display()
+            ));
+            running.push((i, restarts, child, Instant::now()));
+        }
+        if running.is_empty() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        let mut k = 0;
+        while k < running.len() {
+            let Some(status) = running[k].2.try_wait().map_err(|e| ZooError::io(&exe, e))? else {
+                k += 1;
+                continue;
+            };
+            let (i, restarts, _, t0) = running.swap_remove(k);
+            let r = &runs[i];
+            let took = t0.elapsed().as_secs_f64();
+            if status.success() {
+                say(format!("{}: trained in {took:.0} s", r.tag));
+            } else if matches!(status.code(), Some(130 | 143)) {
+                // Stopped by SIGINT / SIGTERM after a checkpoint: a person or a scheduler asked.
+                say(format!(
+                    "{}: stopped by a signal after a checkpoint; rerun zoo compare to resume it",
+                    r.tag
+                ));
+                failed.push(format!("{} (stopped by a signal)", r.tag));
+            } else if status.code() != Some(2) && restarts < 3 {
+                say(format!(
+                    "{}: exited abnormally ({status}); restart {} of 3 from its last checkpoint",
+                    r.tag,
+                    restarts + 1
+                ));
+                queue.push_front((i, restarts + 1));
+            } else {
+                say(format!(
+                    "{}: failed ({status}); see {}",
+                    r.tag,
+                    r.log.display()
+                ));
+                failed.push(format!("{} (log {})", r.tag, r.log.display()));
+            }
+        }
+    }
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(ZooError::Other(format!(
+            "compare: runs failed: {}",
+            failed.join(", ")
+        )))
+    }
+}
+
 /// Runs the whole comparison: train what is missing, evaluate what is not evaluated, report.
 pub fn compare(
     registry: &Registry,
@@ -375,6 +526,7 @@ pub fn compare(
         }
     };
     let total = runs.len();
+    let mut children: Vec<ChildRun> = Vec::new();
     for (k, (i, seed, config, dir)) in runs.iter().enumerate() {
         let arm = &spec.arms[*i];
         let tag = format!("[{}/{total}] {} seed {seed}", k + 1, arm.name);
@@ -416,12 +568,25 @@ pub fn compare(
         let resume = CheckpointDir::of_run(dir).latest().is_ok();
         if resume {
             check_same_config(dir, config)?;
+        } else if holds_run(dir) {
+            // Started but never checkpointed: nothing to keep.
+            run_lock.clear()?;
+        }
+        if spec.compare.workers > 1 {
+            drop(run_lock);
+            children.push(ChildRun {
+                tag,
+                dir: dir.clone(),
+                args: child_args(&spec, arm, *seed, dir, resume),
+                log: out
+                    .join("logs")
+                    .join(format!("{}-seed{seed}.log", arm.name)),
+            });
+            continue;
+        }
+        if resume {
             say(format!("{tag}: resuming {}", dir.display()));
         } else {
-            if holds_run(dir) {
-                // Started but never checkpointed: nothing to keep.
-                run_lock.clear()?;
-            }
             say(format!("{tag}: training into {}", dir.display()));
         }
         let settings: TrainSettings = config.typed("train")?;
@@ -436,6 +601,7 @@ pub fn compare(
             s.env_steps, s.wall_s
         ));
     }
+    train_children(&children, spec.compare.workers, &say)?;
     let c = &spec.compare;
     let eval_bar = |label: &str, ns: f64, done: usize| {
         if !quiet && (done == c.episodes || done.is_multiple_of(100)) {
