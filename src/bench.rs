@@ -80,7 +80,8 @@ fn scratch_dir() -> PathBuf {
     std::env::temp_dir().join(format!("zoo-bench-{}-{stamp}", std::process::id()))
 }
 
-/// Sums `charts/SPS`-defining columns of a run's `metrics.csv` over every iteration but the first.
+/// Env steps, wall seconds and env seconds of a run's `metrics.csv` summed over every iteration but
+/// the first (from its `charts/SPS`, `time/env_s` and `time/other_s` columns).
 fn read_throughput(run: &Path) -> Result<TrainThroughput, ZooError> {
     let path = run.join("metrics.csv");
     let bad = |reason: String| ZooError::Checkpoint {
