@@ -361,10 +361,10 @@ struct ChildRun {
 /// [`train_command`] (the same sets, so the same config, which `check_same_config` checks again
 /// on the next invocation).
 fn child_args(spec: &Spec, arm: &Arm, seed: u64, dir: &Path, resume: bool) -> Vec<String> {
-    let d = dir.display().to_string();
     if resume {
-        return vec!["train".into(), "--resume".into(), d, "--quiet".into()];
+        return resume_args(dir);
     }
+    let d = dir.display().to_string();
     let mut args = vec![
         "train".into(),
         "--algo".into(),
@@ -378,6 +378,16 @@ fn child_args(spec: &Spec, arm: &Arm, seed: u64, dir: &Path, resume: bool) -> Ve
     }
     args.extend(["--out".into(), d, "--quiet".into()]);
     args
+}
+
+/// `zoo train --resume DIR --quiet`.
+fn resume_args(dir: &Path) -> Vec<String> {
+    vec![
+        "train".into(),
+        "--resume".into(),
+        dir.display().to_string(),
+        "--quiet".into(),
+    ]
 }
 
 /// Trains `runs` as `zoo train` child processes, at most `workers` at a time. A child that dies
@@ -410,12 +420,7 @@ fn train_children(runs: &[ChildRun], workers: usize, say: &dyn Fn(String)) -> Re
             let err = log.try_clone().map_err(|e| ZooError::io(&r.log, e))?;
             // A restart resumes the checkpoint the dead child left.
             let args = if restarts > 0 && CheckpointDir::of_run(&r.dir).latest().is_ok() {
-                vec![
-                    "train".into(),
-                    "--resume".into(),
-                    r.dir.display().to_string(),
-                    "--quiet".into(),
-                ]
+                resume_args(&r.dir)
             } else {
                 r.args.clone()
             };
