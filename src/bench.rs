@@ -123,3 +123,72 @@ fn read_throughput(run: &Path) -> Result<TrainThroughput, ZooError> {
     }
     Ok(t)
 }
+
+/// Env stepping rate of one `zoo bench --policy RUN` measurement.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PolicyRollout {
+    /// Env steps taken (all envs together).
+    pub env_steps: u64,
+    /// Seconds spent inside the envs' steps (inference excluded).
+    pub env_seconds: f64,
+    /// Episodes that ended during the measurement.
+    pub episodes: usize,
+}
+
+impl PolicyRollout {
+    /// Env steps per second of env stepping.
+    #[must_use]
+    pub fn steps_per_sec(&self) -> f64 {
+        self.env_steps as f64 / self.env_seconds.max(1e-12)
+    }
+}
+
+/// Steps `num_envs` envs of the run in `run` (its own config, then the `env.` keys of `env_sets`)
+/// `steps` times each with the run's latest policy acting deterministically, and times the env
+/// steps alone.
+///
+/// The states a trained policy visits are not those of random actions from reset: once a policy
+/// reaches for the object its hands touch the object, each other and the table, and contacts cost
+/// far more than free flight. This is the benchmark of those states; inference is left out of the
+/// figure, so it compares physics with physics.
+///
+/// # Errors
+/// An unreadable run or checkpoint, or a bad override key.
+pub fn policy_rollout(
+    registry: &Registry,
+    device: &Device,
+    run: &Path,
+    env_sets: &[String],
+    num_envs: usize,
+    steps: u64,
+    seed: u64,
+) -> Result<PolicyRollout, ZooError> {
+    let mut config = crate::run::read_run_config(run)?;
+    for s in env_sets {
+        config.set(s)?;
+    }
+    let mut algo = crate::run::load_policy(registry, device, run, &config)?;
+    let n = num_envs.max(1);
+    let mut envs = zoo_core::run::build_envs(registry, &config, n, n > 1)?;
+    envs.reset(seed);
+    let mut actions: Vec<Vec<f32>> = envs
+        .spec()
+        .agents
+        .iter()
+        .map(|a| vec![0.0; n * a.action.flat_dim()])
+        .collect();
+    let mut episodes = 0;
+    for _ in 0..steps {
+        for (a, buf) in actions.iter_mut().enumerate() {
+            algo.act(a, envs.obs(a), n, true, buf);
+        }
+        let refs: Vec<&[f32]> = actions.iter().map(Vec::as_slice).collect();
+        envs.step(&refs);
+        episodes += envs.drain_finished().len();
+    }
+    Ok(PolicyRollout {
+        env_steps: steps * n as u64,
+        env_seconds: envs.step_seconds(),
+        episodes,
+    })
+}

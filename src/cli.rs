@@ -83,6 +83,11 @@ pub enum Command {
         /// stepping envs, and the ratio to the env-only rate.
         #[arg(long, value_name = "ALGO")]
         train: Option<String>,
+        /// Instead of random actions, step the envs with the latest policy of the run in this
+        /// directory (deterministic actions, its own config; `--env` must name its env) and time
+        /// the env steps alone: the contact-rich states a trained policy visits.
+        #[arg(long, value_name = "RUN", conflicts_with = "train")]
+        policy: Option<PathBuf>,
     },
     /// Evaluate a run's latest checkpoint with deterministic actions; writes `eval.json`.
     ///
@@ -319,6 +324,7 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
             steps,
             set,
             train,
+            policy,
         } => {
             crate::memory::check_envs(&registry, &env, num_envs, "--num-envs")?;
             let (env_sets, train_sets): (Vec<String>, Vec<String>) = set
@@ -349,6 +355,36 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
                     key: "--set".into(),
                     reason: format!("`{s}`: without --train only env.KEY=VALUE applies"),
                 }));
+            }
+            if let Some(run) = policy {
+                let trained = crate::run::read_run_config(&run)?
+                    .typed::<zoo_core::run::TrainSettings>("train")?
+                    .env;
+                if trained != env {
+                    return Err(ZooError::Config(ConfigError::Invalid {
+                        key: "--policy".into(),
+                        reason: format!(
+                            "{} was trained on `{trained}`, not on `{env}`",
+                            run.display()
+                        ),
+                    }));
+                }
+                let r = crate::bench::policy_rollout(
+                    &registry,
+                    &cli.backend.device(),
+                    &run,
+                    &env_sets,
+                    num_envs,
+                    steps,
+                    1,
+                )?;
+                println!(
+                    "{env}: policy of {}, {num_envs} envs x {steps} steps: {:.0} env steps/s of env stepping (inference excluded), {} episodes",
+                    run.display(),
+                    r.steps_per_sec(),
+                    r.episodes
+                );
+                return Ok(());
             }
             let table = if env_sets.is_empty() {
                 None

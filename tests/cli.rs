@@ -702,6 +702,74 @@ fn bench_train_prints_both_rates_and_their_ratio() {
     assert!(err.contains("without --train"), "{err}");
 }
 
+/// `zoo bench --policy RUN`: the run's own policy steps the envs and the env stepping is timed;
+/// a run of another env, or `--train` beside it, is refused (exit 2).
+#[test]
+fn bench_policy_steps_the_envs_with_a_trained_policy() {
+    let dir = tmp();
+    let run = dir.path().join("run");
+    let (code, _, err) = zoo(&[
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--steps",
+        "1024",
+        "--quiet",
+        "--out",
+        s(&run),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, err) = zoo(&[
+        "bench",
+        "--env",
+        "cartpole",
+        "--num-envs",
+        "2",
+        "--steps",
+        "300",
+        "--policy",
+        s(&run),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let prefix = format!(
+        "cartpole: policy of {}, 2 envs x 300 steps: ",
+        run.display()
+    );
+    let rest = out
+        .trim()
+        .strip_prefix(&prefix)
+        .unwrap_or_else(|| panic!("{out}"));
+    let rate: f64 = rest
+        .split(' ')
+        .next()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("{out}"));
+    assert!(rate > 0.0 && rate.is_finite(), "{out}");
+    // 600 steps of cartpole with a policy trained for 1024 steps: some episodes end.
+    let episodes: usize = rest
+        .strip_suffix(" episodes")
+        .and_then(|t| t.rsplit(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("{out}"));
+    assert!(episodes >= 1, "{out}");
+
+    let (code, _, err) = zoo(&["bench", "--env", "pendulum", "--policy", s(&run)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("trained on `cartpole`"), "{err}");
+    let (code, _, err) = zoo(&[
+        "bench",
+        "--env",
+        "cartpole",
+        "--policy",
+        s(&run),
+        "--train",
+        "ppo",
+    ]);
+    assert_eq!(code, 2, "{err}");
+}
+
 /// `zoo plot`: one PNG and one SVG per metric over the runs given; a missing column is refused
 /// (exit 2) naming it.
 #[test]
