@@ -163,7 +163,21 @@ pub fn policy_rollout(
     steps: u64,
     seed: u64,
 ) -> Result<PolicyRollout, ZooError> {
-    let mut config = crate::run::read_run_config(run)?;
+    // The run's env section laid over today's defaults of its env, so that a key newer than the
+    // run (an option added since) can be set; the run's own values all stay.
+    let stored = crate::run::read_run_config(run)?;
+    let env_name = stored.typed::<zoo_core::run::TrainSettings>("train")?.env;
+    let mut env_table = (registry.env(&env_name)?.default_config)(registry);
+    zoo_core::config::merge_checked(&mut env_table, stored.section("env")?.clone(), "env")?;
+    let mut doc: toml::Table = stored
+        .to_toml_string()
+        .parse()
+        .map_err(|e: toml::de::Error| ZooError::Checkpoint {
+            path: run.join("config.toml"),
+            reason: format!("malformed: {e}"),
+        })?;
+    doc.insert("env".into(), toml::Value::Table(env_table));
+    let mut config = zoo_core::Config::new(doc);
     for s in env_sets {
         config.set(s)?;
     }

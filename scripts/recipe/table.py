@@ -17,7 +17,7 @@ import tomllib
 KNOBS = [("algo", "train.algo"), ("envs", "train.num_envs"), ("threads", "train.threads"),
          ("hidden", "{a}.hidden"), ("init", "{a}.init"), ("log_std", "{a}.log_std_init"),
          ("lr", "{a}.lr"), ("schedule", "{a}.lr_schedule"), ("kl", "{a}.kl_threshold"), ("horizon", "{a}.horizon"),
-         ("minibatch", "{a}.minibatch_size"), ("epochs", "{a}.epochs"), ("gamma", "{a}.gamma"),
+         ("minibatch", "{a}.minibatch_size"), ("epochs", "{a}.epochs"), ("bounds", "{a}.bounds_loss_coef"), ("gamma", "{a}.gamma"),
          ("alpha", "env.alpha")]
 
 

@@ -47,9 +47,14 @@ fn torques(rng: &mut Rng, efforts: &[f32; CATCHER_DOFS]) -> [f32; CATCHER_DOFS] 
 /// Joint positions after each env step (`STEPS` rows of 44), with the dense reference dynamics or
 /// the tree-sparse ones, from the default pose moved by `perturb` rad (alternating signs).
 fn trajectory(dense: bool, perturb: f32) -> Vec<[f32; CATCHER_DOFS]> {
-    let registry = Registry::from_parts(vec![], vec![], vec![]).unwrap();
     let mut cfg = CatchConfig::default();
     cfg.physics.dense_multibody_dynamics = dense;
+    trajectory_with(cfg, perturb)
+}
+
+/// [`trajectory`] under the scene config `cfg`.
+fn trajectory_with(cfg: CatchConfig, perturb: f32) -> Vec<[f32; CATCHER_DOFS]> {
+    let registry = Registry::from_parts(vec![], vec![], vec![]).unwrap();
     let mut e = BimanualCatch::new(&cfg, true, &registry).unwrap();
     let mut q0 = e.default_pose();
     for (k, q) in q0.iter_mut().enumerate() {
@@ -166,6 +171,48 @@ fn torque_trajectory_tree_path_tracks_the_unpatched_engine() {
         h_tree >= h_pert,
         "the tree-sparse path leaves 1e-4 rad of the fixture at step {h_tree}, before a 1e-7 rad \
          perturbation of the original does (step {h_pert})"
+    );
+}
+
+/// The non-default explicit Coriolis integration (`env.physics.semi_implicit_coriolis = false`)
+/// takes effect, keeps the fixture's torque sequence finite (`trajectory_with` asserts it), and
+/// integrates the same dynamics: one env step apart from the recording by far less than the motion
+/// of that step, and in the recording's neighbourhood for the first steps.
+#[test]
+fn explicit_coriolis_option_integrates_the_same_dynamics() {
+    let fixture = read_fixture();
+    let mut cfg = CatchConfig::default();
+    cfg.physics.semi_implicit_coriolis = false;
+    let explicit = trajectory_with(cfg, 0.0);
+    let dev = deviation(&explicit, &fixture);
+    let tree = deviation(&trajectory(false, 0.0), &fixture);
+    let start = BimanualCatch::new(
+        &CatchConfig::default(),
+        true,
+        &Registry::from_parts(vec![], vec![], vec![]).unwrap(),
+    )
+    .unwrap()
+    .default_pose();
+    let first_motion = fixture[0]
+        .iter()
+        .zip(&start)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
+    for t in [0, 1, 2, 5, 10, 20, 50] {
+        eprintln!(
+            "step {t:3}: explicit {:.2e} rad, semi-implicit tree {:.2e} rad",
+            dev[t], tree[t]
+        );
+    }
+    eprintln!("first step moves {first_motion:.2e} rad");
+    assert!(
+        dev.iter().zip(&tree).any(|(a, b)| a != b),
+        "the option changed nothing"
+    );
+    assert!(
+        dev[0] < 1e-3 * first_motion.max(1e-3),
+        "one step apart by {:.2e} rad for a motion of {first_motion:.2e} rad",
+        dev[0]
     );
 }
 

@@ -106,6 +106,13 @@ pub struct PhysicsConfig {
     /// `Jᵀ·M·J` and dense LU) instead of the vendored tree-sparse dynamics: the same physics up to
     /// rounding, several times slower. For validation and benchmarks.
     pub dense_multibody_dynamics: bool,
+    /// Integrate the robots' Coriolis, centrifugal and gyroscopic forces semi-implicitly (rapier's
+    /// integration, the default). `false` integrates them explicitly: the free-motion solve then
+    /// uses the mass matrix's tree factor, and the semi-implicit terms and their energy guard are
+    /// skipped (faster; less damped at high joint speeds). Not used by any experiment preset; see
+    /// `vendor/rapier3d/PATCHES.md` for its measured effect. Ignored with
+    /// `dense_multibody_dynamics`.
+    pub semi_implicit_coriolis: bool,
 }
 
 impl Default for PhysicsConfig {
@@ -119,6 +126,7 @@ impl Default for PhysicsConfig {
             friction: 1.0,
             merge_fixed_links: true,
             dense_multibody_dynamics: false,
+            semi_implicit_coriolis: true,
         }
     }
 }
@@ -223,14 +231,16 @@ fn groups(member: Group) -> InteractionGroups {
     InteractionGroups::new(member, filter, InteractionTestMode::And)
 }
 
-/// Sets the robots' multibodies to the dense reference dynamics or the tree-sparse ones.
-fn set_dynamics(world: &mut PhysicsWorld, sides: &[Side], dense: bool) {
+/// Sets the robots' multibodies to the dense reference dynamics or the tree-sparse ones, and the
+/// Coriolis integration of the tree-sparse ones.
+fn set_dynamics(world: &mut PhysicsWorld, sides: &[Side], p: &PhysicsConfig) {
     for side in sides {
         if let Some(mb) = world
             .multibody_joints
             .get_multibody_mut(side.robot.multibody_index())
         {
-            mb.set_dense_dynamics(dense);
+            mb.set_dense_dynamics(p.dense_multibody_dynamics);
+            mb.set_explicit_coriolis(!p.semi_implicit_coriolis);
         }
     }
 }
@@ -394,7 +404,7 @@ impl CatchSim {
             objects.push(ObjectBody { body, colliders });
         }
 
-        set_dynamics(&mut world, &sides, p.dense_multibody_dynamics);
+        set_dynamics(&mut world, &sides, p);
         let mut sim = Self {
             template: clone_world(&world),
             world,
@@ -744,11 +754,7 @@ impl CatchSim {
         self.active = active;
         self.unstable = false;
         // The dynamics switch is not part of the saved world.
-        set_dynamics(
-            &mut self.world,
-            &self.sides,
-            self.physics.dense_multibody_dynamics,
-        );
+        set_dynamics(&mut self.world, &self.sides, &self.physics);
         Ok(())
     }
 
