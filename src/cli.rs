@@ -349,7 +349,9 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
                 .unwrap_or(0);
             set_threads(threads);
             if train.is_none()
-                && let Some(s) = train_sets.first()
+                && let Some(s) = train_sets
+                    .iter()
+                    .find(|s| !s.trim_start().starts_with("train.threads="))
             {
                 return Err(ZooError::Config(ConfigError::Invalid {
                     key: "--set".into(),

@@ -700,6 +700,20 @@ fn bench_train_prints_both_rates_and_their_ratio() {
     ]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("without --train"), "{err}");
+    // `train.threads` sets the env-only measurement's threads too, so it is accepted alone.
+    let (code, out, err) = zoo(&[
+        "bench",
+        "--env",
+        "cartpole",
+        "--num-envs",
+        "4",
+        "--steps",
+        "64",
+        "--set",
+        "train.threads=1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.starts_with("cartpole: 4 envs x 64 steps: "), "{out}");
 }
 
 /// `zoo bench --policy RUN`: the run's own policy steps the envs and the env stepping is timed;
