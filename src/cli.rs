@@ -110,6 +110,11 @@ pub enum Command {
         /// Parallel envs of the noise-scale evaluation.
         #[arg(long, default_value_t = 64)]
         num_envs: usize,
+        /// With `--noise-scales`: sample the actions from the policy instead of taking its mean, and
+        /// write `stochastic/eval.json` and `stochastic/eval/` instead. A diagnostic (how much of a
+        /// policy's training return its mean action keeps); the paper's protocol is deterministic.
+        #[arg(long, requires = "noise_scales")]
+        stochastic: bool,
     },
     /// Plot training curves of runs side by side: one figure (PNG and SVG) per metric, each a
     /// column of the runs' `metrics.csv` against env steps, smoothed by a rolling mean.
@@ -509,16 +514,20 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
             seed,
             noise_scales,
             num_envs,
+            stochastic,
         } if !noise_scales.is_empty() => {
             set_threads(0);
             eval_noise_scales(
                 &registry,
                 &cli.backend.device(),
                 &run,
-                episodes,
-                seed,
-                &noise_scales,
-                num_envs,
+                NoiseScaleEval {
+                    episodes,
+                    seed,
+                    noise_scales: &noise_scales,
+                    num_envs,
+                    stochastic,
+                },
             )
         }
         Command::Eval {
@@ -537,16 +546,30 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
     }
 }
 
+/// What `zoo eval --noise-scales` evaluates.
+struct NoiseScaleEval<'a> {
+    episodes: usize,
+    seed: u64,
+    noise_scales: &'a [f64],
+    num_envs: usize,
+    /// Sampled instead of mean actions, written under `RUN/stochastic/`.
+    stochastic: bool,
+}
+
 fn eval_noise_scales(
     registry: &Registry,
     device: &burn::tensor::Device,
     run: &Path,
-    episodes: usize,
-    seed: u64,
-    noise_scales: &[f64],
-    num_envs: usize,
+    args: NoiseScaleEval<'_>,
 ) -> Result<(), ZooError> {
     use crate::experiment::eval;
+    let NoiseScaleEval {
+        episodes,
+        seed,
+        noise_scales,
+        num_envs,
+        stochastic,
+    } = args;
     let config = crate::run::read_run_config(run)?;
     zoo_core::run::validate(registry, &config)?;
     for &ns in noise_scales {
@@ -563,15 +586,28 @@ fn eval_noise_scales(
         b
     });
     let mut last = (f64::NAN, 0usize);
+    let out_dir = if stochastic {
+        run.join("stochastic")
+    } else {
+        run.to_path_buf()
+    };
+    let (mut mean, mut sampled);
+    let policy: &mut dyn eval::Policy = if stochastic {
+        sampled = eval::Sampled(algo.as_mut());
+        &mut sampled
+    } else {
+        mean = eval::Deterministic(algo.as_mut());
+        &mut mean
+    };
     let report = eval::evaluate_noise_scales(
         registry,
         &config,
-        &mut eval::Deterministic(algo.as_mut()),
+        policy,
         episodes,
         noise_scales,
         seed,
         num_envs,
-        run,
+        &out_dir,
         &mut |ns, done, total| {
             let k = noise_scales.iter().position(|x| *x == ns).unwrap_or(0);
             if let Some(b) = &bar {
@@ -607,8 +643,8 @@ fn eval_noise_scales(
     println!(
         "score: {}; wrote {} and {}",
         report.metric,
-        run.join("eval").display(),
-        run.join("eval.json").display()
+        out_dir.join("eval").display(),
+        out_dir.join("eval.json").display()
     );
     Ok(())
 }

@@ -169,6 +169,37 @@ fn smoke_comparison_writes_every_file_and_its_tables_match_the_csvs() {
         serde_json::from_str(&std::fs::read_to_string(run.join("eval.json")).unwrap()).unwrap();
     assert_eq!(json["noise_scales"][0]["noise_scale"], 1.2);
     assert_eq!(json["noise_scales"][0]["catch_reward"]["n"], 12);
+
+    // `--stochastic` samples the actions and writes beside, under `stochastic/`; the
+    // deterministic files stay as they were.
+    let before = std::fs::read_to_string(run.join("eval.json")).unwrap();
+    let (code, stdout, stderr) = zoo(&[
+        "eval",
+        "--run",
+        run.to_str().unwrap(),
+        "--episodes",
+        "12",
+        "--noise-scales",
+        "1.2",
+        "--num-envs",
+        "6",
+        "--stochastic",
+    ]);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let sampled = read_eval_csv(&run.join("stochastic/eval/ns1.2.csv"));
+    assert_eq!(sampled.len(), 12);
+    assert_ne!(
+        sampled,
+        read_eval_csv(&run.join("eval/ns1.2.csv")),
+        "sampled actions gave the mean's episodes"
+    );
+    assert_eq!(
+        std::fs::read_to_string(run.join("eval.json")).unwrap(),
+        before
+    );
+    assert!(run.join("stochastic/eval.json").exists());
+    let (code, _, stderr) = zoo(&["eval", "--run", run.to_str().unwrap(), "--stochastic"]);
+    assert_eq!(code, 2, "{stderr}");
 }
 
 #[test]

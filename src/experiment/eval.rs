@@ -30,6 +30,17 @@ impl Policy for Deterministic<'_> {
     }
 }
 
+/// A trained algorithm sampling its actions as in training (`zoo eval --stochastic`, a
+/// diagnostic: the paper's protocol takes the mean). The samples come from the algorithm's own
+/// generator.
+pub struct Sampled<'a>(pub &'a mut dyn Algorithm);
+
+impl Policy for Sampled<'_> {
+    fn act(&mut self, agent: usize, obs: &[f32], n: usize, actions: &mut [f32]) {
+        self.0.act(agent, obs, n, false, actions);
+    }
+}
+
 /// The `still` reference: every action 0 (zero torques on the catch env).
 pub struct Still;
 
