@@ -17,7 +17,8 @@
 //! What the machine has is `MemAvailable` of `/proc/meminfo`, or less when the process's cgroup
 //! (v2) allows less (`memory.max - memory.current`); where neither can be read, nothing is checked.
 
-use std::alloc::{GlobalAlloc, Layout, System};
+use mimalloc::MiMalloc;
+use std::alloc::{GlobalAlloc, Layout};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicI64, Ordering};
 use zoo_core::burn::tensor::Device;
@@ -28,15 +29,18 @@ static MEASURING: AtomicBool = AtomicBool::new(false);
 static LIVE: AtomicI64 = AtomicI64::new(0);
 static WINDOW: Mutex<()> = Mutex::new(());
 
-/// The system allocator, counting the bytes allocated and freed while [`measure`] runs (a relaxed
-/// flag test otherwise). The `zoo` binary installs it as its global allocator.
+/// mimalloc, counting the bytes allocated and freed while [`measure`] runs (a relaxed flag test
+/// otherwise). The `zoo` binary installs it as its global allocator. mimalloc rather than the
+/// system's malloc: rapier's narrow phase allocates and frees per contact pair, and in a trained
+/// policy's contact-rich states glibc's malloc and free were ~6 % of a training run's profile
+/// (mimalloc: +2-5 % env steps/s, the same trajectories).
 pub struct Counting;
 
-// SAFETY: every call is forwarded unchanged to `System`; the counters have no effect on memory.
+// SAFETY: every call is forwarded unchanged to `MiMalloc`; the counters have no effect on memory.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         // SAFETY: forwarded with the caller's guarantees.
-        let p = unsafe { System.alloc(layout) };
+        let p = unsafe { MiMalloc.alloc(layout) };
         if !p.is_null() && MEASURING.load(Ordering::Relaxed) {
             LIVE.fetch_add(layout.size() as i64, Ordering::Relaxed);
         }
@@ -45,7 +49,7 @@ unsafe impl GlobalAlloc for Counting {
 
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
         // SAFETY: forwarded with the caller's guarantees.
-        let p = unsafe { System.alloc_zeroed(layout) };
+        let p = unsafe { MiMalloc.alloc_zeroed(layout) };
         if !p.is_null() && MEASURING.load(Ordering::Relaxed) {
             LIVE.fetch_add(layout.size() as i64, Ordering::Relaxed);
         }
@@ -57,12 +61,12 @@ unsafe impl GlobalAlloc for Counting {
             LIVE.fetch_sub(layout.size() as i64, Ordering::Relaxed);
         }
         // SAFETY: forwarded with the caller's guarantees.
-        unsafe { System.dealloc(ptr, layout) }
+        unsafe { MiMalloc.dealloc(ptr, layout) }
     }
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
         // SAFETY: forwarded with the caller's guarantees.
-        let p = unsafe { System.realloc(ptr, layout, new_size) };
+        let p = unsafe { MiMalloc.realloc(ptr, layout, new_size) };
         if !p.is_null() && MEASURING.load(Ordering::Relaxed) {
             LIVE.fetch_add(new_size as i64 - layout.size() as i64, Ordering::Relaxed);
         }
