@@ -1,0 +1,17 @@
+#!/bin/bash
+# The figures of this folder, from the runs' own metrics.csv (run directories on the machine that
+# trained them: /work/recipe and /work/long). usage: figures.sh
+set -euo pipefail
+Z=${ZOO:-/work/main/target/release/zoo}
+cd "$(dirname "$0")"
+R=/work/recipe L=/work/long
+$Z plot --smooth 20 --out figures --metric return_mean --metric env/success \
+  --run p4-orth=$R/p4-orth-logstd0 \
+  --run sa=$L/sa --run sa-kl0.02=$L/sa-kl0.02 --run p7-256envs-mb1024=$R/p7-orth-256envs-mb1024 \
+  --run p8-mb512=$R/p8-orth-mb512 --run p8s2-mb512-seed2=$R/p8s2-orth-mb512 \
+  --run p9-mb256=$R/p9-orth-mb256 --run p10-mb512-bounds0.01=$R/p10-orth-mb512-bounds0.01
+$Z plot --smooth 20 --out figures/ha --metric env/r_catch --metric env/r_throw --metric env/success \
+  --run ha-mb1024=$L/ha --run ha-mb512=$R/ha-mb512
+$Z plot --smooth 20 --out figures/diagnostics --metric losses/bounds_loss --metric charts/learning_rate \
+  --metric losses/explained_variance --metric env/reward/catcher_action \
+  --run sa=$L/sa --run p8-mb512=$R/p8-orth-mb512 --run p10-mb512-bounds0.01=$R/p10-orth-mb512-bounds0.01

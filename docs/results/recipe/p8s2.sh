@@ -1,0 +1,12 @@
+#!/bin/bash
+# (Run with /work/recipe/zoo-bin, a copy of target/release/zoo taken when the run started or was resumed.)
+# p8's recipe (orthogonal init, minibatch 512), seed 2, one core. Resumes.
+Z=/work/recipe/zoo-bin
+dir=/work/recipe/p8s2-orth-mb512
+if [ -f $dir/config.toml ]; then
+  exec $Z train --resume $dir --quiet >> $dir.log 2>&1
+fi
+exec $Z train --algo ppo --env bimanual-catch-sa --steps 8000000 --seed 2 --quiet \
+  --set train.num_envs=64 --set 'ppo.hidden=[256, 128]' --set ppo.minibatch_size=512 \
+  --set train.checkpoint_every=10 --set train.eval_episodes=16 --set ppo.init=orthogonal \
+  --set train.threads=1 --out $dir >> $dir.log 2>&1
