@@ -278,6 +278,11 @@ where
             eprintln!("zoo: {e}");
             ExitCode::from(crate::signals::exit_code())
         }
+        Err(e) if zoo_core::run::stop_requested() && !e.is_input_error() => {
+            // Stopped on request (e.g. zoo compare after its children stopped): resumable.
+            eprintln!("zoo: {e}");
+            ExitCode::from(crate::signals::exit_code())
+        }
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(if e.is_input_error() { 2 } else { 1 })
@@ -492,6 +497,10 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
         }
         Command::Compare { spec, out, quiet } => {
             set_threads(0);
+            // In-process runs stop after a checkpoint; child runs get the signal passed on.
+            crate::signals::stop_training_on_signals().map_err(|e| {
+                ZooError::Other(format!("cannot install the SIGTERM/SIGINT handler: {e}"))
+            })?;
             let out = out.unwrap_or_else(|| {
                 let stem = spec
                     .file_stem()

@@ -1,4 +1,5 @@
-//! SIGTERM and SIGINT during `zoo train`: what a scheduler sends before it stops a job (Slurm on
+//! SIGTERM and SIGINT during `zoo train` (and `zoo compare`, which passes them on to its training
+//! children, see [`forward`]): what a scheduler sends before it stops a job (Slurm on
 //! `scancel`, `scontrol requeue`, preemption and at the time limit; Kubernetes on pod deletion)
 //! and what Ctrl-C sends.
 //!
@@ -56,6 +57,25 @@ pub fn stop_training_on_signals() -> std::io::Result<()> {
             }
         })?;
     Ok(())
+}
+
+/// The first SIGTERM / SIGINT received since [`stop_training_on_signals`], if any.
+#[must_use]
+pub fn received() -> Option<i32> {
+    match RECEIVED.load(Ordering::SeqCst) {
+        0 => None,
+        s => Some(s),
+    }
+}
+
+/// Sends `signal` to the process `pid` (a child this process started). Returns whether it was
+/// delivered.
+pub fn forward(pid: u32, signal: i32) -> bool {
+    let Ok(pid) = i32::try_from(pid) else {
+        return false;
+    };
+    // SAFETY: kill(2) takes plain integers and touches no memory of this process.
+    unsafe { libc::kill(pid, signal) == 0 }
 }
 
 /// The exit code of a run stopped by a signal: `128 + signal number` (1 if no signal came).

@@ -391,3 +391,93 @@ fn workers_train_runs_as_child_processes() {
     assert!(stderr.contains("SA seed 1: trained\n"), "{stderr}");
     assert!(!stderr.contains("child process"), "{stderr}");
 }
+
+/// SIGTERM to `zoo compare` alone (as `kill PID` sends it) reaches its training children: each
+/// stops after a checkpoint, no child is left running, and compare exits 143 like `zoo train`.
+#[test]
+fn sigterm_to_compare_stops_its_children_after_a_checkpoint() {
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    let smoke = std::fs::read_to_string("assets/experiments/smoke.toml").unwrap();
+    // Long runs (far more steps than the test waits for), both started at once.
+    let spec_text = smoke
+        .replace("baseline = \"SA\"", "baseline = \"SA\"\nworkers = 2")
+        .replace("steps = 128", "steps = 100000000")
+        .replace("set = [\n", "set = [\n  \"train.threads=1\",\n");
+    let spec = dir.path().join("long.toml");
+    std::fs::write(&spec, &spec_text).unwrap();
+    let out = dir.path().join("cmp");
+    let err_path = dir.path().join("compare.err");
+    let mut compare = std::process::Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .args([
+            "compare",
+            "--spec",
+            common::s(&spec),
+            "--out",
+            common::s(&out),
+        ])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::fs::File::create(&err_path).unwrap())
+        .spawn()
+        .unwrap();
+    // Wait until both children have written a metrics row.
+    let rows = |arm: &str| {
+        std::fs::read_to_string(out.join(format!("runs/{arm}/seed1/metrics.csv")))
+            .map_or(0, |t| t.lines().count().saturating_sub(1))
+    };
+    let t0 = Instant::now();
+    while rows("SA") < 1 || rows("HA-fixed-0.7") < 1 {
+        assert!(compare.try_wait().unwrap().is_none(), "compare ended early");
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no training in 120 s"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let ok = std::process::Command::new("kill")
+        .args(["-TERM", &compare.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let status = loop {
+        if let Some(s) = compare.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(240),
+            "compare did not stop after SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let stderr = std::fs::read_to_string(&err_path).unwrap();
+    assert_eq!(status.code(), Some(143), "{stderr}");
+    for (arm, tag) in [("SA", "SA seed 1"), ("HA-fixed-0.7", "HA-fixed-0.7 seed 1")] {
+        assert!(
+            stderr.contains(&format!("{tag}: signal 15 passed on to its child process")),
+            "{stderr}"
+        );
+        assert!(
+            stderr.contains(&format!("{tag}: stopped by a signal after a checkpoint")),
+            "{stderr}"
+        );
+        let log = std::fs::read_to_string(out.join(format!("logs/{arm}-seed1.log"))).unwrap();
+        assert!(log.contains("stopped at the end of iteration"), "{log}");
+        assert!(
+            out.join(format!("runs/{arm}/seed1/checkpoints/latest"))
+                .exists()
+        );
+        // The child is gone (reaped by compare, not orphaned).
+        let pid = stderr
+            .lines()
+            .find_map(|l| {
+                l.split_once(&format!("{tag}: training in a child process (pid "))
+                    .and_then(|(_, r)| r.split(',').next())
+            })
+            .unwrap_or_else(|| panic!("{stderr}"));
+        assert!(
+            !Path::new(&format!("/proc/{pid}")).exists(),
+            "child {pid} still running"
+        );
+    }
+}

@@ -393,7 +393,8 @@ fn resume_args(dir: &Path) -> Vec<String> {
 /// Trains `runs` as `zoo train` child processes, at most `workers` at a time. A child that dies
 /// (not exit code 2, bad input, nor 130/143, stopped by a signal) is restarted from its last
 /// checkpoint up to 3 times; returns an error naming the runs that failed or were stopped, after
-/// the others finished.
+/// the others finished. A SIGTERM / SIGINT to this process (once [`crate::signals`] handles them)
+/// is passed on to the running children, which stop after a checkpoint; no new child starts.
 fn train_children(runs: &[ChildRun], workers: usize, say: &dyn Fn(String)) -> Result<(), ZooError> {
     if runs.is_empty() {
         return Ok(());
@@ -403,7 +404,31 @@ fn train_children(runs: &[ChildRun], workers: usize, say: &dyn Fn(String)) -> Re
         (0..runs.len()).map(|i| (i, 0)).collect();
     let mut running: Vec<(usize, u32, std::process::Child, Instant)> = Vec::new();
     let mut failed: Vec<String> = Vec::new();
+    let mut forwarded = false;
     loop {
+        // SIGTERM / SIGINT to zoo compare: no new child, the running ones get the same signal
+        // (each stops after a checkpoint), and their runs resume on the next invocation.
+        if zoo_core::run::stop_requested() {
+            for (i, _) in queue.drain(..) {
+                failed.push(format!(
+                    "{} (not started: stopped by a signal)",
+                    runs[i].tag
+                ));
+            }
+            if !forwarded {
+                let signal = crate::signals::received().unwrap_or(15);
+                for (i, _, child, _) in &running {
+                    if crate::signals::forward(child.id(), signal) {
+                        say(format!(
+                            "{}: signal {signal} passed on to its child process (pid {})",
+                            runs[*i].tag,
+                            child.id()
+                        ));
+                    }
+                }
+                forwarded = true;
+            }
+        }
         while running.len() < workers {
             let Some((i, restarts)) = queue.pop_front() else {
                 break;
