@@ -781,6 +781,9 @@ fn pbt_cmd(registry: &Registry, backend: Backend, args: PbtArgs) -> Result<(), Z
             crate::memory::check(registry, &device, &r.config, r.settings.num_envs, &key)?;
         }
     }
+    // Members stop after a checkpoint on SIGTERM / SIGINT to the supervisor (passed on to them).
+    crate::signals::stop_training_on_signals()
+        .map_err(|e| ZooError::Other(format!("cannot install the SIGTERM/SIGINT handler: {e}")))?;
     let outcome = crate::pbt::run_population(&spec)?;
     let (table, _) = crate::pbt::report(&spec.workspace)?;
     print!("{table}");

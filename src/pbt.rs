@@ -236,7 +236,28 @@ pub fn run_population(spec: &PopulationSpec) -> Result<Vec<MemberOutcome>, ZooEr
     let mut restarts = vec![0u32; spec.population];
     let mut finished = vec![false; spec.population];
     let mut failed: Vec<usize> = Vec::new();
+    let mut stopped: Vec<usize> = Vec::new();
+    let mut forwarded = false;
     loop {
+        // SIGTERM / SIGINT to the supervisor: no new member starts, the running ones get the same
+        // signal (each stops after a checkpoint, resumable by its own command line) and are not
+        // restarted.
+        let stopping = zoo_core::run::stop_requested();
+        if stopping {
+            stopped.extend(queue.drain(..));
+            if !forwarded {
+                let signal = crate::signals::received().unwrap_or(15);
+                for (k, child, _) in &running {
+                    if crate::signals::forward(child.id(), signal) {
+                        sup.log(&format!(
+                            "member {k}: signal {signal} passed on (pid {})",
+                            child.id()
+                        ));
+                    }
+                }
+                forwarded = true;
+            }
+        }
         while running.len() < spec.workers.max(1) {
             let Some(k) = queue.pop_front() else { break };
             let child = sup.spawn(&exe, k)?;
@@ -258,6 +279,11 @@ pub fn run_population(spec: &PopulationSpec) -> Result<Vec<MemberOutcome>, ZooEr
             if status.success() {
                 finished[k] = true;
                 sup.log(&format!("member {k}: finished ({took:.1} s)"));
+            } else if stopping || zoo_core::run::stop_requested() {
+                sup.log(&format!(
+                    "member {k}: stopped by a signal ({status}) after {took:.1} s; not restarted"
+                ));
+                stopped.push(k);
             } else if status.code() == Some(2) {
                 sup.log(&format!(
                     "member {k}: bad input (exit code 2), not restarted; see {}",
@@ -279,6 +305,16 @@ pub fn run_population(spec: &PopulationSpec) -> Result<Vec<MemberOutcome>, ZooEr
                 failed.push(k);
             }
         }
+    }
+    if !stopped.is_empty() {
+        stopped.sort_unstable();
+        sup.log(&format!(
+            "stopped by a signal: members {stopped:?}; the same zoo pbt command resumes them"
+        ));
+        return Err(ZooError::Other(format!(
+            "pbt: stopped by a signal (members {stopped:?}); run the same command to resume (see {})",
+            log_path.display()
+        )));
     }
     if !failed.is_empty() {
         failed.sort_unstable();

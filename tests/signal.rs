@@ -236,3 +236,78 @@ fn sigint_stops_a_pbt_member_and_its_command_line_resumes_it() {
     assert!(warnings.is_empty(), "{warnings:?}");
     assert_eq!(its, (1..=10).collect::<Vec<_>>());
 }
+
+/// SIGTERM to the `zoo pbt` supervisor alone reaches its members: each stops after a checkpoint
+/// and is not restarted, none is left running, and the supervisor exits 143.
+#[test]
+fn sigterm_to_the_pbt_supervisor_stops_its_members() {
+    let dir = tempfile::tempdir().unwrap();
+    let ws = dir.path().join("ws");
+    let mut sup = Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .args([
+            "pbt",
+            "--algo",
+            "ppo",
+            "--env",
+            "cartpole",
+            "--population",
+            "2",
+            "--workspace",
+            s(&ws),
+            "--steps",
+            "100000000",
+            "--set",
+            "train.threads=1",
+            "--set",
+            "pbt.interval_steps=2048",
+            "--quiet",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    for k in 0..2 {
+        wait_for_rows(&mut sup, &member_run_dir(&ws, k), 2);
+    }
+    send(&sup, "TERM");
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(st) = sup.try_wait().unwrap() {
+            break st;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "the supervisor did not stop after SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let log = std::fs::read_to_string(ws.join("pbt.log")).unwrap();
+    assert_eq!(status.code(), Some(143), "{log}");
+    for k in 0..2 {
+        assert!(
+            log.contains(&format!("member {k}: signal 15 passed on")),
+            "{log}"
+        );
+        assert!(
+            log.contains(&format!("member {k}: stopped by a signal")),
+            "{log}"
+        );
+        let run = member_run_dir(&ws, k);
+        assert_eq!(
+            metric_iterations(&run).last(),
+            Some(&latest_checkpoint(&run))
+        );
+        let pid = log
+            .lines()
+            .find_map(|l| {
+                l.split_once(&format!("member {k}: signal 15 passed on (pid "))
+                    .and_then(|(_, r)| r.split(')').next())
+            })
+            .unwrap_or_else(|| panic!("{log}"));
+        assert!(
+            !Path::new(&format!("/proc/{pid}")).exists(),
+            "member {k} (pid {pid}) still running"
+        );
+    }
+    assert!(!log.contains("restart 1 of"), "{log}");
+}
