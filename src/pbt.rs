@@ -246,11 +246,10 @@ pub fn run_population(spec: &PopulationSpec) -> Result<Vec<MemberOutcome>, ZooEr
         if stopping {
             stopped.extend(queue.drain(..));
             if !forwarded {
-                let signal = crate::signals::received().unwrap_or(15);
                 for (k, child, _) in &running {
-                    if crate::signals::forward(child.id(), signal) {
+                    if crate::signals::forward(child.id()) {
                         sup.log(&format!(
-                            "member {k}: signal {signal} passed on (pid {})",
+                            "member {k}: stop request passed on (pid {})",
                             child.id()
                         ));
                     }

@@ -10,15 +10,22 @@
 //! `--resume` (for a PBT member: its same command line) continues it. A second signal ends the
 //! process at once, as without a handler; the last checkpoint written stays valid.
 //!
+//! SIGUSR1 is how a supervising zoo process (`zoo compare`, `zoo pbt`) passes its own stop on to
+//! its children: the same graceful stop, counted as SIGTERM for the exit code, but never an
+//! escalation, so a child that also received the original signal (Ctrl-C reaches the whole process
+//! group; a scheduler may signal every process of a job) still stops once, after its checkpoint.
+//!
 //! signal-hook's iterator receives the signals on an ordinary thread (its handler only writes to
 //! a pipe), so the reaction needs no code that must be async-signal-safe.
 
-use signal_hook::consts::{SIGINT, SIGTERM};
+use signal_hook::consts::{SIGINT, SIGTERM, SIGUSR1};
 use signal_hook::iterator::Signals;
 use std::sync::atomic::{AtomicI32, Ordering};
 
-/// The first signal received (0: none).
+/// The signal the process stops for (0: none); a supervisor's stop request counts as SIGTERM.
 static RECEIVED: AtomicI32 = AtomicI32::new(0);
+/// The first SIGTERM / SIGINT received (0: none): a second one stops at once.
+static REAL: AtomicI32 = AtomicI32::new(0);
 
 fn name(signal: i32) -> &'static str {
     match signal {
@@ -31,15 +38,31 @@ fn name(signal: i32) -> &'static str {
 /// Installs the SIGTERM / SIGINT handling described in the module documentation for the rest of
 /// the process.
 pub fn stop_training_on_signals() -> std::io::Result<()> {
-    let mut signals = Signals::new([SIGTERM, SIGINT])?;
+    let mut signals = Signals::new([SIGTERM, SIGINT, SIGUSR1])?;
     std::thread::Builder::new()
         .name("zoo-signals".into())
         .spawn(move || {
             for signal in signals.forever() {
-                if RECEIVED
+                if signal == SIGUSR1 {
+                    // A supervising zoo process (compare, pbt) passing on its own stop: a graceful
+                    // stop, never an escalation, so a child that also got the signal directly
+                    // (a terminal's Ctrl-C, a scheduler signalling every process) stops only once.
+                    if RECEIVED
+                        .compare_exchange(0, SIGTERM, Ordering::SeqCst, Ordering::SeqCst)
+                        .is_ok()
+                    {
+                        eprintln!(
+                            "zoo: stop requested by the supervising zoo process: stopping at the end of this iteration, after a checkpoint"
+                        );
+                        zoo_core::run::request_stop();
+                    }
+                    continue;
+                }
+                if REAL
                     .compare_exchange(0, signal, Ordering::SeqCst, Ordering::SeqCst)
                     .is_ok()
                 {
+                    RECEIVED.store(signal, Ordering::SeqCst);
                     eprintln!(
                         "zoo: {} received: stopping at the end of this iteration, after a checkpoint (send it again to stop at once)",
                         name(signal)
@@ -59,23 +82,15 @@ pub fn stop_training_on_signals() -> std::io::Result<()> {
     Ok(())
 }
 
-/// The first SIGTERM / SIGINT received since [`stop_training_on_signals`], if any.
-#[must_use]
-pub fn received() -> Option<i32> {
-    match RECEIVED.load(Ordering::SeqCst) {
-        0 => None,
-        s => Some(s),
-    }
-}
-
-/// Sends `signal` to the process `pid` (a child this process started). Returns whether it was
-/// delivered.
-pub fn forward(pid: u32, signal: i32) -> bool {
+/// Asks the zoo process `pid` (a child this process started) to stop after a checkpoint, with
+/// SIGUSR1: a graceful stop that never escalates, even when the child also received the original
+/// signal itself. Returns whether it was delivered.
+pub fn forward(pid: u32) -> bool {
     let Ok(pid) = i32::try_from(pid) else {
         return false;
     };
     // SAFETY: kill(2) takes plain integers and touches no memory of this process.
-    unsafe { libc::kill(pid, signal) == 0 }
+    unsafe { libc::kill(pid, SIGUSR1) == 0 }
 }
 
 /// The exit code of a run stopped by a signal: `128 + signal number` (1 if no signal came).

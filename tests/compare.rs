@@ -454,7 +454,9 @@ fn sigterm_to_compare_stops_its_children_after_a_checkpoint() {
     assert_eq!(status.code(), Some(143), "{stderr}");
     for (arm, tag) in [("SA", "SA seed 1"), ("HA-fixed-0.7", "HA-fixed-0.7 seed 1")] {
         assert!(
-            stderr.contains(&format!("{tag}: signal 15 passed on to its child process")),
+            stderr.contains(&format!(
+                "{tag}: stop request passed on to its child process"
+            )),
             "{stderr}"
         );
         assert!(

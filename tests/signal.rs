@@ -285,7 +285,7 @@ fn sigterm_to_the_pbt_supervisor_stops_its_members() {
     assert_eq!(status.code(), Some(143), "{log}");
     for k in 0..2 {
         assert!(
-            log.contains(&format!("member {k}: signal 15 passed on")),
+            log.contains(&format!("member {k}: stop request passed on")),
             "{log}"
         );
         assert!(
@@ -300,7 +300,7 @@ fn sigterm_to_the_pbt_supervisor_stops_its_members() {
         let pid = log
             .lines()
             .find_map(|l| {
-                l.split_once(&format!("member {k}: signal 15 passed on (pid "))
+                l.split_once(&format!("member {k}: stop request passed on (pid "))
                     .and_then(|(_, r)| r.split(')').next())
             })
             .unwrap_or_else(|| panic!("{log}"));
@@ -310,4 +310,41 @@ fn sigterm_to_the_pbt_supervisor_stops_its_members() {
         );
     }
     assert!(!log.contains("restart 1 of"), "{log}");
+}
+
+/// A supervisor's stop request (SIGUSR1, what zoo compare and zoo pbt pass on) never escalates:
+/// a run that got SIGTERM itself and then the request, or the request and then SIGTERM, still
+/// stops once, after a checkpoint, with exit code 143.
+#[test]
+fn a_passed_on_stop_request_does_not_escalate() {
+    for order in [["TERM", "USR1"], ["USR1", "TERM"]] {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path().join("run");
+        let mut args = train_args(&run, 10 * 32768, 512);
+        args.extend(["--set".to_string(), "ppo.horizon=64".to_string()]);
+        let mut child = Command::new(env!("CARGO_BIN_EXE_zoo"))
+            .args(&args)
+            .arg("--quiet")
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        wait_for_rows(&mut child, &run, 1);
+        send(&child, order[0]);
+        std::thread::sleep(Duration::from_millis(50));
+        send(&child, order[1]);
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(143), "{order:?}: {err}");
+        assert!(!err.contains("received again"), "{order:?}: {err}");
+        assert!(
+            err.contains("stopped at the end of iteration"),
+            "{order:?}: {err}"
+        );
+        assert_eq!(
+            metric_iterations(&run).last(),
+            Some(&latest_checkpoint(&run)),
+            "{order:?}"
+        );
+    }
 }

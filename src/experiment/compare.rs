@@ -416,11 +416,10 @@ fn train_children(runs: &[ChildRun], workers: usize, say: &dyn Fn(String)) -> Re
                 ));
             }
             if !forwarded {
-                let signal = crate::signals::received().unwrap_or(15);
                 for (i, _, child, _) in &running {
-                    if crate::signals::forward(child.id(), signal) {
+                    if crate::signals::forward(child.id()) {
                         say(format!(
-                            "{}: signal {signal} passed on to its child process (pid {})",
+                            "{}: stop request passed on to its child process (pid {})",
                             runs[*i].tag,
                             child.id()
                         ));
