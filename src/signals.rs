@@ -1,5 +1,5 @@
-//! SIGTERM and SIGINT during `zoo train` (and `zoo compare`, which passes them on to its training
-//! children, see [`forward`]): what a scheduler sends before it stops a job (Slurm on
+//! SIGTERM and SIGINT during `zoo train` (and `zoo compare` and `zoo pbt`, which pass them on to
+//! their training children, see [`forward`]): what a scheduler sends before it stops a job (Slurm on
 //! `scancel`, `scontrol requeue`, preemption and at the time limit; Kubernetes on pod deletion)
 //! and what Ctrl-C sends.
 //!
