@@ -143,7 +143,8 @@ impl PolicyRollout {
     }
 }
 
-/// Steps `num_envs` envs of the run in `run` (its own config, then the `env.` keys of `env_sets`)
+/// Steps `num_envs` envs of the run in `run`, which must have been trained on `env` (its own
+/// config, then the `env.` keys of `env_sets`)
 /// `steps` times each with the run's latest policy acting deterministically, and times the env
 /// steps alone.
 ///
@@ -153,11 +154,13 @@ impl PolicyRollout {
 /// figure, so it compares physics with physics.
 ///
 /// # Errors
-/// An unreadable run or checkpoint, or a bad override key.
+/// An unreadable run or checkpoint, a run of another env (`--policy`), or a bad override key.
+#[allow(clippy::too_many_arguments)]
 pub fn policy_rollout(
     registry: &Registry,
     device: &Device,
     run: &Path,
+    env: &str,
     env_sets: &[String],
     num_envs: usize,
     steps: u64,
@@ -167,6 +170,15 @@ pub fn policy_rollout(
     // run (an option added since) can be set; the run's own values all stay.
     let stored = crate::run::read_run_config(run)?;
     let env_name = stored.typed::<zoo_core::run::TrainSettings>("train")?.env;
+    if env_name != env {
+        return Err(ZooError::Config(zoo_core::ConfigError::Invalid {
+            key: "--policy".into(),
+            reason: format!(
+                "{} was trained on `{env_name}`, not on `{env}`",
+                run.display()
+            ),
+        }));
+    }
     let mut env_table = (registry.env(&env_name)?.default_config)(registry);
     zoo_core::config::merge_checked(&mut env_table, stored.section("env")?.clone(), "env")?;
     let mut doc: toml::Table = stored

@@ -273,13 +273,12 @@ where
     };
     match run_cli(cli) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e @ ZooError::Stopped { .. }) => {
-            // Not a failure of the run: it is resumable (see `signals`).
-            eprintln!("zoo: {e}");
-            ExitCode::from(crate::signals::exit_code())
-        }
-        Err(e) if zoo_core::run::stop_requested() && !e.is_input_error() => {
-            // Stopped on request (e.g. zoo compare after its children stopped): resumable.
+        Err(e)
+            if matches!(e, ZooError::Stopped { .. })
+                || (zoo_core::run::stop_requested() && !e.is_input_error()) =>
+        {
+            // Not a failure: the run (or zoo compare's / zoo pbt's runs) stopped on request after
+            // a checkpoint and is resumable (see `signals`).
             eprintln!("zoo: {e}");
             ExitCode::from(crate::signals::exit_code())
         }
@@ -369,22 +368,11 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
                 }));
             }
             if let Some(run) = policy {
-                let trained = crate::run::read_run_config(&run)?
-                    .typed::<zoo_core::run::TrainSettings>("train")?
-                    .env;
-                if trained != env {
-                    return Err(ZooError::Config(ConfigError::Invalid {
-                        key: "--policy".into(),
-                        reason: format!(
-                            "{} was trained on `{trained}`, not on `{env}`",
-                            run.display()
-                        ),
-                    }));
-                }
                 let r = crate::bench::policy_rollout(
                     &registry,
                     &cli.backend.device(),
                     &run,
+                    &env,
                     &env_sets,
                     num_envs,
                     steps,
@@ -498,9 +486,7 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
         Command::Compare { spec, out, quiet } => {
             set_threads(0);
             // In-process runs stop after a checkpoint; child runs get the signal passed on.
-            crate::signals::stop_training_on_signals().map_err(|e| {
-                ZooError::Other(format!("cannot install the SIGTERM/SIGINT handler: {e}"))
-            })?;
+            crate::signals::stop_training_on_signals()?;
             let out = out.unwrap_or_else(|| {
                 let stem = spec
                     .file_stem()
@@ -715,8 +701,7 @@ fn info(registry: &Registry, env: &str) -> Result<(), ZooError> {
 }
 
 fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(), ZooError> {
-    crate::signals::stop_training_on_signals()
-        .map_err(|e| ZooError::Other(format!("cannot install the SIGTERM/SIGINT handler: {e}")))?;
+    crate::signals::stop_training_on_signals()?;
     let (summary, out) = crate::run::train(registry, &backend.device(), &args.request())?;
     println!(
         "trained {} on {} (seed {}): {} env steps in {:.1} s; eval over {} episodes: return {:.2} ± {:.2}",
@@ -782,8 +767,7 @@ fn pbt_cmd(registry: &Registry, backend: Backend, args: PbtArgs) -> Result<(), Z
         }
     }
     // Members stop after a checkpoint on SIGTERM / SIGINT to the supervisor (passed on to them).
-    crate::signals::stop_training_on_signals()
-        .map_err(|e| ZooError::Other(format!("cannot install the SIGTERM/SIGINT handler: {e}")))?;
+    crate::signals::stop_training_on_signals()?;
     let outcome = crate::pbt::run_population(&spec)?;
     let (table, _) = crate::pbt::report(&spec.workspace)?;
     print!("{table}");

@@ -237,25 +237,15 @@ pub fn run_population(spec: &PopulationSpec) -> Result<Vec<MemberOutcome>, ZooEr
     let mut finished = vec![false; spec.population];
     let mut failed: Vec<usize> = Vec::new();
     let mut stopped: Vec<usize> = Vec::new();
-    let mut forwarded = false;
+    let mut relay = crate::signals::StopRelay::default();
     loop {
-        // SIGTERM / SIGINT to the supervisor: no new member starts, the running ones get the same
-        // signal (each stops after a checkpoint, resumable by its own command line) and are not
-        // restarted.
-        let stopping = zoo_core::run::stop_requested();
-        if stopping {
+        // SIGTERM / SIGINT to the supervisor: no new member starts, the running ones are asked to
+        // stop (each after a checkpoint, resumable by its own command line) and are not restarted.
+        let members = running.iter().map(|(k, child, _)| (*k, child.id()));
+        if relay.check(members, |k, pid| {
+            sup.log(&format!("member {k}: stop request passed on (pid {pid})"));
+        }) {
             stopped.extend(queue.drain(..));
-            if !forwarded {
-                for (k, child, _) in &running {
-                    if crate::signals::forward(child.id()) {
-                        sup.log(&format!(
-                            "member {k}: stop request passed on (pid {})",
-                            child.id()
-                        ));
-                    }
-                }
-                forwarded = true;
-            }
         }
         while running.len() < spec.workers.max(1) {
             let Some(k) = queue.pop_front() else { break };
@@ -278,7 +268,7 @@ pub fn run_population(spec: &PopulationSpec) -> Result<Vec<MemberOutcome>, ZooEr
             if status.success() {
                 finished[k] = true;
                 sup.log(&format!("member {k}: finished ({took:.1} s)"));
-            } else if stopping || zoo_core::run::stop_requested() {
+            } else if zoo_core::run::stop_requested() {
                 sup.log(&format!(
                     "member {k}: stopped by a signal ({status}) after {took:.1} s; not restarted"
                 ));

@@ -21,6 +21,7 @@
 use signal_hook::consts::{SIGINT, SIGTERM, SIGUSR1};
 use signal_hook::iterator::Signals;
 use std::sync::atomic::{AtomicI32, Ordering};
+use zoo_core::ZooError;
 
 /// The signal the process stops for (0: none); a supervisor's stop request counts as SIGTERM.
 static RECEIVED: AtomicI32 = AtomicI32::new(0);
@@ -37,7 +38,15 @@ fn name(signal: i32) -> &'static str {
 
 /// Installs the SIGTERM / SIGINT handling described in the module documentation for the rest of
 /// the process.
-pub fn stop_training_on_signals() -> std::io::Result<()> {
+///
+/// # Errors
+/// The handler thread or the signal registration could not be set up.
+pub fn stop_training_on_signals() -> Result<(), ZooError> {
+    install()
+        .map_err(|e| ZooError::Other(format!("cannot install the SIGTERM/SIGINT handler: {e}")))
+}
+
+fn install() -> std::io::Result<()> {
     let mut signals = Signals::new([SIGTERM, SIGINT, SIGUSR1])?;
     std::thread::Builder::new()
         .name("zoo-signals".into())
@@ -91,6 +100,36 @@ pub fn forward(pid: u32) -> bool {
     };
     // SAFETY: kill(2) takes plain integers and touches no memory of this process.
     unsafe { libc::kill(pid, SIGUSR1) == 0 }
+}
+
+/// Passes this process's stop request on to its child processes, once (`zoo compare`'s and
+/// `zoo pbt`'s supervision loops).
+#[derive(Debug, Default)]
+pub struct StopRelay {
+    passed_on: bool,
+}
+
+impl StopRelay {
+    /// Whether this process was asked to stop. The first time it was, [`forward`]s the request to
+    /// every `(label, pid)` of `children` and calls `sent` for each one delivered.
+    pub fn check<T>(
+        &mut self,
+        children: impl IntoIterator<Item = (T, u32)>,
+        mut sent: impl FnMut(T, u32),
+    ) -> bool {
+        if !zoo_core::run::stop_requested() {
+            return false;
+        }
+        if !self.passed_on {
+            self.passed_on = true;
+            for (label, pid) in children {
+                if forward(pid) {
+                    sent(label, pid);
+                }
+            }
+        }
+        true
+    }
 }
 
 /// The exit code of a run stopped by a signal: `128 + signal number` (1 if no signal came).

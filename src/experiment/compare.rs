@@ -404,28 +404,22 @@ fn train_children(runs: &[ChildRun], workers: usize, say: &dyn Fn(String)) -> Re
         (0..runs.len()).map(|i| (i, 0)).collect();
     let mut running: Vec<(usize, u32, std::process::Child, Instant)> = Vec::new();
     let mut failed: Vec<String> = Vec::new();
-    let mut forwarded = false;
+    let mut relay = crate::signals::StopRelay::default();
     loop {
-        // SIGTERM / SIGINT to zoo compare: no new child, the running ones get the same signal
-        // (each stops after a checkpoint), and their runs resume on the next invocation.
-        if zoo_core::run::stop_requested() {
+        // SIGTERM / SIGINT to zoo compare: no new child, the running ones are asked to stop
+        // (each after a checkpoint), and their runs resume on the next invocation.
+        let children = running.iter().map(|(i, _, child, _)| (*i, child.id()));
+        if relay.check(children, |i, pid| {
+            say(format!(
+                "{}: stop request passed on to its child process (pid {pid})",
+                runs[i].tag
+            ));
+        }) {
             for (i, _) in queue.drain(..) {
                 failed.push(format!(
                     "{} (not started: stopped by a signal)",
                     runs[i].tag
                 ));
-            }
-            if !forwarded {
-                for (i, _, child, _) in &running {
-                    if crate::signals::forward(child.id()) {
-                        say(format!(
-                            "{}: stop request passed on to its child process (pid {})",
-                            runs[*i].tag,
-                            child.id()
-                        ));
-                    }
-                }
-                forwarded = true;
             }
         }
         while running.len() < workers {
