@@ -49,6 +49,8 @@ fn torques(rng: &mut Rng, efforts: &[f32; CATCHER_DOFS]) -> [f32; CATCHER_DOFS] 
 fn trajectory(dense: bool, perturb: f32) -> Vec<[f32; CATCHER_DOFS]> {
     let mut cfg = CatchConfig::default();
     cfg.physics.dense_multibody_dynamics = dense;
+    // The unpatched engine that recorded the fixture ran rapier's BVH optimizer.
+    cfg.physics.bvh_optimization = true;
     trajectory_with(cfg, perturb)
 }
 
@@ -183,6 +185,7 @@ fn explicit_coriolis_option_integrates_the_same_dynamics() {
     let fixture = read_fixture();
     let mut cfg = CatchConfig::default();
     cfg.physics.semi_implicit_coriolis = false;
+    cfg.physics.bvh_optimization = true;
     let explicit = trajectory_with(cfg, 0.0);
     let dev = deviation(&explicit, &fixture);
     let tree = deviation(&trajectory(false, 0.0), &fixture);

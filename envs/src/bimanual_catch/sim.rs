@@ -29,6 +29,7 @@
 use super::objects::{NUM_OBJECTS, ObjectDesc, PartShape};
 use crate::physics::{Robot, RobotOptions, urdf};
 use crate::render::{Primitive, Shape};
+use rapier3d::geometry::{BroadPhaseBvh, BvhOptimizationStrategy};
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -113,6 +114,13 @@ pub struct PhysicsConfig {
     /// `vendor/rapier3d/PATCHES.md` for its measured effect. Ignored with
     /// `dense_multibody_dynamics`.
     pub semi_implicit_coriolis: bool,
+    /// Run rapier's incremental optimizer of the broad-phase BVH every step (rapier's default).
+    /// zoo skips it by default: the scene has about 50 colliders and every episode restarts from
+    /// the template world's freshly built tree, so rebuilding subtrees each step costs more (5–8 %
+    /// of an env step) than a slightly looser tree saves. The tree finds the same overlapping
+    /// pairs either way (tested); only the order in which contacts reach the solver changes, so
+    /// trajectories differ by that ordering's rounding.
+    pub bvh_optimization: bool,
 }
 
 impl Default for PhysicsConfig {
@@ -127,6 +135,7 @@ impl Default for PhysicsConfig {
             merge_fixed_links: true,
             dense_multibody_dynamics: false,
             semi_implicit_coriolis: true,
+            bvh_optimization: false,
         }
     }
 }
@@ -290,6 +299,11 @@ impl CatchSim {
             ));
         }
         let mut world = PhysicsWorld::new();
+        world.broad_phase = BroadPhaseBvh::with_optimization_strategy(if p.bvh_optimization {
+            BvhOptimizationStrategy::SubtreeOptimizer
+        } else {
+            BvhOptimizationStrategy::None
+        });
         world.gravity = Vector::new(0.0, 0.0, -GRAVITY);
         let ip = &mut world.integration_parameters;
         ip.dt = 1.0 / 60.0;

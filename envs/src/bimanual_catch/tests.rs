@@ -850,6 +850,78 @@ fn random_episodes_over_all_objects_do_not_explode() {
     assert_eq!(bad, 0, "{bad} steps exploded in {done} episodes");
 }
 
+/// The broad-phase pairs of a world, each as its two colliders' indices in order, sorted; with
+/// the number of those that have an active contact.
+fn broad_phase_pairs(w: &PhysicsWorld) -> (Vec<(u32, u32)>, usize) {
+    let mut pairs: Vec<(u32, u32)> = w
+        .narrow_phase
+        .contact_pairs()
+        .map(|p| {
+            let (a, b) = (
+                p.collider1.into_raw_parts().0,
+                p.collider2.into_raw_parts().0,
+            );
+            (a.min(b), a.max(b))
+        })
+        .collect();
+    pairs.sort_unstable();
+    let touching = w
+        .narrow_phase
+        .contact_pairs()
+        .filter(|p| p.has_any_active_contact())
+        .count();
+    (pairs, touching)
+}
+
+/// Skipping rapier's broad-phase BVH optimizer (`env.physics.bvh_optimization = false`, the
+/// default) finds the same pairs as running it: two envs, one each way, stepped in lockstep under
+/// the same random actions and throws, hold the same broad-phase pairs after every step while
+/// their joint positions agree to 1e-4 rad (they drift apart later, by the order in which the
+/// solver meets the contacts).
+#[test]
+fn skipping_the_bvh_optimizer_keeps_the_broad_phase_pairs() {
+    let make = |optimize: bool| {
+        let mut cfg = CatchConfig::single_agent();
+        cfg.physics.bvh_optimization = optimize;
+        env_with(cfg, false)
+    };
+    let (mut a, mut b) = (make(true), make(false));
+    let (mut ba, mut bb) = (Bufs::new(&a), Bufs::new(&b));
+    let mut rng = Rng::seed_from_u64(7);
+    let mut act = vec![0.0f32; a.spec().total_act_dim()];
+    let (mut compared, mut with_contacts) = (0usize, 0usize);
+    for episode in 0..20 {
+        a.reset(Some(episode), ba.out());
+        b.reset(Some(episode), bb.out());
+        loop {
+            act.iter_mut()
+                .for_each(|x| *x = rng.random_range(-1.0..1.0));
+            let (da, db) = (a.step(&act, ba.out()), b.step(&act, bb.out()));
+            let drift = a
+                .scene()
+                .q
+                .iter()
+                .zip(&b.scene().q)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0f32, f32::max);
+            if drift > 1e-4 || da.any() || db.any() {
+                break;
+            }
+            let (pa, ta) = broad_phase_pairs(a.sim().world());
+            let (pb, tb) = broad_phase_pairs(b.sim().world());
+            assert_eq!(pa, pb, "episode {episode}: the broad-phase pairs differ");
+            assert_eq!(ta, tb, "episode {episode}: the touching pairs differ");
+            compared += 1;
+            with_contacts += usize::from(ta > 0);
+        }
+    }
+    eprintln!("{compared} steps compared, {with_contacts} with contacts");
+    assert!(
+        with_contacts >= 50,
+        "only {with_contacts} compared steps had contacts ({compared} compared)"
+    );
+}
+
 /// 10,000 random-action episodes: no explosion. Long:
 /// `cargo test --release --workspace -- --ignored many_random`.
 #[test]
