@@ -5,6 +5,7 @@ eval.json that `zoo eval --run DIR --episodes 500 --noise-scales 1.0` wrote.
 usage: table.py RUN_DIR...   (markdown on stdout)
 
 Columns: the knobs a CPU recipe varies (read from the run's own config, so the row says what ran),
+any task-side deviation of a diagnostic run (velocities in the observation, a subset of the objects),
 env steps and training wall time, the training success rate over the run's last 10 % of env steps,
 and the evaluation at ns 1.0: mean ± std of the per-episode sum of r_catch and the success rate."""
 import csv
@@ -15,7 +16,7 @@ import sys
 import tomllib
 
 KNOBS = [("algo", "train.algo"), ("envs", "train.num_envs"), ("threads", "train.threads"),
-         ("hidden", "{a}.hidden"), ("init", "{a}.init"), ("log_std", "{a}.log_std_init"),
+         ("network", "{a}.network"), ("hidden", "{a}.hidden"), ("init", "{a}.init"), ("log_std", "{a}.log_std_init"),
          ("lr", "{a}.lr"), ("schedule", "{a}.lr_schedule"), ("kl", "{a}.kl_threshold"), ("horizon", "{a}.horizon"),
          ("minibatch", "{a}.minibatch_size"), ("epochs", "{a}.epochs"), ("bounds", "{a}.bounds_loss_coef"), ("gamma", "{a}.gamma"),
          ("alpha", "env.alpha")]
@@ -39,6 +40,15 @@ def row(run):
         if key == "env.alpha" and cfg["train"]["env"] != "bimanual-catch":
             v = ""
         cells.append(str(v).replace(" ", ""))
+    # Task-side deviations a diagnostic run made (never in a comparison arm): velocities in the
+    # observation, or a subset of the 15 objects.
+    dev = []
+    if get(cfg, "env.obs_velocities") is True:
+        dev.append("obs_velocities")
+    objs = get(cfg, "env.objects")
+    if isinstance(objs, list) and len(objs) < 15:
+        dev.append("objects=" + "+".join(objs))
+    cells.append(", ".join(dev))
     rows = list(csv.DictReader(open(os.path.join(run, "metrics.csv"))))
     steps = float(rows[-1]["env_steps"]) if rows else 0.0
     wall = float(rows[-1]["wall_s"]) if rows else 0.0
@@ -61,7 +71,7 @@ def row(run):
 
 
 def main():
-    head = ["run"] + [k for k, _ in KNOBS] + ["env steps", "train min", "train success (last 10 %)",
+    head = ["run"] + [k for k, _ in KNOBS] + ["task deviation (diagnostic)", "env steps", "train min", "train success (last 10 %)",
                                            "eval r_catch (ns 1.0)", "eval success", "eval episodes"]
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
