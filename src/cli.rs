@@ -115,6 +115,13 @@ pub enum Command {
         /// policy's training return its mean action keeps); the paper's protocol is deterministic.
         #[arg(long, requires = "noise_scales")]
         stochastic: bool,
+        /// With `--noise-scales`: evaluate a reference policy instead of the run's, in the run's
+        /// env config (`still`: zero actions; `random`: uniform actions), and write
+        /// `reference/NAME/eval.json` and `reference/NAME/eval/`: what the protocol gives without
+        /// learning, for an env config no comparison has references for (e.g. a subset of
+        /// objects). Needs only the run's `config.toml`.
+        #[arg(long, requires = "noise_scales", conflicts_with = "stochastic", value_parser = ["still", "random"])]
+        reference: Option<String>,
     },
     /// Plot training curves of runs side by side: one figure (PNG and SVG) per metric, each a
     /// column of the runs' `metrics.csv` against env steps, smoothed by a rolling mean.
@@ -510,6 +517,7 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
             noise_scales,
             num_envs,
             stochastic,
+            reference,
         } if !noise_scales.is_empty() => {
             set_threads(0);
             eval_noise_scales(
@@ -522,6 +530,7 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
                     noise_scales: &noise_scales,
                     num_envs,
                     stochastic,
+                    reference,
                 },
             )
         }
@@ -549,6 +558,9 @@ struct NoiseScaleEval<'a> {
     num_envs: usize,
     /// Sampled instead of mean actions, written under `RUN/stochastic/`.
     stochastic: bool,
+    /// A reference policy (`still` or `random`) instead of the run's, written under
+    /// `RUN/reference/NAME/`.
+    reference: Option<String>,
 }
 
 fn eval_noise_scales(
@@ -564,6 +576,7 @@ fn eval_noise_scales(
         noise_scales,
         num_envs,
         stochastic,
+        reference,
     } = args;
     let config = crate::run::read_run_config(run)?;
     zoo_core::run::validate(registry, &config)?;
@@ -571,7 +584,11 @@ fn eval_noise_scales(
         eval::uniform_throws(&config, ns)?;
     }
     crate::memory::check_eval(registry, device, &config, num_envs, "--num-envs")?;
-    let mut algo = crate::run::load_policy(registry, device, run, &config)?;
+    // A reference policy needs no checkpoint.
+    let mut algo = match reference {
+        Some(_) => None,
+        None => Some(crate::run::load_policy(registry, device, run, &config)?),
+    };
     let bar = std::io::stderr().is_terminal().then(|| {
         let b = ProgressBar::new((episodes * noise_scales.len()) as u64);
         b.set_style(
@@ -581,18 +598,37 @@ fn eval_noise_scales(
         b
     });
     let mut last = (f64::NAN, 0usize);
-    let out_dir = if stochastic {
-        run.join("stochastic")
-    } else {
-        run.to_path_buf()
+    let out_dir = match (&reference, stochastic) {
+        (Some(name), _) => run.join("reference").join(name),
+        (None, true) => run.join("stochastic"),
+        (None, false) => run.to_path_buf(),
     };
-    let (mut mean, mut sampled);
-    let policy: &mut dyn eval::Policy = if stochastic {
-        sampled = eval::Sampled(algo.as_mut());
-        &mut sampled
-    } else {
-        mean = eval::Deterministic(algo.as_mut());
-        &mut mean
+    let (mut mean, mut sampled, mut still, mut random);
+    let policy: &mut dyn eval::Policy = match (reference.as_deref(), algo.as_mut()) {
+        (Some("still"), _) => {
+            still = eval::Still;
+            &mut still
+        }
+        (Some(_), _) => {
+            let envs = zoo_core::run::build_envs(registry, &config, 1, false)?;
+            let spaces = envs
+                .spec()
+                .agents
+                .iter()
+                .map(|a| a.action.clone())
+                .collect();
+            random = eval::Uniform::new(spaces, seed);
+            &mut random
+        }
+        (None, Some(algo)) if stochastic => {
+            sampled = eval::Sampled(algo.as_mut());
+            &mut sampled
+        }
+        (None, Some(algo)) => {
+            mean = eval::Deterministic(algo.as_mut());
+            &mut mean
+        }
+        (None, None) => unreachable!("a policy is loaded when there is no reference"),
     };
     let report = eval::evaluate_noise_scales(
         registry,

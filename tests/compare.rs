@@ -200,6 +200,77 @@ fn smoke_comparison_writes_every_file_and_its_tables_match_the_csvs() {
     assert!(run.join("stochastic/eval.json").exists());
     let (code, _, stderr) = zoo(&["eval", "--run", run.to_str().unwrap(), "--stochastic"]);
     assert_eq!(code, 2, "{stderr}");
+
+    // `--reference still` on the baseline arm's run reproduces compare's own reference evaluation.
+    let sa = out.join("runs/SA/seed1");
+    let (code, stdout, stderr) = zoo(&[
+        "eval",
+        "--run",
+        sa.to_str().unwrap(),
+        "--episodes",
+        "12",
+        "--noise-scales",
+        "1.0",
+        "--num-envs",
+        "6",
+        "--reference",
+        "still",
+    ]);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    assert_eq!(
+        read_eval_csv(&sa.join("reference/still/eval/ns1.0.csv")),
+        read_eval_csv(&out.join("reference/still/eval/ns1.0.csv"))
+    );
+
+    // `--reference` evaluates `still` or `random` in the run's env config and needs only its
+    // config.toml: a directory holding nothing else is enough.
+    let bare = dir.path().join("config-only");
+    std::fs::create_dir_all(&bare).unwrap();
+    std::fs::copy(run.join("config.toml"), bare.join("config.toml")).unwrap();
+    let reference = |name: &str| {
+        let (code, stdout, stderr) = zoo(&[
+            "eval",
+            "--run",
+            bare.to_str().unwrap(),
+            "--episodes",
+            "12",
+            "--noise-scales",
+            "1.2",
+            "--num-envs",
+            "6",
+            "--reference",
+            name,
+        ]);
+        assert_eq!(code, 0, "{stdout}\n{stderr}");
+        read_eval_csv(&bare.join(format!("reference/{name}/eval/ns1.2.csv")))
+    };
+    let still = reference("still");
+    assert_eq!(still.len(), 12);
+    assert!(bare.join("reference/still/eval.json").exists());
+    assert_eq!(
+        still,
+        reference("still"),
+        "the reference evaluation is not reproducible"
+    );
+    assert_ne!(
+        still,
+        reference("random"),
+        "random actions gave still's episodes"
+    );
+    assert!(
+        !bare.join("eval.json").exists(),
+        "a reference writes only under reference/"
+    );
+    let (code, _, stderr) = zoo(&[
+        "eval",
+        "--run",
+        bare.to_str().unwrap(),
+        "--noise-scales",
+        "1.0",
+        "--reference",
+        "lazy",
+    ]);
+    assert_eq!(code, 2, "{stderr}");
 }
 
 #[test]
