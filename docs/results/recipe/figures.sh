@@ -15,3 +15,9 @@ $Z plot --smooth 20 --out figures/ha --metric env/r_catch --metric env/r_throw -
 $Z plot --smooth 20 --out figures/diagnostics --metric losses/bounds_loss --metric charts/learning_rate \
   --metric losses/explained_variance --metric env/reward/catcher_action \
   --run sa=$L/sa --run p8-mb512=$R/p8-orth-mb512 --run p10-mb512-bounds0.01=$R/p10-orth-mb512-bounds0.01
+# p8-first2M: p8-orth-mb512's metrics.csv cut at 2.1M env steps (the probes' length).
+$Z plot --smooth 20 --out figures/third --metric return_mean --metric env/success \
+  --metric env/reward/hand_dist --metric env/reward/catcher_action \
+  --run p8-mb512-first-2M=$R/p8-first2M --run q1-separate=$R/q1-separate --run q2-obsvel=$R/q2-obsvel \
+  --run q3-horizon128=$R/q3-horizon128 --run q4-epochs10=$R/q4-epochs10 \
+  --run q5-wide512=$R/q5-wide512 --run q6-brick-only=$R/q6-brick-only
