@@ -610,14 +610,7 @@ fn eval_noise_scales(
             &mut still
         }
         (Some(_), _) => {
-            let envs = zoo_core::run::build_envs(registry, &config, 1, false)?;
-            let spaces = envs
-                .spec()
-                .agents
-                .iter()
-                .map(|a| a.action.clone())
-                .collect();
-            random = eval::Uniform::new(spaces, seed);
+            random = eval::Uniform::for_config(registry, &config, seed)?;
             &mut random
         }
         (None, Some(algo)) if stochastic => {

@@ -21,6 +21,24 @@ fn pct(v: &[f64], q: f64) -> f64 {
     }
 }
 
+/// `zoo eval --run RUN --episodes 12 --noise-scales NS --num-envs 6 EXTRA...`, asserting exit 0.
+fn eval12(run: &Path, ns: &str, extra: &[&str]) {
+    let mut args = vec![
+        "eval",
+        "--run",
+        run.to_str().unwrap(),
+        "--episodes",
+        "12",
+        "--noise-scales",
+        ns,
+        "--num-envs",
+        "6",
+    ];
+    args.extend_from_slice(extra);
+    let (code, stdout, stderr) = zoo(&args);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+}
+
 /// `(catch_reward, success)` of every episode in an `eval/ns{X}.csv`.
 fn read_eval_csv(path: &Path) -> Vec<(f64, f64)> {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -152,18 +170,7 @@ fn smoke_comparison_writes_every_file_and_its_tables_match_the_csvs() {
 
     // `zoo eval --noise-scales` on one of the runs writes the same protocol's files.
     let run = out.join("runs/HA-fixed-0.7/seed1");
-    let (code, stdout, stderr) = zoo(&[
-        "eval",
-        "--run",
-        run.to_str().unwrap(),
-        "--episodes",
-        "12",
-        "--noise-scales",
-        "1.2",
-        "--num-envs",
-        "6",
-    ]);
-    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    eval12(&run, "1.2", &[]);
     assert_eq!(read_eval_csv(&run.join("eval/ns1.2.csv")).len(), 12);
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("eval.json")).unwrap()).unwrap();
@@ -173,19 +180,7 @@ fn smoke_comparison_writes_every_file_and_its_tables_match_the_csvs() {
     // `--stochastic` samples the actions and writes beside, under `stochastic/`; the
     // deterministic files stay as they were.
     let before = std::fs::read_to_string(run.join("eval.json")).unwrap();
-    let (code, stdout, stderr) = zoo(&[
-        "eval",
-        "--run",
-        run.to_str().unwrap(),
-        "--episodes",
-        "12",
-        "--noise-scales",
-        "1.2",
-        "--num-envs",
-        "6",
-        "--stochastic",
-    ]);
-    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    eval12(&run, "1.2", &["--stochastic"]);
     let sampled = read_eval_csv(&run.join("stochastic/eval/ns1.2.csv"));
     assert_eq!(sampled.len(), 12);
     assert_ne!(
@@ -203,20 +198,7 @@ fn smoke_comparison_writes_every_file_and_its_tables_match_the_csvs() {
 
     // `--reference still` on the baseline arm's run reproduces compare's own reference evaluation.
     let sa = out.join("runs/SA/seed1");
-    let (code, stdout, stderr) = zoo(&[
-        "eval",
-        "--run",
-        sa.to_str().unwrap(),
-        "--episodes",
-        "12",
-        "--noise-scales",
-        "1.0",
-        "--num-envs",
-        "6",
-        "--reference",
-        "still",
-    ]);
-    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    eval12(&sa, "1.0", &["--reference", "still"]);
     assert_eq!(
         read_eval_csv(&sa.join("reference/still/eval/ns1.0.csv")),
         read_eval_csv(&out.join("reference/still/eval/ns1.0.csv"))
@@ -228,20 +210,7 @@ fn smoke_comparison_writes_every_file_and_its_tables_match_the_csvs() {
     std::fs::create_dir_all(&bare).unwrap();
     std::fs::copy(run.join("config.toml"), bare.join("config.toml")).unwrap();
     let reference = |name: &str| {
-        let (code, stdout, stderr) = zoo(&[
-            "eval",
-            "--run",
-            bare.to_str().unwrap(),
-            "--episodes",
-            "12",
-            "--noise-scales",
-            "1.2",
-            "--num-envs",
-            "6",
-            "--reference",
-            name,
-        ]);
-        assert_eq!(code, 0, "{stdout}\n{stderr}");
+        eval12(&bare, "1.2", &["--reference", name]);
         read_eval_csv(&bare.join(format!("reference/{name}/eval/ns1.2.csv")))
     };
     let still = reference("still");

@@ -21,7 +21,7 @@ use std::time::Instant;
 use zoo_core::checkpoint::{CheckpointDir, read_json, write_atomic};
 use zoo_core::config::table_of;
 use zoo_core::lock::DirLock;
-use zoo_core::run::{Summary, TrainSettings, build_envs, holds_run, train};
+use zoo_core::run::{Summary, TrainSettings, holds_run, train};
 use zoo_core::{Config, ConfigError, Registry, ZooError};
 
 /// A comparison spec (`assets/experiments/*.toml`).
@@ -675,15 +675,8 @@ pub fn compare(
             continue;
         }
         say(format!("evaluating reference `{name}` on {}", base.env));
-        let envs = build_envs(registry, &ref_config, 1, false)?;
-        let spaces = envs
-            .spec()
-            .agents
-            .iter()
-            .map(|a| a.action.clone())
-            .collect();
         let mut still = Still;
-        let mut random = Uniform::new(spaces, c.eval_seed);
+        let mut random = Uniform::for_config(registry, &ref_config, c.eval_seed)?;
         let policy: &mut dyn Policy = if name == "still" {
             &mut still
         } else {

@@ -65,6 +65,19 @@ impl Uniform {
             rng: zoo_core::rng::rng_for(seed, "uniform-policy", 0),
         }
     }
+
+    /// Uniform random actions over the action spaces of the env that `config` builds, seeded
+    /// (the `random` reference of `zoo compare` and `zoo eval --reference`).
+    pub fn for_config(registry: &Registry, config: &Config, seed: u64) -> Result<Self, ZooError> {
+        let envs = build_envs(registry, config, 1, false)?;
+        let spaces = envs
+            .spec()
+            .agents
+            .iter()
+            .map(|a| a.action.clone())
+            .collect();
+        Ok(Self::new(spaces, seed))
+    }
 }
 
 impl Policy for Uniform {
