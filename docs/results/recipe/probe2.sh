@@ -2,14 +2,14 @@
 # Third sitting's probes: p8's recipe (64 envs x 32 steps, [256, 128], minibatch 512, orthogonal
 # init, one core) with one change each, seed 1. Runs /work/recipe/zoo-bin3, a copy of
 # target/release/zoo taken when the sitting began, so a rebuild does not move a run's binary.
-# usage: probe2.sh NAME STEPS [--set ...]   (resumes if the run exists)
+# usage: [SEED=N] probe2.sh NAME STEPS [--set ...]   (seed 1 unless SEED is set; resumes if the run exists)
 name=$1; steps=$2; shift 2
 Z=/work/recipe/zoo-bin3
 dir=/work/recipe/$name
 if [ -f $dir/config.toml ]; then
   exec $Z train --resume $dir --quiet >> $dir.log 2>&1
 fi
-exec $Z train --algo ppo --env bimanual-catch-sa --steps $steps --seed 1 --quiet \
+exec $Z train --algo ppo --env bimanual-catch-sa --steps $steps --seed ${SEED:-1} --quiet \
   --set train.num_envs=64 --set 'ppo.hidden=[256, 128]' --set ppo.minibatch_size=512 \
   --set train.checkpoint_every=10 --set train.eval_episodes=16 --set ppo.init=orthogonal \
   --set train.threads=1 "$@" --out $dir >> $dir.log 2>&1
