@@ -20,4 +20,5 @@ $Z plot --smooth 20 --out figures/third --metric return_mean --metric env/succes
   --metric env/reward/hand_dist --metric env/reward/catcher_action \
   --run p8-mb512-first-2M=$R/p8-first2M --run q1-separate=$R/q1-separate --run q2-obsvel=$R/q2-obsvel \
   --run q3-horizon128=$R/q3-horizon128 --run q4-epochs10=$R/q4-epochs10 \
-  --run q5-wide512=$R/q5-wide512 --run q6-brick-only=$R/q6-brick-only
+  --run q5-wide512=$R/q5-wide512 --run q6-brick-only=$R/q6-brick-only \
+  --run q4s2-epochs10-seed2=$R/q4s2-epochs10 --run q6s2-brick-only-seed2=$R/q6s2-brick-only
