@@ -19,6 +19,25 @@ fn send(child: &Child, signal: &str) {
     assert!(ok.success(), "kill -{signal} {}", child.id());
 }
 
+/// Starts `zoo ARGS --quiet` with stdout discarded and stderr piped (read on failure).
+fn spawn_quiet<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .args(args)
+        .arg("--quiet")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// The arguments of a run with long iterations (512 envs x 64 steps), so that a second signal
+/// lands while one is still under way.
+fn long_iteration_args(run: &Path) -> Vec<String> {
+    let mut args = train_args(run, 10 * 32768, 512);
+    args.extend(["--set".to_string(), "ppo.horizon=64".to_string()]);
+    args
+}
+
 /// The iteration numbers of `run`'s metrics.csv rows, in file order.
 fn metric_iterations(run: &Path) -> Vec<u64> {
     std::fs::read_to_string(run.join("metrics.csv"))
@@ -88,13 +107,7 @@ fn sigterm_checkpoints_exits_143_and_resume_continues() {
     let run = dir.path().join("run");
     // 64 envs: 2048 env steps an iteration, long enough that the signal lands in a known one.
     const STEPS: u64 = 30 * 2048;
-    let mut child = Command::new(env!("CARGO_BIN_EXE_zoo"))
-        .args(train_args(&run, STEPS, 64))
-        .arg("--quiet")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_quiet(&train_args(&run, STEPS, 64));
     wait_for_rows(&mut child, &run, 3);
     send(&child, "TERM");
     let at_signal = metric_iterations(&run).len() as u64;
@@ -142,15 +155,7 @@ fn sigterm_checkpoints_exits_143_and_resume_continues() {
 fn a_second_signal_stops_at_once() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
-    let mut args = train_args(&run, 10 * 32768, 512);
-    args.extend(["--set".to_string(), "ppo.horizon=64".to_string()]);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_zoo"))
-        .args(&args)
-        .arg("--quiet")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_quiet(&long_iteration_args(&run));
     wait_for_rows(&mut child, &run, 1);
     send(&child, "INT");
     std::thread::sleep(Duration::from_millis(50));
@@ -199,13 +204,7 @@ fn sigint_stops_a_pbt_member_and_its_command_line_resumes_it() {
     .iter()
     .map(ToString::to_string)
     .collect();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_zoo"))
-        .args(&args)
-        .arg("--quiet")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_quiet(&args);
     let run = member_run_dir(&ws, 0);
     // After its first PBT record (2048 env steps = iteration 8), a few iterations more.
     wait_for_rows(&mut child, &run, 11);
@@ -243,29 +242,23 @@ fn sigint_stops_a_pbt_member_and_its_command_line_resumes_it() {
 fn sigterm_to_the_pbt_supervisor_stops_its_members() {
     let dir = tempfile::tempdir().unwrap();
     let ws = dir.path().join("ws");
-    let mut sup = Command::new(env!("CARGO_BIN_EXE_zoo"))
-        .args([
-            "pbt",
-            "--algo",
-            "ppo",
-            "--env",
-            "cartpole",
-            "--population",
-            "2",
-            "--workspace",
-            s(&ws),
-            "--steps",
-            "100000000",
-            "--set",
-            "train.threads=1",
-            "--set",
-            "pbt.interval_steps=2048",
-            "--quiet",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut sup = spawn_quiet(&[
+        "pbt",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--population",
+        "2",
+        "--workspace",
+        s(&ws),
+        "--steps",
+        "100000000",
+        "--set",
+        "train.threads=1",
+        "--set",
+        "pbt.interval_steps=2048",
+    ]);
     for k in 0..2 {
         wait_for_rows(&mut sup, &member_run_dir(&ws, k), 2);
     }
@@ -320,15 +313,7 @@ fn a_passed_on_stop_request_does_not_escalate() {
     for order in [["TERM", "USR1"], ["USR1", "TERM"]] {
         let dir = tempfile::tempdir().unwrap();
         let run = dir.path().join("run");
-        let mut args = train_args(&run, 10 * 32768, 512);
-        args.extend(["--set".to_string(), "ppo.horizon=64".to_string()]);
-        let mut child = Command::new(env!("CARGO_BIN_EXE_zoo"))
-            .args(&args)
-            .arg("--quiet")
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
+        let mut child = spawn_quiet(&long_iteration_args(&run));
         wait_for_rows(&mut child, &run, 1);
         send(&child, order[0]);
         std::thread::sleep(Duration::from_millis(50));
