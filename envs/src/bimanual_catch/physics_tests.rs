@@ -21,7 +21,7 @@ use super::config::CatchConfig;
 use super::env::BimanualCatch;
 use super::sim::CATCHER_DOFS;
 use rand::{Rng as _, SeedableRng};
-use rapier3d::dynamics::AugmentedMassFactor;
+use rapier3d::dynamics::{AugmentedMassFactor, JointAxesMask, JointAxis};
 use rapier3d::na;
 use std::path::PathBuf;
 use zoo_core::Registry;
@@ -234,7 +234,7 @@ fn tree_sparse_dynamics_match_the_dense_computation_at_random_states() {
     let mut rng = Rng::seed_from_u64(7);
     // Worst over all states: M, the semi-implicit matrix, the normwise backward error of the tree
     // solve against the dense M (and of the dense LU solve, for scale), the free accelerations.
-    let mut worst = [0.0f32; 5];
+    let mut worst = [0.0f32; 7];
     for _trial in 0..25 {
         let mut q = [0.0; CATCHER_DOFS];
         for (k, x) in q.iter_mut().enumerate() {
@@ -279,6 +279,40 @@ fn tree_sparse_dynamics_match_the_dense_computation_at_random_states() {
             let mut x_t = b.clone();
             mb.inv_augmented_mass().solve_mut(&mut x_t);
 
+            // With a motor on every joint (as zoo's actuation sets them), the tree factor holds
+            // M⁻¹ explicitly for the motor rows: its columns against the dense LU's.
+            for l in 0..mb.num_links() {
+                let link = mb.link_mut(l).unwrap();
+                if link.joint.ndofs() == 1 {
+                    link.joint
+                        .data
+                        .set_motor_velocity(JointAxis::AngX, 0.0, 1.0);
+                }
+            }
+            mb.update_dynamics(dt, &mut world.bodies);
+            let AugmentedMassFactor::TreeLdl(ldl) = mb.inv_augmented_mass() else {
+                panic!("the tree-sparse path was not taken with motors");
+            };
+            assert!(ldl.has_inverse(), "22 motor rows did not form M⁻¹");
+            let lu = na::LU::new(m_d.clone());
+            let mut inv_col = vec![0.0f32; n];
+            let (mut inv_backward, mut inv_forward) = (0.0f32, 0.0f32);
+            for k in 0..n {
+                ldl.inverse_column(k, &mut inv_col);
+                let x = na::DVector::from_column_slice(&inv_col);
+                let mut e_k = na::DVector::zeros(n);
+                e_k[k] = 1.0;
+                inv_backward =
+                    inv_backward.max((&m_d * &x - &e_k).norm() / (m_d.norm() * x.norm() + 1.0));
+                let mut x_lu = e_k.clone();
+                lu.solve_mut(&mut x_lu);
+                inv_forward = inv_forward.max((&x - &x_lu).norm() / x_lu.norm());
+            }
+            for l in 0..mb.num_links() {
+                let link = mb.link_mut(l).unwrap();
+                link.joint.data.motor_axes = JointAxesMask::empty();
+            }
+
             let backward =
                 |x: &na::DVector<f32>| (&m_d * x - &b).norm() / (m_d.norm() * x.norm() + b.norm());
             let errs = [
@@ -287,6 +321,8 @@ fn tree_sparse_dynamics_match_the_dense_computation_at_random_states() {
                 backward(&x_t),
                 backward(&x_d),
                 (&a_t - &a_d).norm() / a_d.norm().max(1e-6),
+                inv_backward,
+                inv_forward,
             ];
             for (w, e) in worst.iter_mut().zip(errs) {
                 *w = w.max(e);
@@ -295,8 +331,9 @@ fn tree_sparse_dynamics_match_the_dense_computation_at_random_states() {
     }
     eprintln!(
         "worst over 50 robot states: M {:.2e}, semi-implicit matrix {:.2e}, backward error of the \
-         tree solve {:.2e} (dense LU {:.2e}), free accelerations {:.2e}",
-        worst[0], worst[1], worst[2], worst[3], worst[4]
+         tree solve {:.2e} (dense LU {:.2e}), free accelerations {:.2e}; explicit M⁻¹ columns: \
+         backward error {:.2e}, against the dense LU's {:.2e}",
+        worst[0], worst[1], worst[2], worst[3], worst[4], worst[5], worst[6]
     );
     assert!(
         worst[0] <= 1e-5,
@@ -317,5 +354,15 @@ fn tree_sparse_dynamics_match_the_dense_computation_at_random_states() {
         worst[4] <= 1e-3,
         "free accelerations differ by {:.2e}",
         worst[4]
+    );
+    assert!(
+        worst[5] <= 1e-5,
+        "backward error of the explicit M⁻¹ columns {:.2e}",
+        worst[5]
+    );
+    assert!(
+        worst[6] <= 1e-3,
+        "explicit M⁻¹ columns differ from the dense LU's by {:.2e}",
+        worst[6]
     );
 }
