@@ -22,3 +22,8 @@ $Z plot --smooth 20 --out figures/third --metric return_mean --metric env/succes
   --run q3-horizon128=$R/q3-horizon128 --run q4-epochs10=$R/q4-epochs10 \
   --run q5-wide512=$R/q5-wide512 --run q6-brick-only=$R/q6-brick-only \
   --run q4s2-epochs10-seed2=$R/q4s2-epochs10 --run q6s2-brick-only-seed2=$R/q6s2-brick-only
+# The fourth sitting: the comparison's SA seeds (10 epochs, 2M; /work/cmp/cpu2m) and seed 3 to 6M.
+C=/work/cmp/cpu2m/runs/SA
+$Z plot --smooth 20 --out figures/fourth --metric return_mean --metric env/success \
+  --run q4-epochs10=$R/q4-epochs10 --run q4s2-epochs10-seed2=$R/q4s2-epochs10 \
+  --run cmp-sa-seed1=$C/seed1 --run cmp-sa-seed2=$C/seed2 --run r1-sa-seed3-to-6M=$R/r1-sa3-6M
