@@ -335,34 +335,18 @@ fn tree_sparse_dynamics_match_the_dense_computation_at_random_states() {
          backward error {:.2e}, against the dense LU's {:.2e}",
         worst[0], worst[1], worst[2], worst[3], worst[4], worst[5], worst[6]
     );
-    assert!(
-        worst[0] <= 1e-5,
-        "mass matrix relative error {:.2e}",
-        worst[0]
-    );
-    assert!(
-        worst[1] <= 1e-5,
-        "semi-implicit matrix relative error {:.2e}",
-        worst[1]
-    );
-    assert!(
-        worst[2] <= 1e-5,
-        "backward error of the tree solve {:.2e}",
-        worst[2]
-    );
-    assert!(
-        worst[4] <= 1e-3,
-        "free accelerations differ by {:.2e}",
-        worst[4]
-    );
-    assert!(
-        worst[5] <= 1e-5,
-        "backward error of the explicit M⁻¹ columns {:.2e}",
-        worst[5]
-    );
-    assert!(
-        worst[6] <= 1e-3,
-        "explicit M⁻¹ columns differ from the dense LU's by {:.2e}",
-        worst[6]
-    );
+    for (i, bound, what) in [
+        (0, 1e-5, "mass matrix relative error"),
+        (1, 1e-5, "semi-implicit matrix relative error"),
+        (2, 1e-5, "backward error of the tree solve"),
+        (4, 1e-3, "free accelerations differ by"),
+        (5, 1e-5, "backward error of the explicit M⁻¹ columns"),
+        (
+            6,
+            1e-3,
+            "explicit M⁻¹ columns differ from the dense LU's by",
+        ),
+    ] {
+        assert!(worst[i] <= bound, "{what} {:.2e}", worst[i]);
+    }
 }
