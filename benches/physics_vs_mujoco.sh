@@ -13,7 +13,10 @@ cd "$(dirname "$0")/.."
 MJ_DIR=${MUJOCO_BENCH_DIR:-../shared/bench/mujoco}
 VENV=${MUJOCO_VENV:-target/mujoco-venv}
 ROUNDS=${ROUNDS:-3}
-STEPS=${STEPS:-3000}
+# zoo's bench is deterministic: every run of a binary replays the same episodes, so a short run
+# measures one fixed set of ~70 episodes. 20,000 steps (~490 episodes of random throws) average
+# over the episode mix; 3,000 steps (the old default) read 1-3 % faster than 20,000 here.
+STEPS=${STEPS:-20000}
 
 if [ ! -f "$MJ_DIR/bench_rollout.py" ]; then
   echo "physics_vs_mujoco: no $MJ_DIR/bench_rollout.py (set MUJOCO_BENCH_DIR)" >&2
