@@ -27,3 +27,8 @@ C=/work/cmp/cpu2m/runs/SA
 $Z plot --smooth 20 --out figures/fourth --metric return_mean --metric env/success \
   --run q4-epochs10=$R/q4-epochs10 --run q4s2-epochs10-seed2=$R/q4s2-epochs10 \
   --run cmp-sa-seed1=$C/seed1 --run cmp-sa-seed2=$C/seed2 --run r1-sa-seed3-to-6M=$R/r1-sa3-6M
+# The fifth sitting: the object curriculum (brick alone to 0.75M, then all 15) beside SA seeds 1 and 3.
+$Z plot --smooth 20 --out figures/fifth --metric return_mean --metric env/success \
+  --metric env/reward/hand_dist --metric env/reward/finger_contact \
+  --run cur-brick-then-15-s1=$R/cur-s1 --run cur-brick-then-15-s2=$R/cur-s2 \
+  --run cmp-sa-seed1=$C/seed1 --run cmp-sa-seed3=$C/seed3
