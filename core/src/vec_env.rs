@@ -414,7 +414,22 @@ impl VecEnv {
     }
 
     /// Restores a state written by [`VecEnv::save_state`].
+    ///
+    /// A state written when the env reported fewer info scalars (a binary from before scalars were
+    /// appended to its list) still loads: the saved episode accumulators fill the first entries
+    /// and the appended ones start the running episode at zero.
     pub fn load_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let n_info = self.slots.first().map_or(0, |s| s.ep_info.len());
+        let saved_info = (0..=n_info)
+            .rev()
+            .find(|&k| self.state_layout_fits(bytes, k))
+            .ok_or_else(|| {
+                if self.state_layout_fits_prefix(bytes, n_info) {
+                    "env state has trailing bytes (different number of envs?)".to_string()
+                } else {
+                    "env state is truncated".to_string()
+                }
+            })?;
         let mut pos = 0usize;
         let mut take = |n: usize| -> Result<&[u8], String> {
             let s = bytes.get(pos..pos + n).ok_or("env state is truncated")?;
@@ -429,18 +444,41 @@ impl VecEnv {
                 .iter_mut()
                 .chain(slot.state.iter_mut())
                 .chain(slot.ep_return.iter_mut())
-                .chain(slot.ep_info.iter_mut())
+                .chain(slot.ep_info[..saved_info].iter_mut())
             {
                 *v = f32::from_le_bytes(take(4)?.try_into().expect("4 bytes"));
             }
+            slot.ep_info[saved_info..].fill(0.0);
             slot.ep_len = u64::from_le_bytes(take(8)?.try_into().expect("8 bytes")) as usize;
             slot.done = Done::default();
         }
-        if pos != bytes.len() {
-            return Err("env state has trailing bytes (different number of envs?)".into());
-        }
         self.gather();
         Ok(())
+    }
+
+    /// The end of the last env's record in `bytes` if every env saved `info` episode
+    /// accumulators, or `None` where a record runs past the end.
+    fn state_layout_end(&self, bytes: &[u8], info: usize) -> Option<usize> {
+        let mut pos = 0usize;
+        for slot in &self.slots {
+            let len = u64::from_le_bytes(bytes.get(pos..pos + 8)?.try_into().ok()?) as usize;
+            let floats = slot.obs.len() + slot.state.len() + slot.ep_return.len() + info;
+            pos = pos.checked_add(len)?.checked_add(16 + 4 * floats)?;
+            if pos > bytes.len() {
+                return None;
+            }
+        }
+        Some(pos)
+    }
+
+    /// Whether `bytes` is exactly one record per env with `info` episode accumulators each.
+    fn state_layout_fits(&self, bytes: &[u8], info: usize) -> bool {
+        self.state_layout_end(bytes, info) == Some(bytes.len())
+    }
+
+    /// Whether `bytes` starts with one full record per env (with `info` accumulators each).
+    fn state_layout_fits_prefix(&self, bytes: &[u8], info: usize) -> bool {
+        self.state_layout_end(bytes, info).is_some()
     }
 }
 
@@ -480,9 +518,27 @@ mod tests {
                 truncated: self.t >= 3,
             }
         }
+        fn save_state(&self) -> Option<Vec<u8>> {
+            let mut v = self.base.to_le_bytes().to_vec();
+            v.extend_from_slice(&(self.t as u64).to_le_bytes());
+            Some(v)
+        }
+        fn load_state(&mut self, b: &[u8]) -> Result<(), String> {
+            if b.len() != 12 {
+                return Err("bad counter state".into());
+            }
+            self.base = f32::from_le_bytes(b[..4].try_into().expect("4 bytes"));
+            self.t = u64::from_le_bytes(b[4..].try_into().expect("8 bytes")) as usize;
+            Ok(())
+        }
     }
 
     fn venv(n: usize, parallel: bool) -> VecEnv {
+        venv_with_info(n, parallel, &["t"])
+    }
+
+    /// `n` counters reporting the info scalars `names` (the first is the step count).
+    fn venv_with_info(n: usize, parallel: bool, names: &[&str]) -> VecEnv {
         let spec = EnvSpec {
             name: "counter".into(),
             agents: vec![AgentSpec {
@@ -492,7 +548,10 @@ mod tests {
             }],
             state: Space::unbounded(1),
             max_episode_steps: 3,
-            info: vec![InfoSpec::new("t", Reduce::Last, "steps")],
+            info: names
+                .iter()
+                .map(|n| InfoSpec::new(*n, Reduce::Last, "steps"))
+                .collect(),
         };
         let envs: Vec<Box<dyn MultiAgentEnv>> = (0..n)
             .map(|_| {
@@ -504,6 +563,27 @@ mod tests {
             })
             .collect();
         VecEnv::new(envs, parallel)
+    }
+
+    #[test]
+    fn state_with_fewer_info_scalars_loads_and_starts_the_new_ones_at_zero() {
+        let mut old = venv_with_info(2, false, &["t"]);
+        old.reset(7);
+        old.step(&[&[0.0, 0.0]]);
+        let bytes = old.save_state().expect("counters save their state");
+        // The same envs with one more info scalar appended (a newer binary).
+        let mut new = venv_with_info(2, false, &["t", "extra"]);
+        new.load_state(&bytes)
+            .expect("an appended info scalar still loads");
+        assert_eq!(new.slots[0].ep_info, vec![1.0, 0.0]);
+        assert_eq!(new.slots[1].ep_len, 1);
+        assert_eq!(new.slots[1].obs, old.slots[1].obs);
+        // Fewer envs, or a cut buffer, are still errors.
+        let mut fewer = venv_with_info(1, false, &["t"]);
+        let e = fewer.load_state(&bytes).unwrap_err();
+        assert!(e.contains("trailing bytes"), "{e}");
+        let e = new.load_state(&bytes[..bytes.len() - 3]).unwrap_err();
+        assert!(e.contains("truncated"), "{e}");
     }
 
     #[test]

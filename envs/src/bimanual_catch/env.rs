@@ -187,6 +187,11 @@ impl BimanualCatch {
         }
         info.push(InfoSpec::new("success", Reduce::Last, "1"));
         info.push(InfoSpec::new("object_id", Reduce::Last, "1"));
+        // Fingertip contact split by partner (diagnostics, not rewards): the fraction of the
+        // eight fingertips touching anything (what `finger_contact` pays for) and touching the
+        // thrown object, each a mean over the episode's steps.
+        info.push(InfoSpec::new("contact/tips_any", Reduce::Mean, "1"));
+        info.push(InfoSpec::new("contact/tips_object", Reduce::Mean, "1"));
         let spec = EnvSpec {
             name: if multi_agent { NAME } else { NAME_SA }.into(),
             state: Space::unbounded(if multi_agent { cdim + 1 } else { cdim }),
@@ -495,6 +500,9 @@ impl MultiAgentEnv for BimanualCatch {
         let truncated = self.ep.steps >= self.spec.max_episode_steps;
         out.info[k] = if truncated && !terminated { 1.0 } else { 0.0 };
         out.info[k + 1] = o as f32;
+        let tips = |t: [u32; 2]| (t[0] + t[1]) as f32 / 8.0;
+        out.info[k + 2] = tips(self.scene.tip_contacts);
+        out.info[k + 3] = tips(self.scene.tip_object_contacts);
         if !r_catch.is_finite() {
             out.rewards.fill(0.0);
         }

@@ -175,6 +175,9 @@ pub struct SceneState {
     pub grip_quat: [[f32; 4]; 2],
     /// Number of fingertips (0..4) touching anything, per hand.
     pub tip_contacts: [u32; 2],
+    /// Number of fingertips (0..4) touching the thrown object, per hand (a diagnostic: the
+    /// reward's `finger_contact` counts contact with anything).
+    pub tip_object_contacts: [u32; 2],
     /// Number of arm links base..wrist_3 (0..7) touching anything, per arm.
     pub arm_contacts: [u32; 2],
 }
@@ -191,6 +194,7 @@ impl Default for SceneState {
             grip_pos: [[0.0; 3]; 2],
             grip_quat: [[0.0, 0.0, 0.0, 1.0]; 2],
             tip_contacts: [0; 2],
+            tip_object_contacts: [0; 2],
             arm_contacts: [0; 2],
         }
     }
@@ -718,6 +722,27 @@ impl CatchSim {
         })
     }
 
+    /// Whether a collider of `colliders` touches a collider of the thrown object.
+    fn touching_object(&self, colliders: &[ColliderHandle]) -> bool {
+        let Some(object) = self.active.map(|slot| &self.objects[slot].colliders) else {
+            return false;
+        };
+        colliders.iter().any(|&c| {
+            self.world.narrow_phase.contact_pairs_with(c).any(|pair| {
+                let other = if pair.collider1 == c {
+                    pair.collider2
+                } else {
+                    pair.collider1
+                };
+                object.contains(&other)
+                    && pair
+                        .manifolds()
+                        .iter()
+                        .any(|m| m.points.iter().any(|p| p.dist <= TOUCH_DISTANCE))
+            })
+        })
+    }
+
     /// Reads the scene into `out`.
     pub fn read(&self, out: &mut SceneState) {
         let mut buf = [0.0f32; 64];
@@ -736,6 +761,8 @@ impl CatchSim {
             out.grip_pos[s] = [t.x, t.y, t.z];
             out.grip_quat[s] = [r.x, r.y, r.z, r.w];
             out.tip_contacts[s] = side.tips.iter().filter(|c| self.touching(c)).count() as u32;
+            out.tip_object_contacts[s] =
+                side.tips.iter().filter(|c| self.touching_object(c)).count() as u32;
             out.arm_contacts[s] = side.arm.iter().filter(|c| self.touching(c)).count() as u32;
         }
         for (slot, o) in self.objects.iter().enumerate() {

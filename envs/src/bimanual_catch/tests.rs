@@ -252,6 +252,41 @@ fn fingertip_pressed_on_object_registers_contact() {
         e.scene().tip_contacts
     );
     assert_eq!(e.scene().tip_contacts[1], 0);
+    // The partner is the object: the diagnostic split counts the same fingertips.
+    assert_eq!(e.scene().tip_object_contacts, e.scene().tip_contacts);
+}
+
+#[test]
+fn fingertips_touching_the_other_robot_are_not_object_contacts() {
+    let mut e = env(true);
+    let mut b = Bufs::new(&e);
+    e.reset(Some(2), b.out());
+    // Swing the left arm, held horizontal, around its base into the right robot, with the cube in
+    // the air far from both hands, until a left fingertip touches something.
+    let mut found = false;
+    for k in 0..64 {
+        let mut q = e.default_pose();
+        q[0] = -std::f32::consts::PI + k as f32 * 0.1;
+        q[1] = 0.0;
+        q[2] = 0.0;
+        e.sim_mut().reset(&q);
+        e.sim_mut()
+            .activate_object(2, [0.6, 0.0, 1.8], [0.0, 0.0, 0.0, 1.0], [0.0; 3], [0.0; 3]);
+        e.sim_mut().step(&[0.0; CATCHER_DOFS]);
+        e.refresh();
+        let s = e.scene();
+        assert_eq!(
+            s.tip_object_contacts,
+            [0, 0],
+            "pose {k}: {:?}",
+            s.tip_contacts
+        );
+        if s.tip_contacts[0] > 0 {
+            found = true;
+            break;
+        }
+    }
+    assert!(found, "no pose put a left fingertip on anything");
 }
 
 #[test]
@@ -500,6 +535,8 @@ fn specs_of_both_envs() {
         "reward/thrower_action",
         "success",
         "object_id",
+        "contact/tips_any",
+        "contact/tips_object",
     ] {
         assert!(names.contains(&n), "{n} missing from {names:?}");
     }

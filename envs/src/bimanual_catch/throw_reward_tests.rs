@@ -334,6 +334,15 @@ fn reward_terms_for_hand_placed_geometry() {
         // nothing otherwise.
         let tips = if what == "fingertip" { [1, 0] } else { [0, 0] };
         assert_eq!(s.tip_contacts, tips, "{what}");
+        assert_eq!(s.tip_object_contacts, tips, "{what}");
+        let split = f64::from(tips[0] + tips[1]) / 8.0;
+        for name in ["contact/tips_any", "contact/tips_object"] {
+            let got = f64::from(b.info(&e, name));
+            assert!(
+                (got - split).abs() < 1e-6,
+                "{what}: {name} {got} vs {split}"
+            );
+        }
         assert_eq!(s.arm_contacts, [0, 0], "{what}");
         let fingers = (f64::from(tips[0]) / 4.0 + f64::from(tips[1]) / 4.0) / 2.0;
         let rel = if what == "fingertip" { 5e-3 } else { 1e-5 };
