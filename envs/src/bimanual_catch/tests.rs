@@ -265,10 +265,7 @@ fn fingertips_touching_the_other_robot_are_not_object_contacts() {
     // the air far from both hands, until a left fingertip touches something.
     let mut found = false;
     for k in 0..64 {
-        let mut q = e.default_pose();
-        q[0] = -std::f32::consts::PI + k as f32 * 0.1;
-        q[1] = 0.0;
-        q[2] = 0.0;
+        let q = left_arm_swung(&e, k);
         e.sim_mut().reset(&q);
         e.sim_mut()
             .activate_object(2, [0.6, 0.0, 1.8], [0.0, 0.0, 0.0, 1.0], [0.0; 3], [0.0; 3]);
@@ -289,6 +286,16 @@ fn fingertips_touching_the_other_robot_are_not_object_contacts() {
     assert!(found, "no pose put a left fingertip on anything");
 }
 
+/// The default pose with the left arm held horizontal and turned about its base to step `k` of
+/// 64 (0.1 rad apart, from -π): the sweep that brings it into the right robot.
+fn left_arm_swung(e: &BimanualCatch, k: usize) -> [f32; CATCHER_DOFS] {
+    let mut q = e.default_pose();
+    q[0] = -std::f32::consts::PI + k as f32 * 0.1;
+    q[1] = 0.0;
+    q[2] = 0.0;
+    q
+}
+
 #[test]
 fn arm_arm_contact_registers() {
     let mut e = env(true);
@@ -303,10 +310,7 @@ fn arm_arm_contact_registers() {
     // Swing the left arm, held horizontal, around its base until it hits the right robot.
     let mut found = false;
     for k in 0..64 {
-        let mut q = e.default_pose();
-        q[0] = -std::f32::consts::PI + k as f32 * 0.1;
-        q[1] = 0.0;
-        q[2] = 0.0;
+        let q = left_arm_swung(&e, k);
         e.sim_mut().reset(&q);
         e.sim_mut().step(&[0.0; CATCHER_DOFS]);
         e.refresh();
