@@ -424,11 +424,18 @@ impl VecEnv {
             .rev()
             .find(|&k| self.state_layout_fits(bytes, k))
             .ok_or_else(|| {
-                if self.state_layout_fits_prefix(bytes, n_info) {
-                    "env state has trailing bytes (different number of envs?)".to_string()
+                let what = if self.state_layout_fits_prefix(bytes, n_info) {
+                    "has trailing bytes"
                 } else {
-                    "env state is truncated".to_string()
-                }
+                    "is truncated"
+                };
+                format!(
+                    "env state {what}: it does not fit {} envs with {} info values each or fewer \
+                     (a checkpoint of a different number of envs, or of an env with other \
+                     observations or more info values?)",
+                    self.slots.len(),
+                    n_info
+                )
             })?;
         let mut pos = 0usize;
         let mut take = |n: usize| -> Result<&[u8], String> {
