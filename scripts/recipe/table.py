@@ -5,7 +5,8 @@ eval.json that `zoo eval --run DIR --episodes 500 --noise-scales 1.0` wrote.
 usage: table.py RUN_DIR...   (markdown on stdout)
 
 Columns: the knobs a CPU recipe varies (read from the run's own config, so the row says what ran),
-any task-side deviation of a diagnostic run (velocities in the observation, a subset of the objects),
+any task-side deviation of a diagnostic run (velocities in the observation, a subset of the objects,
+catcher reward weights other than MISSION's),
 env steps and training wall time, the training success rate over the run's last 10 % of env steps,
 and the evaluation at ns 1.0: mean ± std of the per-episode sum of r_catch and the success rate."""
 import csv
@@ -48,6 +49,14 @@ def row(run):
     objs = get(cfg, "env.objects")
     if isinstance(objs, list) and len(objs) < 15:
         dev.append("objects=" + "+".join(objs))
+    # Catcher reward weights other than MISSION §10's.
+    mission = {"hand_dist": 5.0, "goal": 1.0, "finger_contact": 0.5, "arm_contact": -0.5,
+               "catcher_action": -0.001, "object_spin_penalty": 0.0}
+    weights = get(cfg, "env.rewards")
+    if isinstance(weights, dict):
+        for name, w in sorted(weights.items()):
+            if name in mission and float(w) != mission[name]:
+                dev.append(f"rewards.{name}={w}")
     cells.append(", ".join(dev))
     rows = list(csv.DictReader(open(os.path.join(run, "metrics.csv"))))
     steps = float(rows[-1]["env_steps"]) if rows else 0.0
