@@ -712,35 +712,39 @@ impl CatchSim {
         }
     }
 
+    /// Whether a collider of `colliders` touches anything (a contact point within `TOUCH_DISTANCE`).
     fn touching(&self, colliders: &[ColliderHandle]) -> bool {
-        colliders.iter().any(|&c| {
-            self.world.narrow_phase.contact_pairs_with(c).any(|pair| {
-                pair.manifolds()
-                    .iter()
-                    .any(|m| m.points.iter().any(|p| p.dist <= TOUCH_DISTANCE))
-            })
-        })
+        self.touches(colliders, &[]).0
     }
 
-    /// Whether a collider of `colliders` touches a collider of the thrown object.
-    fn touching_object(&self, colliders: &[ColliderHandle]) -> bool {
-        let Some(object) = self.active.map(|slot| &self.objects[slot].colliders) else {
-            return false;
-        };
-        colliders.iter().any(|&c| {
-            self.world.narrow_phase.contact_pairs_with(c).any(|pair| {
+    /// Whether a collider of `colliders` touches anything, and whether it touches one of
+    /// `partners`, from one walk over their contact pairs.
+    fn touches(&self, colliders: &[ColliderHandle], partners: &[ColliderHandle]) -> (bool, bool) {
+        let mut any = false;
+        for &c in colliders {
+            for pair in self.world.narrow_phase.contact_pairs_with(c) {
+                let close = pair
+                    .manifolds()
+                    .iter()
+                    .any(|m| m.points.iter().any(|p| p.dist <= TOUCH_DISTANCE));
+                if !close {
+                    continue;
+                }
                 let other = if pair.collider1 == c {
                     pair.collider2
                 } else {
                     pair.collider1
                 };
-                object.contains(&other)
-                    && pair
-                        .manifolds()
-                        .iter()
-                        .any(|m| m.points.iter().any(|p| p.dist <= TOUCH_DISTANCE))
-            })
-        })
+                if partners.contains(&other) {
+                    return (true, true);
+                }
+                if partners.is_empty() {
+                    return (true, false);
+                }
+                any = true;
+            }
+        }
+        (any, false)
     }
 
     /// Reads the scene into `out`.
@@ -760,9 +764,17 @@ impl CatchSim {
             let (t, r) = (g.translation, g.rotation);
             out.grip_pos[s] = [t.x, t.y, t.z];
             out.grip_quat[s] = [r.x, r.y, r.z, r.w];
-            out.tip_contacts[s] = side.tips.iter().filter(|c| self.touching(c)).count() as u32;
-            out.tip_object_contacts[s] =
-                side.tips.iter().filter(|c| self.touching_object(c)).count() as u32;
+            let object = self
+                .active
+                .map_or(&[][..], |slot| &self.objects[slot].colliders);
+            let (mut tips, mut tips_on_object) = (0, 0);
+            for tip in &side.tips {
+                let (any, on_object) = self.touches(tip, object);
+                tips += u32::from(any);
+                tips_on_object += u32::from(on_object);
+            }
+            out.tip_contacts[s] = tips;
+            out.tip_object_contacts[s] = tips_on_object;
             out.arm_contacts[s] = side.arm.iter().filter(|c| self.touching(c)).count() as u32;
         }
         for (slot, o) in self.objects.iter().enumerate() {
