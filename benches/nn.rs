@@ -54,6 +54,17 @@ fn random(n: usize, rng: &mut Rng) -> Vec<f32> {
 }
 
 fn reference_ppo(device: &Device, network: Network) -> Ppo {
+    bench_ppo(
+        device,
+        PpoConfig {
+            network,
+            ..PpoConfig::default()
+        },
+    )
+}
+
+/// PPO on the catch task's single-agent spaces with the configuration `cfg`.
+fn bench_ppo(device: &Device, cfg: PpoConfig) -> Ppo {
     let spec = EnvSpec {
         name: "bench".into(),
         agents: vec![AgentSpec {
@@ -67,10 +78,7 @@ fn reference_ppo(device: &Device, network: Network) -> Ppo {
     };
     Ppo::new(AlgoContext {
         spec,
-        config: table_of(&PpoConfig {
-            network,
-            ..PpoConfig::default()
-        }),
+        config: table_of(&cfg),
         device: device.clone(),
         seed: 0,
         num_envs: 4096,
@@ -203,12 +211,35 @@ fn benches(c: &mut Criterion) {
     }
 
     // PPO minibatch step on the reference networks.
-    for (name, network) in [
-        ("mb16384", Network::Separate),
-        ("mb16384_shared", Network::Shared),
+    // The CPU recipe (README "Training throughput"; `assets/experiments/cpu.toml`): one shared
+    // [256, 128] D2RL trunk, orthogonal init, minibatch 512.
+    let cpu_recipe = PpoConfig {
+        network: Network::Shared,
+        hidden: vec![256, 128],
+        init: Init::Orthogonal,
+        minibatch_size: 512,
+        ..PpoConfig::default()
+    };
+    for (name, cfg, mb) in [
+        (
+            "mb16384",
+            PpoConfig {
+                network: Network::Separate,
+                ..PpoConfig::default()
+            },
+            16384,
+        ),
+        (
+            "mb16384_shared",
+            PpoConfig {
+                network: Network::Shared,
+                ..PpoConfig::default()
+            },
+            16384,
+        ),
+        ("cpu_recipe_mb512", cpu_recipe, 512),
     ] {
-        let mb = 16384;
-        let mut ppo = reference_ppo(&device, network);
+        let mut ppo = bench_ppo(&device, cfg);
         let batch = Minibatch {
             obs: random(mb * 253, &mut rng),
             actions: random(mb * 44, &mut rng),

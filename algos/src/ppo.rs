@@ -294,10 +294,21 @@ struct FusedNets {
     critic: Option<FusedMlp>,
     ws_actor: Workspace,
     ws_critic: Workspace,
+    /// A minibatch step's buffers, reused: outputs, values, output gradients, parameter gradients.
+    step: StepBuffers,
     /// Number of actor-MLP tensors; `params[n_actor]` is the log-std when Gaussian.
     n_actor: usize,
     /// The policy's outputs per sample (Gaussian means or logits).
     param_dim: usize,
+}
+
+/// The buffers of one fused minibatch step, kept between steps so that a step allocates nothing.
+#[derive(Clone, Debug, Default)]
+struct StepBuffers {
+    out: Vec<f32>,
+    values: Vec<f32>,
+    d_out: Vec<f32>,
+    grads: FlatParams,
 }
 
 impl FusedNets {
@@ -308,6 +319,7 @@ impl FusedNets {
             critic: self.critic.clone(),
             ws_actor: std::mem::take(&mut self.ws_actor),
             ws_critic: std::mem::take(&mut self.ws_critic),
+            step: std::mem::take(&mut self.step),
             n_actor: self.n_actor,
             param_dim: self.param_dim,
         }
@@ -476,6 +488,7 @@ impl Ppo {
             critic: (cfg.network == Network::Separate).then(|| mlp(obs_dim, 1)),
             ws_actor: Workspace::default(),
             ws_critic: Workspace::default(),
+            step: StepBuffers::default(),
             param_dim,
         };
         Ok(Self {
@@ -771,16 +784,18 @@ impl Ppo {
         let (n_actor, p) = (f.n_actor, f.param_dim);
         let gaussian = !self.discrete;
         let c0 = n_actor + usize::from(gaussian);
-        let (mut out, mut values) = (vec![0.0; b * p], vec![0.0; b]);
+        let mut sb = std::mem::take(&mut f.step);
+        sb.out.resize(b * p, 0.0);
+        sb.values.resize(b, 0.0);
         f.forward(
             &self.params,
             gaussian,
             &batch.obs,
             b,
-            &mut out,
-            Some(&mut values),
+            &mut sb.out,
+            Some(&mut sb.values),
         );
-        let (out, values) = (out.as_slice(), values.as_slice());
+        let (out, values) = (sb.out.as_slice(), sb.values.as_slice());
         let log_std = gaussian.then(|| self.params[n_actor].as_slice());
         let samples = PolicySamples {
             actions: &batch.actions,
@@ -807,10 +822,17 @@ impl Ppo {
         let total = pol.policy_loss + f64::from(vc) * vl - cfg.entropy_coef * pol.entropy
             + cfg.bounds_loss_coef * pol.bounds_loss;
         if !total.is_finite() {
+            f.step = sb;
             self.fused = f;
             return Err(non_finite("loss/total", iteration));
         }
-        let mut grads: FlatParams = self.params.iter().map(|v| vec![0.0; v.len()]).collect();
+        // Every tensor's gradient is overwritten below (the MLPs' by their backward passes, the
+        // log-std's by its copy), so the reused buffers need sizing, not clearing.
+        let mut grads = std::mem::take(&mut sb.grads);
+        grads.resize(self.params.len(), Vec::new());
+        for (g, v) in grads.iter_mut().zip(&self.params) {
+            g.resize(v.len(), 0.0);
+        }
         {
             let (g_actor, rest) = grads.split_at_mut(n_actor);
             if gaussian {
@@ -820,8 +842,9 @@ impl Ppo {
                 // Shared trunk: the policy's and the value's output gradients side by side, one
                 // backward pass, so both reach the trunk.
                 None => {
-                    let mut d_out = vec![0.0; b * (p + 1)];
-                    for ((row, d_pol), d_v) in d_out
+                    let d_out = &mut sb.d_out;
+                    d_out.resize(b * (p + 1), 0.0);
+                    for ((row, d_pol), d_v) in d_out[..b * (p + 1)]
                         .chunks_exact_mut(p + 1)
                         .zip(pol.d_out.chunks_exact(p))
                         .zip(&d_values)
@@ -834,7 +857,7 @@ impl Ppo {
                         &batch.obs,
                         b,
                         &mut f.ws_actor,
-                        &d_out,
+                        &d_out[..b * (p + 1)],
                         g_actor,
                     );
                 }
@@ -858,16 +881,21 @@ impl Ppo {
                 }
             }
         }
+        let finite = grads.iter().all(|g| all_finite(g));
+        let grad_norm = finite.then(|| {
+            self.adam.step(
+                &mut self.adam_state,
+                &mut self.params,
+                &grads,
+                self.lr as f32,
+            )
+        });
+        sb.grads = grads;
+        f.step = sb;
         self.fused = f;
-        if !grads.iter().all(|g| all_finite(g)) {
+        let Some(grad_norm) = grad_norm else {
             return Err(non_finite("gradient", iteration));
-        }
-        let grad_norm = self.adam.step(
-            &mut self.adam_state,
-            &mut self.params,
-            &grads,
-            self.lr as f32,
-        );
+        };
         Ok(MinibatchStats {
             policy_loss: pol.policy_loss,
             value_loss: vl,

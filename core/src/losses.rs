@@ -167,7 +167,30 @@ pub fn policy_kl(
     }
     let rows = current.chunks_exact(p).zip(rollout.chunks_exact(p));
     let sum: f64 = match (current_log_std, rollout_log_std) {
-        (Some(l0), Some(l1)) => rows.map(|(m0, m1)| gaussian_kl(m0, l0, m1, l1)).sum(),
+        (Some(l0), Some(l1)) => {
+            // The log-stds are state-independent, so their terms of `gaussian_kl` are formed once
+            // (per action dimension: the constant part, and the weight of the squared mean gap).
+            let terms: Vec<(f64, f64)> = l0
+                .iter()
+                .zip(l1)
+                .map(|(&a, &b)| {
+                    let (a, b) = (f64::from(a), f64::from(b));
+                    let inv = 1.0 / (2.0 * (2.0 * b).exp());
+                    (b - a + (2.0 * a).exp() * inv - 0.5, inv)
+                })
+                .collect();
+            rows.map(|(m0, m1)| {
+                m0.iter()
+                    .zip(m1)
+                    .zip(&terms)
+                    .map(|((&a, &b), &(c, inv))| {
+                        let d = f64::from(b) - f64::from(a);
+                        c + d * d * inv
+                    })
+                    .sum::<f64>()
+            })
+            .sum()
+        }
         _ => rows.map(|(a, b)| categorical_kl(a, b)).sum(),
     };
     sum / n as f64

@@ -4,6 +4,13 @@
 //! Defaults follow PyTorch's `torch.optim.Adam` (betas 0.9 / 0.999, eps 1e-8), which rl_games uses.
 
 use super::params::{FlatParams, global_norm};
+use rayon::prelude::*;
+
+/// Parameters per parallel block of [`Adam::step`].
+const ADAM_BLOCK: usize = 16_384;
+
+/// One block of [`Adam::step`]: parameters, gradients, first and second moments.
+type AdamBlock<'a> = (((&'a mut [f32], &'a [f32]), &'a mut [f32]), &'a mut [f32]);
 use serde::{Deserialize, Serialize};
 
 /// Adam hyperparameters.
@@ -68,17 +75,34 @@ impl Adam {
         let bc2 = 1.0 - self.beta2.powi(t);
         let step_size = lr / bc1;
         let bc2_sqrt = bc2.sqrt();
+        let (beta1, beta2, eps) = (self.beta1, self.beta2, self.eps);
+        // Elementwise, so the blocks on rayon's pool give the same bits as one loop.
+        let update = |(((p, g), m), v): AdamBlock<'_>| {
+            for (((p, g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+                let g = g * scale;
+                *m = beta1 * *m + (1.0 - beta1) * g;
+                *v = beta2 * *v + (1.0 - beta2) * g * g;
+                *p -= step_size * *m / (v.sqrt() / bc2_sqrt + eps);
+            }
+        };
         for (((p, g), m), v) in params
             .iter_mut()
             .zip(grads)
             .zip(state.m.iter_mut())
             .zip(state.v.iter_mut())
         {
-            for (((p, g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-                let g = g * scale;
-                *m = self.beta1 * *m + (1.0 - self.beta1) * g;
-                *v = self.beta2 * *v + (1.0 - self.beta2) * g * g;
-                *p -= step_size * *m / (v.sqrt() / bc2_sqrt + self.eps);
+            assert!(
+                g.len() == p.len() && m.len() == p.len() && v.len() == p.len(),
+                "Adam: a gradient or moment differs in length from its parameter"
+            );
+            if p.len() <= ADAM_BLOCK {
+                update((((p, g), m), v));
+            } else {
+                p.par_chunks_mut(ADAM_BLOCK)
+                    .zip(g.par_chunks(ADAM_BLOCK))
+                    .zip(m.par_chunks_mut(ADAM_BLOCK))
+                    .zip(v.par_chunks_mut(ADAM_BLOCK))
+                    .for_each(update);
             }
         }
         norm

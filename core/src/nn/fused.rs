@@ -3,9 +3,11 @@
 //! burn's autodiff path ([`super::Mlp::forward`] + `backward()`) is the general, reference
 //! implementation. This module computes exactly the same function and gradients for the MLPs zoo's
 //! policies use, without an autodiff graph: one `sgemm` per matrix product (the system OpenBLAS
-//! that the default backend links), bias + activation fused into one parallel pass, D2RL inputs
-//! handled by splitting the weight instead of concatenating activations, and no gradient for the
-//! network input. It reads and writes the parameters in the flat layout of
+//! that the default backend links), bias + activation fused into one pass, D2RL inputs handled by
+//! splitting the weight instead of concatenating activations, and no gradient for the network
+//! input. A batch is cut into chunks of rows that each run the whole pass on one rayon task (data
+//! parallelism, one fork-join per pass); the backward pass adds the chunks' gradient shares in a
+//! fixed order. It reads and writes the parameters in the flat layout of
 //! [`super::params_of`] for an [`super::Mlp`]: `[W0, b0, W1, b1, ..., W_head, b_head]`, each
 //! weight row-major `[d_in, d_out]` (burn's `Linear` layout, `y = x W + b`). The tests check it
 //! against burn's autodiff.
@@ -39,62 +41,27 @@ unsafe extern "C" {
     );
 }
 
-/// Rows (or columns) of `C` per parallel block of [`gemm`]. Fixed, so the blocks, and with them
-/// every bit of the result, do not depend on the thread count.
-const GEMM_BLOCK: usize = 64;
+/// Rows per chunk that [`chunking`] aims for: one `sgemm` on 256 rows keeps OpenBLAS's packing of
+/// the shared operand small beside the product (measured on this project's shapes: 131 GFLOPS on
+/// one core for 256-row products against 116 for 64-row blocks).
+const CHUNK_ROWS: usize = 256;
 
-/// One single-threaded `C = op(A) · op(B) + beta · C` on raw row-major operands with explicit
-/// leading dimensions.
-///
-/// # Safety
-/// `a`, `b` and `c` must address `op(A)` (`m x k`), `op(B)` (`k x n`) and `C` (`m x n`) with the
-/// leading dimensions given, and no other thread may write what `c` addresses.
-#[allow(clippy::too_many_arguments, reason = "the BLAS signature")]
-unsafe fn sgemm_raw(
-    ta: bool,
-    tb: bool,
-    (m, n, k): (usize, usize, usize),
-    (a, lda): (*const f32, usize),
-    (b, ldb): (*const f32, usize),
-    beta: f32,
-    (c, ldc): (*mut f32, usize),
-) {
-    // SAFETY: the caller's contract.
-    unsafe {
-        cblas_sgemm(
-            ROW_MAJOR,
-            if ta { TRANS } else { NO_TRANS },
-            if tb { TRANS } else { NO_TRANS },
-            m as c_int,
-            n as c_int,
-            k as c_int,
-            1.0,
-            a,
-            lda as c_int,
-            b,
-            ldb as c_int,
-            beta,
-            c,
-            ldc as c_int,
-        );
-    }
+/// Most chunks one pass splits a batch into: each chunk keeps a partial gradient of every
+/// parameter, so this bounds the memory a large minibatch needs (8 partial copies).
+const MAX_CHUNKS: usize = 8;
+
+/// How a pass over `batch` rows is split: `(chunks, rows per chunk)`, a function of `batch` only,
+/// so the split, and with it every bit of the result, does not depend on the thread count.
+fn chunking(batch: usize) -> (usize, usize) {
+    let chunks = batch.div_ceil(CHUNK_ROWS).clamp(1, MAX_CHUNKS);
+    let rows = batch.div_ceil(chunks).max(1);
+    (batch.div_ceil(rows).max(1), rows)
 }
 
-/// A raw pointer that may cross to rayon's threads (each block writes a disjoint part of `C`).
-#[derive(Clone, Copy)]
-struct SendPtr<T>(T);
-// SAFETY: only used for disjoint blocks of one output matrix, read-only inputs.
-unsafe impl<T> Send for SendPtr<T> {}
-// SAFETY: as above.
-unsafe impl<T> Sync for SendPtr<T> {}
-
-/// `C = op(A) · op(B) + beta · C`, all row-major; `op(A)` is `m x k`, `op(B)` is `k x n`.
-///
-/// `C` is cut into blocks of [`GEMM_BLOCK`] rows (or columns, when it has more columns than rows)
-/// and each block is one single-threaded `sgemm` on rayon's pool: the parallelism is rayon's, whose
-/// idle workers sleep, rather than OpenBLAS's, whose workers spin after each call and so take a
-/// core from the env steps that follow (the CLI runs OpenBLAS on one thread). Every element of `C`
-/// is still one dot product over the whole `k`, so the blocking does not change the result.
+/// One single-threaded `C = op(A) · op(B) + beta · C`, all row-major; `op(A)` is `m x k`,
+/// `op(B)` is `k x n`. Single-threaded on purpose: the passes run one chunk of rows per rayon task
+/// (whose idle workers sleep), not on OpenBLAS's workers, which spin after each call and so take a
+/// core from the env steps that follow (the CLI runs OpenBLAS on one thread).
 #[allow(clippy::too_many_arguments, reason = "the BLAS signature")]
 fn gemm(
     ta: bool,
@@ -116,52 +83,26 @@ fn gemm(
     if m == 0 || n == 0 {
         return;
     }
-    let (pa, pb, pc) = (
-        SendPtr(a.as_ptr()),
-        SendPtr(b.as_ptr()),
-        SendPtr(c.as_mut_ptr()),
-    );
-    let by_rows = m >= n;
-    let len = if by_rows { m } else { n };
-    let blocks = len.div_ceil(GEMM_BLOCK);
-    let block = |j: usize| {
-        let (lo, hi) = (j * GEMM_BLOCK, ((j + 1) * GEMM_BLOCK).min(len));
-        let (pa, pb, pc) = (pa, pb, pc);
-        // SAFETY: the slices hold at least the m*k, k*n and m*n elements BLAS reads and writes
-        // (checked above); block `j` offsets into them by whole rows or columns of op(A), op(B)
-        // and C, within bounds, and the blocks of C are disjoint.
-        unsafe {
-            if by_rows {
-                // Rows lo..hi of op(A): rows of A, or columns of A when transposed.
-                let a0 = if ta { pa.0.add(lo) } else { pa.0.add(lo * lda) };
-                sgemm_raw(
-                    ta,
-                    tb,
-                    (hi - lo, n, k),
-                    (a0, lda),
-                    (pb.0, ldb),
-                    beta,
-                    (pc.0.add(lo * n), n),
-                );
-            } else {
-                // Columns lo..hi of op(B): columns of B, or rows of B when transposed.
-                let b0 = if tb { pb.0.add(lo * ldb) } else { pb.0.add(lo) };
-                sgemm_raw(
-                    ta,
-                    tb,
-                    (m, hi - lo, k),
-                    (pa.0, lda),
-                    (b0, ldb),
-                    beta,
-                    (pc.0.add(lo), n),
-                );
-            }
-        }
-    };
-    if blocks == 1 {
-        block(0);
-    } else {
-        (0..blocks).into_par_iter().for_each(block);
+    let to_int = |v: usize| c_int::try_from(v).expect("gemm dimension fits a C int");
+    // SAFETY: the slices hold at least the m*k, k*n and m*n elements that BLAS reads and writes
+    // with these leading dimensions (checked above), and `c` is borrowed exclusively.
+    unsafe {
+        cblas_sgemm(
+            ROW_MAJOR,
+            if ta { TRANS } else { NO_TRANS },
+            if tb { TRANS } else { NO_TRANS },
+            to_int(m),
+            to_int(n),
+            to_int(k),
+            1.0,
+            a.as_ptr(),
+            to_int(lda),
+            b.as_ptr(),
+            to_int(ldb),
+            beta,
+            c.as_mut_ptr(),
+            to_int(n),
+        );
     }
 }
 
@@ -173,18 +114,20 @@ fn exp_nonpositive(x: f32) -> f32 {
     // plain adds and so vectorises.
     const SHIFT: f32 = 12_582_912.0;
     let x = x.max(-87.0);
-    let k = (x * std::f32::consts::LOG2_E + SHIFT) - SHIFT;
+    let t = x * std::f32::consts::LOG2_E + SHIFT;
+    let k = t - SHIFT;
     let r = x - k * 0.693_145_75 - k * 1.428_606_8e-6;
     let p = 1.0
         + r * (1.0
             + r * (0.5
                 + r * (0.166_666_67
                     + r * (0.041_666_668 + r * (0.008_333_334 + r * 0.001_388_889)))));
-    p * f32::from_bits(((k as i32 + 127) as u32) << 23)
+    // `k` (an integer in [-126, 0]) read from `t`'s low mantissa bits, which hold SHIFT's plus
+    // `k`: integer adds and a shift that vectorise, where `k as i32` (a saturating conversion)
+    // does not.
+    let k_bits = t.to_bits().wrapping_sub(SHIFT.to_bits());
+    p * f32::from_bits(k_bits.wrapping_add(127) << 23)
 }
-
-/// Rows per parallel task in elementwise passes.
-const ROWS_PER_TASK: usize = 256;
 
 /// The shape of an MLP as the fused kernels see it.
 #[derive(Clone, Debug, PartialEq)]
@@ -204,10 +147,20 @@ pub struct FusedMlp {
 /// Reusable buffers of one MLP's passes (grown on demand, never shrunk).
 #[derive(Clone, Debug, Default)]
 pub struct Workspace {
-    /// Post-activation outputs of each hidden layer, `[batch, h_i]`.
-    pub hidden: Vec<Vec<f32>>,
-    /// Network output, `[batch, d_output]`.
+    /// Network output of the last forward pass, `[batch, d_output]`.
     pub out: Vec<f32>,
+    /// Per chunk of rows: its hidden activations and gradient scratch.
+    chunks: Vec<ChunkScratch>,
+    /// Per chunk beyond the first: its partial parameter gradients (the first chunk writes into
+    /// the caller's gradients, which the others are then added to).
+    partial: Vec<FlatParams>,
+}
+
+/// One chunk's buffers.
+#[derive(Clone, Debug, Default)]
+struct ChunkScratch {
+    /// Post-activation outputs of each hidden layer, `[rows, h_i]`.
+    hidden: Vec<Vec<f32>>,
     grad_a: Vec<f32>,
     grad_b: Vec<f32>,
 }
@@ -248,69 +201,81 @@ impl FusedMlp {
     }
 
     /// Forward pass of `batch` rows of `x`; the output is `ws.out[..batch * d_output]`.
+    ///
+    /// The rows are cut into chunks ([`chunking`]), and each chunk runs the whole network on one
+    /// rayon task: one fork-join per pass instead of one per matrix product.
     pub fn forward(&self, params: &[Vec<f32>], x: &[f32], batch: usize, ws: &mut Workspace) {
         assert_eq!(params.len(), self.num_tensors(), "parameter count");
         assert_eq!(x.len(), batch * self.d_input, "input size");
-        ws.hidden.resize(self.hidden.len(), Vec::new());
+        let (chunks, rows) = chunking(batch);
+        if ws.chunks.len() < chunks {
+            ws.chunks.resize_with(chunks, ChunkScratch::default);
+        }
+        ensure(&mut ws.out, batch * self.d_output);
+        let out = &mut ws.out[..batch * self.d_output];
+        let (di, d) = (self.d_input, self.d_output);
+        if chunks == 1 {
+            self.forward_chunk(params, x, batch, &mut ws.chunks[0], out);
+            return;
+        }
+        ws.chunks[..chunks]
+            .par_iter_mut()
+            .zip(x.par_chunks(rows * di))
+            .zip(out.par_chunks_mut(rows * d))
+            .for_each(|((scratch, xc), oc)| {
+                self.forward_chunk(params, xc, xc.len() / di, scratch, oc);
+            });
+    }
+
+    /// The forward pass of one chunk of `n` rows, on the calling thread.
+    fn forward_chunk(
+        &self,
+        params: &[Vec<f32>],
+        x: &[f32],
+        n: usize,
+        scratch: &mut ChunkScratch,
+        out: &mut [f32],
+    ) {
+        scratch.hidden.resize(self.hidden.len(), Vec::new());
         for (i, &h) in self.hidden.iter().enumerate() {
             let (w, b) = (&params[2 * i], &params[2 * i + 1]);
             let pd = self.prev_dim(i);
-            let mut buf = std::mem::take(&mut ws.hidden[i]);
-            ensure(&mut buf, batch * h);
-            let z = &mut buf[..batch * h];
-            {
-                let input: &[f32] = if i == 0 {
-                    x
-                } else {
-                    &ws.hidden[i - 1][..batch * pd]
-                };
-                gemm(false, false, batch, h, pd, input, &w[..pd * h], 0.0, z);
-            }
+            let (before, rest) = scratch.hidden.split_at_mut(i);
+            let buf = &mut rest[0];
+            ensure(buf, n * h);
+            let z = &mut buf[..n * h];
+            let input: &[f32] = if i == 0 { x } else { &before[i - 1][..n * pd] };
+            gemm(false, false, n, h, pd, input, &w[..pd * h], 0.0, z);
             if self.d2rl && i > 0 {
-                gemm(
-                    false,
-                    false,
-                    batch,
-                    h,
-                    self.d_input,
-                    x,
-                    &w[pd * h..],
-                    1.0,
-                    z,
-                );
+                gemm(false, false, n, h, self.d_input, x, &w[pd * h..], 1.0, z);
             }
-            let act = self.activation;
-            z.par_chunks_mut(h * ROWS_PER_TASK).for_each(|rows| {
-                for row in rows.chunks_exact_mut(h) {
-                    bias_activate(act, row, b);
-                }
-            });
-            ws.hidden[i] = buf;
+            for row in z.chunks_exact_mut(h) {
+                bias_activate(self.activation, row, b);
+            }
         }
         let l = self.hidden.len();
         let (w, b) = (&params[2 * l], &params[2 * l + 1]);
         let pd = self.prev_dim(l);
-        ensure(&mut ws.out, batch * self.d_output);
         let input: &[f32] = if l == 0 {
             x
         } else {
-            &ws.hidden[l - 1][..batch * pd]
+            &scratch.hidden[l - 1][..n * pd]
         };
-        let out = &mut ws.out[..batch * self.d_output];
-        gemm(false, false, batch, self.d_output, pd, input, w, 0.0, out);
         let d = self.d_output;
-        out.par_chunks_mut(d * ROWS_PER_TASK).for_each(|rows| {
-            for row in rows.chunks_exact_mut(d) {
-                for (v, bias) in row.iter_mut().zip(b) {
-                    *v += bias;
-                }
+        gemm(false, false, n, d, pd, input, w, 0.0, &mut out[..n * d]);
+        for row in out[..n * d].chunks_exact_mut(d) {
+            for (v, bias) in row.iter_mut().zip(b) {
+                *v += bias;
             }
-        });
+        }
     }
 
     /// Backward pass after [`FusedMlp::forward`] on the same `x`: `d_out` is the loss gradient
     /// with respect to the output `[batch, d_output]`; writes every parameter's gradient into
     /// `grads` (same layout as `params`), overwriting it.
+    ///
+    /// Each chunk of the forward pass computes its rows' share of every gradient on one rayon
+    /// task; the shares are then added in chunk order (a fixed order, so deterministic).
     pub fn backward(
         &self,
         params: &[Vec<f32>],
@@ -320,24 +285,83 @@ impl FusedMlp {
         d_out: &[f32],
         grads: &mut [Vec<f32>],
     ) {
-        let l = self.hidden.len();
+        assert_eq!(d_out.len(), batch * self.d_output, "output gradient size");
         for (g, p) in grads.iter_mut().zip(params) {
             g.resize(p.len(), 0.0);
         }
+        let (chunks, rows) = chunking(batch);
+        assert!(
+            ws.chunks.len() >= chunks,
+            "backward without a forward pass of this batch"
+        );
+        let (di, d) = (self.d_input, self.d_output);
+        if chunks == 1 {
+            self.backward_chunk(params, x, batch, &mut ws.chunks[0], d_out, grads);
+            return;
+        }
+        if ws.partial.len() < chunks - 1 {
+            ws.partial.resize_with(chunks - 1, FlatParams::default);
+        }
+        for part in &mut ws.partial[..chunks - 1] {
+            part.resize(grads.len(), Vec::new());
+            for (g, p) in part.iter_mut().zip(params) {
+                g.resize(p.len(), 0.0);
+            }
+        }
+        let (first_scratch, other_scratch) = ws.chunks[..chunks].split_at_mut(1);
+        let (first_x, other_x) = x.split_at(rows * di);
+        let (first_d, other_d) = d_out.split_at(rows * d);
+        let first = &mut first_scratch[0];
+        let partial = &mut ws.partial[..chunks - 1];
+        rayon::join(
+            || self.backward_chunk(params, first_x, rows, first, first_d, grads),
+            || {
+                other_scratch
+                    .par_iter_mut()
+                    .zip(partial.par_iter_mut())
+                    .zip(other_x.par_chunks(rows * di))
+                    .zip(other_d.par_chunks(rows * d))
+                    .for_each(|(((scratch, part), xc), dc)| {
+                        self.backward_chunk(params, xc, xc.len() / di, scratch, dc, part);
+                    });
+            },
+        );
+        // Chunk order: the first chunk's share, then each other chunk's in turn.
+        for part in partial.iter() {
+            for (g, p) in grads.iter_mut().zip(part) {
+                for (a, v) in g.iter_mut().zip(p) {
+                    *a += v;
+                }
+            }
+        }
+    }
+
+    /// The backward pass of one chunk of `n` rows, on the calling thread: this chunk's share of
+    /// every gradient, written (not added) into `grads`.
+    fn backward_chunk(
+        &self,
+        params: &[Vec<f32>],
+        x: &[f32],
+        n: usize,
+        scratch: &mut ChunkScratch,
+        d_out: &[f32],
+        grads: &mut [Vec<f32>],
+    ) {
+        let l = self.hidden.len();
         // `cur` holds dL/dz of the layer being processed.
-        let mut cur = std::mem::take(&mut ws.grad_a);
-        let mut next = std::mem::take(&mut ws.grad_b);
-        ensure(&mut cur, batch * self.d_output);
-        cur[..batch * self.d_output].copy_from_slice(d_out);
+        let mut cur = std::mem::take(&mut scratch.grad_a);
+        let mut next = std::mem::take(&mut scratch.grad_b);
+        ensure(&mut cur, n * self.d_output);
+        cur[..n * self.d_output].copy_from_slice(d_out);
         let mut d_cur = self.d_output;
         for layer in (0..=l).rev() {
             let pd = self.prev_dim(layer);
             let input: &[f32] = if layer == 0 {
                 x
             } else {
-                &ws.hidden[layer - 1][..batch * pd]
+                &scratch.hidden[layer - 1][..n * pd]
             };
-            let dz = &cur[..batch * d_cur];
+            let dz = &cur[..n * d_cur];
             let (gw, rest) = grads[2 * layer..].split_at_mut(1);
             let gw = &mut gw[0];
             let gb = &mut rest[0];
@@ -346,7 +370,7 @@ impl FusedMlp {
                 false,
                 pd,
                 d_cur,
-                batch,
+                n,
                 input,
                 dz,
                 0.0,
@@ -358,7 +382,7 @@ impl FusedMlp {
                     false,
                     self.d_input,
                     d_cur,
-                    batch,
+                    n,
                     x,
                     dz,
                     0.0,
@@ -371,29 +395,25 @@ impl FusedMlp {
             }
             // dL/dh_{layer-1} = dz · W_prev^T, then through the activation.
             let w = &params[2 * layer];
-            ensure(&mut next, batch * pd);
+            ensure(&mut next, n * pd);
             gemm(
                 false,
                 true,
-                batch,
+                n,
                 pd,
                 d_cur,
                 dz,
                 &w[..pd * d_cur],
                 0.0,
-                &mut next[..batch * pd],
+                &mut next[..n * pd],
             );
-            let act = self.activation;
-            let h = &ws.hidden[layer - 1][..batch * pd];
-            next[..batch * pd]
-                .par_chunks_mut(pd * ROWS_PER_TASK)
-                .zip(h.par_chunks(pd * ROWS_PER_TASK))
-                .for_each(|(g, h)| scale_by_activation_grad(act, g, h));
+            let h = &scratch.hidden[layer - 1][..n * pd];
+            scale_by_activation_grad(self.activation, &mut next[..n * pd], h);
             std::mem::swap(&mut cur, &mut next);
             d_cur = pd;
         }
-        ws.grad_a = cur;
-        ws.grad_b = next;
+        scratch.grad_a = cur;
+        scratch.grad_b = next;
     }
 }
 
@@ -410,6 +430,8 @@ pub struct FusedNet {
     pub adam: AdamState,
     /// Pass buffers.
     pub ws: Workspace,
+    /// The gradient buffers of [`FusedNet::step`], reused.
+    grads: FlatParams,
 }
 
 impl FusedNet {
@@ -421,6 +443,7 @@ impl FusedNet {
             params,
             adam: AdamState::default(),
             ws: Workspace::default(),
+            grads: FlatParams::default(),
         }
     }
 
@@ -456,7 +479,13 @@ impl FusedNet {
         lr: f32,
     ) -> Option<f32> {
         let k = self.n_mlp();
-        let mut grads: FlatParams = self.params.iter().map(|p| vec![0.0; p.len()]).collect();
+        // Every tensor is overwritten (the MLP's by the backward pass, the extra one by its copy,
+        // or zeroed when there is no gradient for it), so the reused buffers need sizing only.
+        let mut grads = std::mem::take(&mut self.grads);
+        grads.resize(self.params.len(), Vec::new());
+        for (g, p) in grads.iter_mut().zip(&self.params) {
+            g.resize(p.len(), 0.0);
+        }
         self.mlp.backward(
             &self.params[..k],
             x,
@@ -465,34 +494,28 @@ impl FusedNet {
             d_out,
             &mut grads[..k],
         );
+        for g in &mut grads[k..] {
+            g.fill(0.0);
+        }
         if let Some(d) = d_log_std {
             grads[k].copy_from_slice(d);
         }
-        if !grads.iter().all(|g| g.iter().all(|v| v.is_finite())) {
-            return None;
-        }
-        Some(adam.step(&mut self.adam, &mut self.params, &grads, lr))
+        let norm = grads
+            .iter()
+            .all(|g| g.iter().all(|v| v.is_finite()))
+            .then(|| adam.step(&mut self.adam, &mut self.params, &grads, lr));
+        self.grads = grads;
+        norm
     }
 }
 
-/// Column sums of a row-major `[rows, cols]` matrix, in a fixed order (deterministic).
+/// Column sums of a row-major `[rows, cols]` matrix, rows in order (deterministic).
 fn column_sums(m: &[f32], cols: usize, out: &mut [f32]) {
-    out[..cols].fill(0.0);
-    let parts: Vec<Vec<f32>> = m
-        .par_chunks(cols * 1024)
-        .map(|rows| {
-            let mut acc = vec![0.0f32; cols];
-            for row in rows.chunks_exact(cols) {
-                for (a, v) in acc.iter_mut().zip(row) {
-                    *a += v;
-                }
-            }
-            acc
-        })
-        .collect();
-    for p in parts {
-        for (o, v) in out.iter_mut().zip(p) {
-            *o += v;
+    let out = &mut out[..cols];
+    out.fill(0.0);
+    for row in m.chunks_exact(cols) {
+        for (a, v) in out.iter_mut().zip(row) {
+            *a += v;
         }
     }
 }
@@ -554,13 +577,12 @@ mod tests {
         }
     }
 
-    /// The blocked product equals a plain triple loop (to f32 rounding of a length-k dot product)
-    /// for every transpose combination, for row and column blocking and ragged last blocks, and
-    /// keeps `beta` (accumulate or overwrite).
+    /// The product equals a plain triple loop (to f32 rounding of a length-k dot product) for
+    /// every transpose combination and shape kind, and keeps `beta` (accumulate or overwrite).
     #[test]
-    fn blocked_gemm_is_the_matrix_product() {
+    fn gemm_is_the_matrix_product() {
         let mut rng = Rng::seed_from_u64(3);
-        // (m, n, k): rows blocked (m >= n, 2 blocks + a ragged one), columns blocked, one block.
+        // (m, n, k): tall, wide, square, scalar.
         for (m, n, k) in [(150, 7, 33), (5, 200, 19), (64, 64, 8), (1, 1, 1)] {
             for (ta, tb) in [(false, false), (true, false), (false, true), (true, true)] {
                 for beta in [0.0f32, 1.0] {
@@ -592,12 +614,36 @@ mod tests {
     /// The fused forward and gradients equal burn's autodiff on the same parameters.
     #[test]
     fn matches_burn_autodiff() {
-        check(Activation::Elu, true);
-        check(Activation::Tanh, false);
-        check(Activation::Relu, true);
+        check(Activation::Elu, true, 9);
+        check(Activation::Tanh, false, 9);
+        check(Activation::Relu, true, 9);
+        // Several chunks of rows, the last one shorter (600 rows: 3 chunks of 200).
+        assert_eq!(chunking(600), (3, 200));
+        check(Activation::Elu, true, 600);
+        // More rows than MAX_CHUNKS chunks of CHUNK_ROWS: 8 chunks of 361, the last of 354.
+        assert_eq!(chunking(2881), (8, 361));
+        check(Activation::Tanh, true, 2881);
     }
 
-    fn check(activation: Activation, d2rl: bool) {
+    /// The split depends on the batch only, covers it, and never makes an empty chunk.
+    #[test]
+    fn chunking_covers_the_batch() {
+        for batch in 1..5000 {
+            let (chunks, rows) = chunking(batch);
+            assert!(
+                (1..=MAX_CHUNKS).contains(&chunks),
+                "{batch}: {chunks} chunks"
+            );
+            assert!(
+                chunks * rows >= batch && (chunks - 1) * rows < batch,
+                "{batch}"
+            );
+        }
+        assert_eq!(chunking(64), (1, 64));
+        assert_eq!(chunking(512), (2, 256));
+    }
+
+    fn check(activation: Activation, d2rl: bool, batch: usize) {
         let device = Device::default().autodiff();
         let cfg = MlpConfig {
             d_input: 5,
@@ -610,7 +656,6 @@ mod tests {
         };
         let mut rng = Rng::seed_from_u64(11);
         let mlp = cfg.init(&device, &mut rng);
-        let batch = 9;
         let x: Vec<f32> = (0..batch * 5)
             .map(|_| rng.random_range(-2.0..2.0))
             .collect();

@@ -6,6 +6,7 @@
 
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
 use burn::tensor::{Gradients, Tensor, TensorData};
+use rayon::prelude::*;
 
 /// Every float parameter of a module, flattened, in visiting order.
 pub type FlatParams = Vec<Vec<f32>>;
@@ -117,9 +118,32 @@ pub fn load_params<M: Module>(module: M, values: &[Vec<f32>]) -> Result<M, Strin
 /// The global L2 norm over every vector.
 #[must_use]
 pub fn global_norm(v: &FlatParams) -> f32 {
-    v.iter()
-        .flat_map(|x| x.iter())
-        .map(|g| f64::from(*g) * f64::from(*g))
-        .sum::<f64>()
-        .sqrt() as f32
+    // Fixed blocks of each tensor summed on rayon's pool, eight independent lanes per block, the
+    // blocks' sums then added in order: the order depends on the shapes only, not on the threads.
+    let block_sum = |b: &[f32]| {
+        let mut lanes = [0.0f64; 8];
+        let mut it = b.chunks_exact(8);
+        for c in &mut it {
+            for (l, g) in lanes.iter_mut().zip(c) {
+                *l += f64::from(*g) * f64::from(*g);
+            }
+        }
+        let tail: f64 = it
+            .remainder()
+            .iter()
+            .map(|g| f64::from(*g) * f64::from(*g))
+            .sum();
+        lanes.iter().sum::<f64>() + tail
+    };
+    let sums: Vec<f64> = v
+        .iter()
+        .flat_map(|x| x.chunks(NORM_BLOCK))
+        .collect::<Vec<_>>()
+        .into_par_iter()
+        .map(block_sum)
+        .collect();
+    sums.iter().sum::<f64>().sqrt() as f32
 }
+
+/// Elements per parallel block of [`global_norm`].
+const NORM_BLOCK: usize = 16_384;
