@@ -1,6 +1,7 @@
 //! `zoo bench --train ALGO`: the training rate beside the env-only rate of the same envs, measured
 //! in one process, so that the cost of learning (inference, advantages, the update, logging) is a
-//! ratio rather than a guess.
+//! ratio rather than a guess; from reset (a fresh run), or with `--policy RUN` in a trained run's
+//! states (the run resumed).
 
 use crate::run::{TrainRequest, train};
 use std::path::{Path, PathBuf};
@@ -71,6 +72,124 @@ pub fn train_throughput(
     let result = train(registry, device, &req).and_then(|_| read_throughput(&out));
     let _ = std::fs::remove_dir_all(&out);
     result
+}
+
+/// Checks that `zoo bench --policy RUN --train ALGO --num-envs N` can resume `run`: its algorithm
+/// is `algo` and its env count `num_envs`; returns its `[train]` settings.
+///
+/// # Errors
+/// An unreadable run config, another algorithm or another env count.
+pub fn check_resumable(
+    run: &Path,
+    algo: &str,
+    num_envs: usize,
+) -> Result<zoo_core::run::TrainSettings, ZooError> {
+    let stored = crate::run::read_run_config(run)?;
+    let settings = stored.typed::<zoo_core::run::TrainSettings>("train")?;
+    if settings.num_envs != num_envs {
+        return Err(ZooError::Config(zoo_core::ConfigError::Invalid {
+            key: "--num-envs".into(),
+            reason: format!(
+                "is {num_envs}, but {} trains {} envs (with --policy, --train resumes the run, which keeps its envs)",
+                run.display(),
+                settings.num_envs
+            ),
+        }));
+    }
+    if settings.algo != algo {
+        return Err(ZooError::Config(zoo_core::ConfigError::Invalid {
+            key: "--train".into(),
+            reason: format!(
+                "{} was trained with `{}`, not with `{algo}` (with --policy, --train resumes the run)",
+                run.display(),
+                settings.algo
+            ),
+        }));
+    }
+    Ok(settings)
+}
+
+/// Resumes a scratch copy of the run in `run` (its `config.toml` and latest checkpoint, nothing
+/// else) for `steps` more steps per env, then `sets`, and returns the rate of the resumed
+/// iterations but the first, read back from the copy's `metrics.csv` (which holds only them); the
+/// copy is removed afterwards. The run keeps its own envs and its algorithm, so `num_envs` must be
+/// its `train.num_envs` and `algo` its algorithm (checked before anything runs).
+///
+/// This is the training rate in the states a trained policy visits, with the run's optimiser state
+/// and normalisers: the regime of a long run, where contacts make the env steps slower than from
+/// reset.
+///
+/// # Errors
+/// An unreadable run or checkpoint, a run of another algorithm or env count, bad keys, a failed
+/// run, or a run too short to measure.
+pub fn resumed_train_throughput(
+    registry: &Registry,
+    device: &Device,
+    run: &Path,
+    (algo, num_envs): (&str, usize),
+    steps: u64,
+    sets: &[String],
+) -> Result<TrainThroughput, ZooError> {
+    let settings = check_resumable(run, algo, num_envs)?;
+    let latest = zoo_core::checkpoint::CheckpointDir::of_run(run).latest()?;
+    let trainer = latest.join("trainer.json");
+    let done: u64 = std::fs::read_to_string(&trainer)
+        .map_err(|e| e.to_string())
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).map_err(|e| e.to_string()))
+        .and_then(|v| {
+            v.get("env_steps")
+                .and_then(serde_json::Value::as_u64)
+                .ok_or_else(|| "no `env_steps`".to_string())
+        })
+        .map_err(|reason| ZooError::Checkpoint {
+            path: trainer.clone(),
+            reason,
+        })?;
+    let out = scratch_dir();
+    let copy = || -> std::io::Result<()> {
+        let ckpt = out.join("checkpoints");
+        std::fs::create_dir_all(&ckpt)?;
+        std::fs::copy(run.join("config.toml"), out.join("config.toml"))?;
+        std::fs::copy(run.join("checkpoints/latest"), ckpt.join("latest"))?;
+        let name = latest.file_name().unwrap_or_default();
+        copy_dir(&latest, &ckpt.join(name))
+    };
+    if let Err(e) = copy() {
+        let _ = std::fs::remove_dir_all(&out);
+        return Err(ZooError::io(&out, e));
+    }
+    let mut all_sets = vec![
+        format!("train.checkpoint_every={}", u32::MAX),
+        "train.eval_episodes=1".to_string(),
+        // The bench's thread count (one per core unless `--set train.threads=N`), not the run's.
+        "train.threads=0".to_string(),
+    ];
+    all_sets.extend(sets.iter().cloned());
+    let req = TrainRequest {
+        sets: all_sets,
+        steps: Some(done + steps * settings.num_envs as u64),
+        resume: Some(out.clone()),
+        quiet: true,
+        ..TrainRequest::default()
+    };
+    let result = train(registry, device, &req).and_then(|_| read_throughput(&out));
+    let _ = std::fs::remove_dir_all(&out);
+    result
+}
+
+/// Copies the directory `from` (files and subdirectories) to `to`.
+fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(to)?;
+    for entry in std::fs::read_dir(from)? {
+        let entry = entry?;
+        let dest = to.join(entry.file_name());
+        if entry.file_type()?.is_dir() {
+            copy_dir(&entry.path(), &dest)?;
+        } else {
+            std::fs::copy(entry.path(), dest)?;
+        }
+    }
+    Ok(())
 }
 
 fn scratch_dir() -> PathBuf {

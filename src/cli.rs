@@ -85,8 +85,10 @@ pub enum Command {
         train: Option<String>,
         /// Instead of random actions, step the envs with the latest policy of the run in this
         /// directory (deterministic actions, its own config; `--env` must name its env) and time
-        /// the env steps alone: the contact-rich states a trained policy visits.
-        #[arg(long, value_name = "RUN", conflicts_with = "train")]
+        /// the env steps alone: the contact-rich states a trained policy visits. With `--train`
+        /// (the run's algorithm), the training measurement resumes a scratch copy of the run for
+        /// the same steps per env, in those states (`--num-envs` must be the run's).
+        #[arg(long, value_name = "RUN")]
         policy: Option<PathBuf>,
     },
     /// Evaluate a run's latest checkpoint with deterministic actions; writes `eval.json`.
@@ -375,6 +377,9 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
                 }));
             }
             if let Some(run) = policy {
+                if let Some(algo) = &train {
+                    crate::bench::check_resumable(&run, algo, num_envs)?;
+                }
                 let r = crate::bench::policy_rollout(
                     &registry,
                     &cli.backend.device(),
@@ -391,6 +396,27 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
                     r.steps_per_sec(),
                     r.episodes
                 );
+                if let Some(algo) = train {
+                    let t = crate::bench::resumed_train_throughput(
+                        &registry,
+                        &cli.backend.device(),
+                        &run,
+                        (&algo, num_envs),
+                        steps,
+                        &set,
+                    )?;
+                    println!(
+                        "{algo} resumed from {}: {num_envs} envs, {} iterations after the first: {:.0} env steps/s wall with learning, {:.0} % of it stepping envs",
+                        run.display(),
+                        t.iterations,
+                        t.steps_per_sec(),
+                        100.0 * t.env_fraction()
+                    );
+                    println!(
+                        "training / env-only = {:.2}x",
+                        t.steps_per_sec() / r.steps_per_sec()
+                    );
+                }
                 return Ok(());
             }
             let table = if env_sets.is_empty() {

@@ -717,7 +717,8 @@ fn bench_train_prints_both_rates_and_their_ratio() {
 }
 
 /// `zoo bench --policy RUN`: the run's own policy steps the envs and the env stepping is timed;
-/// a run of another env, or `--train` beside it, is refused (exit 2).
+/// a run of another env is refused (exit 2). With `--train` the run is resumed in a scratch copy
+/// (the run itself is left as it was); another algorithm or env count is refused (exit 2).
 #[test]
 fn bench_policy_steps_the_envs_with_a_trained_policy() {
     let dir = tmp();
@@ -782,6 +783,59 @@ fn bench_policy_steps_the_envs_with_a_trained_policy() {
         "ppo",
     ]);
     assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--num-envs") && err.contains("keeps its envs"),
+        "{err}"
+    );
+
+    // The run's own env count: the training measurement resumes it.
+    let config = std::fs::read_to_string(run.join("config.toml")).expect("config");
+    let num_envs = config
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("num_envs = "))
+        .expect("train.num_envs in config.toml")
+        .to_string();
+    let (code, _, err) = zoo(&[
+        "bench",
+        "--env",
+        "cartpole",
+        "--num-envs",
+        &num_envs,
+        "--policy",
+        s(&run),
+        "--train",
+        "happo",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("trained with `ppo`"), "{err}");
+    let metrics = std::fs::read_to_string(run.join("metrics.csv")).expect("metrics");
+    let (code, out, err) = zoo(&[
+        "bench",
+        "--env",
+        "cartpole",
+        "--num-envs",
+        &num_envs,
+        "--steps",
+        "96",
+        "--policy",
+        s(&run),
+        "--train",
+        "ppo",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let resumed = format!("ppo resumed from {}: {num_envs} envs, ", run.display());
+    assert!(out.contains(&resumed), "{out}");
+    let ratio: f64 = out
+        .lines()
+        .find_map(|l| l.strip_prefix("training / env-only = "))
+        .and_then(|v| v.trim_end_matches('x').parse().ok())
+        .unwrap_or_else(|| panic!("{out}"));
+    assert!(ratio > 0.0 && ratio.is_finite(), "{out}");
+    assert_eq!(
+        std::fs::read_to_string(run.join("metrics.csv")).expect("metrics"),
+        metrics,
+        "the measured run was changed"
+    );
 }
 
 /// `zoo plot`: one PNG and one SVG per metric over the runs given; a missing column is refused
