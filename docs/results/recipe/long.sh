@@ -1,0 +1,24 @@
+#!/bin/bash
+# Sixth sitting: how far the comparison's SA recipe goes with a long budget. The SA arm's recipe
+# (assets/experiments/cpu.toml: 64 envs x 32 steps, [256, 128], minibatch 512, 10 epochs,
+# orthogonal init), seed 3, continued from r1-sa3-6M (the fourth sitting's run, seed 3 trained to
+# 6M env steps on one core) up to TOTAL env steps, now on both cores (train.threads = 0) with the
+# chunked fused kernels (commit d3cfdc9). The task is unchanged (all 15 objects, MISSION's reward).
+#
+# usage: long.sh [TOTAL]   (TOTAL defaults to 40000000; rerun the same command to resume)
+# Runs /work/recipe/zoo-bin7, a copy of target/release/zoo, so a rebuild does not move the binary.
+set -e
+total=${1:-40000000}
+Z=/work/recipe/zoo-bin7
+src=/work/recipe/r1-sa3-6M
+dir=/work/recipe/long-sa3
+if [ ! -f "$dir/config.toml" ]; then
+  # A copy of the 6M run: its config, metrics (so the curve continues) and latest checkpoint.
+  mkdir -p "$dir/checkpoints"
+  cp "$src/config.toml" "$src/metrics.csv" "$src/metrics_units.csv" "$dir/"
+  latest=$(cat "$src/checkpoints/latest")
+  cp -r "$src/checkpoints/$latest" "$dir/checkpoints/"
+  cp "$src/checkpoints/latest" "$dir/checkpoints/"
+fi
+exec $Z train --resume "$dir" --steps "$total" --set train.threads=0 \
+  --set train.checkpoint_every=20 --quiet >> "$dir.log" 2>&1
