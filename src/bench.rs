@@ -152,7 +152,7 @@ pub fn resumed_train_throughput(
         std::fs::copy(run.join("config.toml"), out.join("config.toml"))?;
         std::fs::copy(run.join("checkpoints/latest"), ckpt.join("latest"))?;
         let name = latest.file_name().unwrap_or_default();
-        copy_dir(&latest, &ckpt.join(name))
+        zoo_core::checkpoint::copy_dir(&latest, &ckpt.join(name))
     };
     if let Err(e) = copy() {
         let _ = std::fs::remove_dir_all(&out);
@@ -175,21 +175,6 @@ pub fn resumed_train_throughput(
     let result = train(registry, device, &req).and_then(|_| read_throughput(&out));
     let _ = std::fs::remove_dir_all(&out);
     result
-}
-
-/// Copies the directory `from` (files and subdirectories) to `to`.
-fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
-    std::fs::create_dir_all(to)?;
-    for entry in std::fs::read_dir(from)? {
-        let entry = entry?;
-        let dest = to.join(entry.file_name());
-        if entry.file_type()?.is_dir() {
-            copy_dir(&entry.path(), &dest)?;
-        } else {
-            std::fs::copy(entry.path(), dest)?;
-        }
-    }
-    Ok(())
 }
 
 fn scratch_dir() -> PathBuf {

@@ -405,16 +405,11 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
                         steps,
                         &set,
                     )?;
-                    println!(
-                        "{algo} resumed from {}: {num_envs} envs, {} iterations after the first: {:.0} env steps/s wall with learning, {:.0} % of it stepping envs",
-                        run.display(),
-                        t.iterations,
-                        t.steps_per_sec(),
-                        100.0 * t.env_fraction()
-                    );
-                    println!(
-                        "training / env-only = {:.2}x",
-                        t.steps_per_sec() / r.steps_per_sec()
+                    print_train_rate(
+                        &format!("{algo} resumed from {}", run.display()),
+                        num_envs,
+                        &t,
+                        r.steps_per_sec(),
                     );
                 }
                 return Ok(());
@@ -455,16 +450,7 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
                     steps,
                     &set,
                 )?;
-                println!(
-                    "{algo} on {env}: {num_envs} envs, {} iterations after the first: {:.0} env steps/s wall with learning, {:.0} % of it stepping envs",
-                    t.iterations,
-                    t.steps_per_sec(),
-                    100.0 * t.env_fraction()
-                );
-                println!(
-                    "training / env-only = {:.2}x",
-                    t.steps_per_sec() / r.steps_per_sec()
-                );
+                print_train_rate(&format!("{algo} on {env}"), num_envs, &t, r.steps_per_sec());
             }
             Ok(())
         }
@@ -753,6 +739,23 @@ fn info(registry: &Registry, env: &str) -> Result<(), ZooError> {
         toml::to_string_pretty(&defaults).unwrap_or_default()
     );
     Ok(())
+}
+
+/// The training lines of `zoo bench --train`: `label`'s rate with learning and its env share, then
+/// its ratio to the env-only rate `env_rate`.
+fn print_train_rate(
+    label: &str,
+    num_envs: usize,
+    t: &crate::bench::TrainThroughput,
+    env_rate: f64,
+) {
+    println!(
+        "{label}: {num_envs} envs, {} iterations after the first: {:.0} env steps/s wall with learning, {:.0} % of it stepping envs",
+        t.iterations,
+        t.steps_per_sec(),
+        100.0 * t.env_fraction()
+    );
+    println!("training / env-only = {:.2}x", t.steps_per_sec() / env_rate);
 }
 
 fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(), ZooError> {

@@ -823,7 +823,7 @@ impl PbtMember {
         if dst.exists() {
             std::fs::remove_dir_all(&dst).map_err(|e| ZooError::io(&dst, e))?;
         }
-        copy_dir(&src, &dst.join("algo")).map_err(|e| ZooError::Checkpoint {
+        crate::checkpoint::copy_dir(&src, &dst.join("algo")).map_err(|e| ZooError::Checkpoint {
             path: src.clone(),
             reason: format!("cannot copy the checkpoint (vanished?): {e}"),
         })?;
@@ -954,20 +954,6 @@ fn mean(v: &VecDeque<f64>) -> f64 {
     } else {
         v.iter().sum::<f64>() / v.len() as f64
     }
-}
-
-fn copy_dir(src: &Path, dst: &Path) -> std::io::Result<()> {
-    std::fs::create_dir_all(dst)?;
-    for e in std::fs::read_dir(src)? {
-        let e = e?;
-        let to = dst.join(e.file_name());
-        if e.file_type()?.is_dir() {
-            copy_dir(&e.path(), &to)?;
-        } else {
-            std::fs::copy(e.path(), to)?;
-        }
-    }
-    Ok(())
 }
 
 impl TrainHook for PbtMember {
