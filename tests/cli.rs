@@ -901,3 +901,61 @@ fn plot_writes_one_figure_per_metric() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("nope"), "{err}");
 }
+
+/// `zoo train --resume DIR --set ppo.epochs=N`: the checkpoint restores the algorithm's mutable
+/// hyperparameters (population-based training keeps its mutations there), but one that the resume
+/// changes applies, and the checkpoints written afterwards carry it; a resume without the change
+/// keeps the checkpoint's value.
+#[test]
+fn a_hyperparameter_set_on_resume_applies() {
+    let dir = tmp();
+    let run = dir.path().join("run");
+    let epochs_of_latest = |run: &std::path::Path| -> f64 {
+        let latest = std::fs::read_to_string(run.join("checkpoints/latest")).expect("latest");
+        let state = std::fs::read_to_string(
+            run.join("checkpoints")
+                .join(latest.trim())
+                .join("algo/state.json"),
+        )
+        .expect("state.json");
+        let v: serde_json::Value = serde_json::from_str(&state).expect("json");
+        v["hyper"]["epochs"].as_f64().expect("hyper.epochs")
+    };
+    let (code, _, err) = zoo(&[
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--steps",
+        "1024",
+        "--quiet",
+        "--set",
+        "ppo.epochs=4",
+        "--out",
+        s(&run),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(epochs_of_latest(&run), 4.0);
+    let (code, _, err) = zoo(&["train", "--resume", s(&run), "--steps", "2048", "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        epochs_of_latest(&run),
+        4.0,
+        "a plain resume keeps the value"
+    );
+    let (code, _, err) = zoo(&[
+        "train",
+        "--resume",
+        s(&run),
+        "--steps",
+        "3072",
+        "--quiet",
+        "--set",
+        "ppo.epochs=2",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(epochs_of_latest(&run), 2.0, "the resume's --set applies");
+    let config = std::fs::read_to_string(run.join("config.toml")).expect("config");
+    assert!(config.contains("epochs = 2"), "{config}");
+}

@@ -234,6 +234,46 @@ pub fn train(
     train_with(registry, device, config, run_dir, resume, progress, None)
 }
 
+/// On resume an algorithm restores its mutable hyperparameters ([`Algorithm::hyperparams`]) from
+/// its checkpoint, where population-based training keeps its mutations. One whose value in this
+/// resume's `config` differs from the run's stored `config.toml` was changed for this resume
+/// (`zoo train --resume DIR --set ppo.epochs=5`): that value applies from now on, as the
+/// `config.toml` rewritten below records. (For a learning rate, the current rate is set.)
+fn apply_changed_hyperparams(
+    algo: &mut dyn Algorithm,
+    section: &str,
+    config: &Config,
+    run_dir: &Path,
+) -> Result<()> {
+    let path = run_dir.join("config.toml");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(());
+    };
+    let stored: Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| ZooError::Checkpoint {
+            path: path.clone(),
+            reason: format!("malformed: {e}"),
+        })?;
+    let (Some(old), Ok(new)) = (
+        stored.get(section).and_then(toml::Value::as_table),
+        config.section(section),
+    ) else {
+        return Ok(());
+    };
+    let number = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+    for (name, _) in algo.hyperparams() {
+        if let (Some(a), Some(b)) = (
+            old.get(&name).and_then(number),
+            new.get(&name).and_then(number),
+        ) && a != b
+        {
+            algo.set_hyperparam(&name, b)?;
+        }
+    }
+    Ok(())
+}
+
 /// [`train`] with a [`TrainHook`] called at every iteration boundary.
 pub fn train_with(
     registry: &Registry,
@@ -266,6 +306,7 @@ pub fn train_with(
     let (mut iteration, mut env_steps, wall_before, mut recent) = match &resume_from {
         Some((dir, st)) => {
             algo.load(&dir.join("algo"))?;
+            apply_changed_hyperparams(algo.as_mut(), &settings.algo, config, run_dir)?;
             let env_file = dir.join("envs.bin");
             if env_file.exists() {
                 let bytes = std::fs::read(&env_file).map_err(|e| ZooError::Checkpoint {
