@@ -6,6 +6,8 @@
 # chunked fused kernels (commit d3cfdc9). The task is unchanged (all 15 objects, MISSION's reward).
 #
 # usage: long.sh [TOTAL]   (TOTAL defaults to 40000000; rerun the same command to resume)
+# Stopped by hand at 9.75M env steps (2026-12-17 08:12 UTC): the learning rate had decayed to 6e-6
+# and the curve was flat since 4M; long_linear.sh continues a copy of that checkpoint.
 # Runs /work/recipe/zoo-bin7, a copy of target/release/zoo, so a rebuild does not move the binary.
 set -e
 total=${1:-40000000}
