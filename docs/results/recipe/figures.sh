@@ -32,3 +32,8 @@ $Z plot --smooth 20 --out figures/fifth --metric return_mean --metric env/succes
   --metric env/reward/hand_dist --metric env/reward/finger_contact \
   --run cur-brick-then-15-s1=$R/cur-s1 --run cur-brick-then-15-s2=$R/cur-s2 \
   --run cmp-sa-seed1=$C/seed1 --run cmp-sa-seed3=$C/seed3
+# The sixth sitting: SA seed 3 to 9.75M (adaptive schedule), then a copy with a linear schedule
+# restarted at 3e-4 (both curves share the first 9.75M).
+$Z plot --smooth 50 --out figures/sixth --metric return_mean --metric env/success \
+  --metric env/reward/hand_dist --metric env/reward/finger_contact --metric charts/learning_rate \
+  --run long-sa3-adaptive=$R/long-sa3 --run long-sa3-linear-from-9.75M=$R/long-sa3-lin
