@@ -52,25 +52,41 @@ pub fn train_throughput(
     sets: &[String],
 ) -> Result<TrainThroughput, ZooError> {
     let out = scratch_dir();
-    let mut all_sets = vec![
-        format!("train.num_envs={num_envs}"),
-        // No checkpoint inside the measured iterations, and a token final evaluation.
-        format!("train.checkpoint_every={}", u32::MAX),
-        "train.eval_episodes=1".to_string(),
-    ];
-    all_sets.extend(sets.iter().cloned());
     let req = TrainRequest {
         algo: Some(algo.into()),
         env: Some(env.into()),
-        sets: all_sets,
+        sets: measurement_sets(&format!("train.num_envs={num_envs}"), sets),
         seed: Some(1),
         steps: Some(steps * num_envs as u64),
         out: Some(out.clone()),
         quiet: true,
         ..TrainRequest::default()
     };
-    let result = train(registry, device, &req).and_then(|_| read_throughput(&out));
-    let _ = std::fs::remove_dir_all(&out);
+    measure_in(registry, device, &req, &out)
+}
+
+/// The overrides of a measured scratch run: no checkpoint inside the measured iterations, a token
+/// final evaluation, then `first`, then the user's `sets`.
+fn measurement_sets(first: &str, sets: &[String]) -> Vec<String> {
+    let mut all = vec![
+        format!("train.checkpoint_every={}", u32::MAX),
+        "train.eval_episodes=1".to_string(),
+        first.to_string(),
+    ];
+    all.extend(sets.iter().cloned());
+    all
+}
+
+/// Runs `req`, whose run directory is the scratch directory `out`, reads its rate back and removes
+/// `out` whatever happened.
+fn measure_in(
+    registry: &Registry,
+    device: &Device,
+    req: &TrainRequest,
+    out: &Path,
+) -> Result<TrainThroughput, ZooError> {
+    let result = train(registry, device, req).and_then(|_| read_throughput(out));
+    let _ = std::fs::remove_dir_all(out);
     result
 }
 
@@ -158,23 +174,15 @@ pub fn resumed_train_throughput(
         let _ = std::fs::remove_dir_all(&out);
         return Err(ZooError::io(&out, e));
     }
-    let mut all_sets = vec![
-        format!("train.checkpoint_every={}", u32::MAX),
-        "train.eval_episodes=1".to_string(),
-        // The bench's thread count (one per core unless `--set train.threads=N`), not the run's.
-        "train.threads=0".to_string(),
-    ];
-    all_sets.extend(sets.iter().cloned());
     let req = TrainRequest {
-        sets: all_sets,
+        // The bench's thread count (one per core unless `--set train.threads=N`), not the run's.
+        sets: measurement_sets("train.threads=0", sets),
         steps: Some(done + steps * settings.num_envs as u64),
         resume: Some(out.clone()),
         quiet: true,
         ..TrainRequest::default()
     };
-    let result = train(registry, device, &req).and_then(|_| read_throughput(&out));
-    let _ = std::fs::remove_dir_all(&out);
-    result
+    measure_in(registry, device, &req, &out)
 }
 
 fn scratch_dir() -> PathBuf {

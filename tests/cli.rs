@@ -10,7 +10,7 @@ use zoo_core::env::Done;
 use zoo_core::{AgentSpec, EnvOut, EnvPlugin, EnvSpec, MultiAgentEnv, Registry, Space, ZooError};
 
 mod common;
-use common::{s, zoo};
+use common::{s, train_cartpole, zoo};
 
 fn in_process(args: &[&str]) -> Result<(), ZooError> {
     let mut full = vec!["zoo"];
@@ -723,19 +723,7 @@ fn bench_train_prints_both_rates_and_their_ratio() {
 fn bench_policy_steps_the_envs_with_a_trained_policy() {
     let dir = tmp();
     let run = dir.path().join("run");
-    let (code, _, err) = zoo(&[
-        "train",
-        "--algo",
-        "ppo",
-        "--env",
-        "cartpole",
-        "--steps",
-        "1024",
-        "--quiet",
-        "--out",
-        s(&run),
-    ]);
-    assert_eq!(code, 0, "{err}");
+    train_cartpole(&run, &[]);
     let (code, out, err) = zoo(&[
         "bench",
         "--env",
@@ -844,19 +832,7 @@ fn bench_policy_steps_the_envs_with_a_trained_policy() {
 fn plot_writes_one_figure_per_metric() {
     let dir = tmp();
     let run = dir.path().join("run");
-    let (code, _, err) = zoo(&[
-        "train",
-        "--algo",
-        "ppo",
-        "--env",
-        "cartpole",
-        "--steps",
-        "1024",
-        "--quiet",
-        "--out",
-        s(&run),
-    ]);
-    assert_eq!(code, 0, "{err}");
+    train_cartpole(&run, &[]);
     let figs = dir.path().join("figs");
     let label = format!("mine={}", s(&run));
     let (code, out, err) = zoo(&[
@@ -921,21 +897,7 @@ fn a_hyperparameter_set_on_resume_applies() {
         let v: serde_json::Value = serde_json::from_str(&state).expect("json");
         v["hyper"]["epochs"].as_f64().expect("hyper.epochs")
     };
-    let (code, _, err) = zoo(&[
-        "train",
-        "--algo",
-        "ppo",
-        "--env",
-        "cartpole",
-        "--steps",
-        "1024",
-        "--quiet",
-        "--set",
-        "ppo.epochs=4",
-        "--out",
-        s(&run),
-    ]);
-    assert_eq!(code, 0, "{err}");
+    train_cartpole(&run, &["ppo.epochs=4"]);
     assert_eq!(epochs_of_latest(&run), 4.0);
     let (code, _, err) = zoo(&["train", "--resume", s(&run), "--steps", "2048", "--quiet"]);
     assert_eq!(code, 0, "{err}");

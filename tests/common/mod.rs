@@ -22,3 +22,17 @@ pub fn zoo(args: &[&str]) -> (i32, String, String) {
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
+
+/// Trains `ppo` on `cartpole` for 1024 env steps into `run` (quietly), with `--set` for each of
+/// `sets`, and asserts that it succeeded: the small trained run several tests start from.
+pub fn train_cartpole(run: &Path, sets: &[&str]) {
+    let mut args = vec![
+        "train", "--algo", "ppo", "--env", "cartpole", "--steps", "1024", "--quiet", "--out",
+    ];
+    args.push(s(run));
+    for set in sets {
+        args.extend(["--set", set]);
+    }
+    let (code, _, err) = zoo(&args);
+    assert_eq!(code, 0, "{err}");
+}
