@@ -3,11 +3,18 @@
 # sitting: machine speed drifts on a shared machine, ratios measured back to back hold.
 #
 #   benches/physics_vs_mujoco.sh            # 3 rounds; ROUNDS=N to change
+#   COMPONENTS=1 benches/physics_vs_mujoco.sh   # also what two non-default switches buy
 #
 # Prints, per round, one env on one core (zoo `zoo bench --env bimanual-catch`, MuJoCo
 # `bench_rollout.py bimanual.xml 40 1`: native rollout loop, one thread) and their ratio, then the
 # 64-env VecEnv on 1 and on 2 threads (pinned with taskset) and that ratio. Creates its own Python
 # venv with the `mujoco` package (target/mujoco-venv) when it is missing.
+#
+# With COMPONENTS=1 each round of the one-env loop also times zoo with the robots' Coriolis forces
+# integrated explicitly (`env.physics.semi_implicit_coriolis = false`), without continuous collision
+# detection (`env.physics.ccd = false`), and with both, each against the same round's MuJoCo rate.
+# Those are other physics (the episodes differ: see the episode counts), not zoo's defaults: the
+# rows say what the two robustness features of the default cost, not a rate zoo runs at.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 MJ_DIR=${MUJOCO_BENCH_DIR:-../shared/bench/mujoco}
@@ -32,15 +39,29 @@ ZOO=target/release/zoo
 
 # "...: N env steps/s wall, ..." -> N
 zoo_rate() { sed -n 's/.*steps: \([0-9.]*\) env steps\/s wall.*/\1/p'; }
+# "..., N episodes" -> N
+zoo_episodes() { sed -n 's/.*, \([0-9]*\) episodes.*/\1/p'; }
 # "...: N env-steps/s (median ..." -> N
 mj_rate() { sed -n 's/.*: \([0-9.]*\) env-steps\/s.*/\1/p'; }
 ratio() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.2f", a / b }'; }
 
 echo "one env, one core (env step = 2 x 1/120 s, 44 random torques; env steps/s, wall)"
 for r in $(seq 1 "$ROUNDS"); do
-  z=$(taskset -c 0 "$ZOO" bench --env bimanual-catch --steps "$STEPS" 2>&1 | zoo_rate)
+  z_out=$(taskset -c 0 "$ZOO" bench --env bimanual-catch --steps "$STEPS" 2>&1)
+  z=$(echo "$z_out" | zoo_rate)
   m=$(taskset -c 0 "$VENV/bin/python" "$MJ_DIR/bench_rollout.py" "$MJ_DIR/bimanual.xml" 40 1 2>&1 | mj_rate)
-  echo "  round $r: zoo $z  MuJoCo $m  zoo/MuJoCo $(ratio "$z" "$m")x"
+  echo "  round $r: zoo $z ($(echo "$z_out" | zoo_episodes) episodes)  MuJoCo $m  zoo/MuJoCo $(ratio "$z" "$m")x"
+  if [ "${COMPONENTS:-0}" = 1 ]; then
+    for variant in "explicit Coriolis|--set env.physics.semi_implicit_coriolis=false" \
+      "no CCD|--set env.physics.ccd=false" \
+      "both|--set env.physics.semi_implicit_coriolis=false --set env.physics.ccd=false"; do
+      name=${variant%%|*}
+      # shellcheck disable=SC2086 # the overrides are separate words
+      out=$(taskset -c 0 "$ZOO" bench --env bimanual-catch --steps "$STEPS" ${variant#*|} 2>&1)
+      v=$(echo "$out" | zoo_rate)
+      echo "    $name: zoo $v ($(echo "$out" | zoo_episodes) episodes)  x$(ratio "$v" "$z") of the default  zoo/MuJoCo $(ratio "$v" "$m")x"
+    done
+  fi
 done
 
 echo "64-env VecEnv (env steps/s, wall, all envs)"

@@ -1,15 +1,19 @@
 #!/bin/bash
-# Keeps a copy of each run's checkpoint at every 500th iteration (1.024M env steps) in
-# /work/recipe/snap/<run>-<iter>, for evaluations along the curve.
+# Keeps a copy of each run's checkpoint at every EVERY-th iteration (500: 1.024M env steps of 64
+# envs x 32 steps) in /work/recipe/snap/<run>-<iter>, for evaluations along the curve.
+#
+# usage: snap.sh [RUN [EVERY]]   (no arguments: the second sitting's three runs, every 500)
+runs=${1:-"p8-orth-mb512 ha-mb512 p8s2-orth-mb512"}
+every=${2:-500}
 while true; do
-  for run in p8-orth-mb512 ha-mb512 p8s2-orth-mb512; do
+  for run in $runs; do
     d=/work/recipe/$run
     [ -d $d/checkpoints ] || continue
     for c in $d/checkpoints/iter-*; do
       [ -d "$c" ] || continue
       it=$(basename $c | sed 's/iter-0*//')
       [ -z "$it" ] && continue
-      if [ $((it % 500)) -eq 0 ]; then
+      if [ $((it % every)) -eq 0 ]; then
         s=/work/recipe/snap/$run-$it
         if [ ! -d $s ]; then
           sleep 5
@@ -18,5 +22,5 @@ while true; do
       fi
     done
   done
-  sleep 20
+  sleep 5
 done

@@ -1,0 +1,25 @@
+#!/bin/bash
+# Seventh sitting: does the grasp come with more steps when the object is one? q6-brick-only (third
+# sitting: p8's recipe, i.e. 64 envs x 32 steps, [256, 128], minibatch 512, 5 epochs, orthogonal
+# init, seed 1, trained on the brick alone, `env.objects = ["brick"]`: a task deviation, diagnostic
+# only) reached 19.10 (5.7x `still` on the brick) with 0.4 % success at 2M env steps: the hands
+# meet the brick and do not hold it. This continues a copy of its 2M checkpoint on both cores
+# (train.threads = 0) to TOTAL env steps, everything else unchanged.
+#
+# usage: long_brick.sh [TOTAL]   (TOTAL defaults to 40000000; rerun the same command to resume)
+# Runs /work/recipe/zoo-bin9, a copy of target/release/zoo at commit 16220e6, so a rebuild does
+# not move the binary. Snapshots for evaluations along the curve: snap.sh long-brick 2000.
+set -e
+total=${1:-40000000}
+Z=/work/recipe/zoo-bin9
+src=/work/recipe/q6-brick-only
+dir=/work/recipe/long-brick
+if [ ! -f "$dir/config.toml" ]; then
+  mkdir -p "$dir/checkpoints"
+  cp "$src/config.toml" "$src/metrics.csv" "$src/metrics_units.csv" "$dir/"
+  latest=$(cat "$src/checkpoints/latest")
+  cp -r "$src/checkpoints/$latest" "$dir/checkpoints/"
+  cp "$src/checkpoints/latest" "$dir/checkpoints/"
+fi
+exec $Z train --resume "$dir" --steps "$total" --set train.threads=0 \
+  --set train.checkpoint_every=20 --quiet >> "$dir.log" 2>&1
