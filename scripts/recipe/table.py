@@ -41,11 +41,13 @@ def row(run):
         if key == "env.alpha" and cfg["train"]["env"] != "bimanual-catch":
             v = ""
         cells.append(str(v).replace(" ", ""))
-    # Task-side deviations a diagnostic run made (never in a comparison arm): velocities in the
-    # observation, or a subset of the 15 objects.
+    # Task-side deviations a diagnostic run made (never in a comparison arm): velocities or the
+    # thrown object's own block in the observation, or a subset of the 15 objects.
     dev = []
     if get(cfg, "env.obs_velocities") is True:
         dev.append("obs_velocities")
+    if get(cfg, "env.obs_active_object") is True:
+        dev.append("obs_active_object")
     objs = get(cfg, "env.objects")
     if isinstance(objs, list) and len(objs) < 15:
         dev.append("objects=" + "+".join(objs))

@@ -50,6 +50,12 @@ pub struct CatchConfig {
     /// Append joint velocities (44) and the 15 objects' linear and angular velocities (15 x 6) to
     /// every observation and the state (a documented deviation: the reference has none).
     pub obs_velocities: bool,
+    /// Append the thrown object's own block (position 3, orientation 4, object − left grip site 3,
+    /// object − right grip site 3; the same values as its slot) to every observation and the
+    /// state, after the velocities: one set of input channels whichever object is thrown, where
+    /// the task's layout gives each object its own. A documented deviation (the reference's
+    /// observation has only the per-object slots), for diagnostics; never used by a preset.
+    pub obs_active_object: bool,
     /// Left robot URDF; empty = zoo's built-in `assets/urdf/ur3_allegro_left.urdf`.
     pub urdf_left: String,
     /// Right robot URDF; empty = the built-in one.
@@ -77,6 +83,7 @@ impl Default for CatchConfig {
             alpha_decay_iterations: 0,
             max_height: 3.0,
             obs_velocities: false,
+            obs_active_object: false,
             urdf_left: String::new(),
             urdf_right: String::new(),
             objects_file: String::new(),

@@ -159,7 +159,7 @@ impl BimanualCatch {
             None
         };
 
-        let cdim = catcher_dim(cfg.obs_velocities);
+        let cdim = catcher_dim(cfg.obs_velocities, cfg.obs_active_object);
         let mut agents = vec![AgentSpec {
             name: "catcher".into(),
             observation: Space::unbounded(cdim),
@@ -355,7 +355,13 @@ impl BimanualCatch {
 
     fn write_obs(&self, out: &mut EnvOut<'_>, first: bool) {
         let c = self.catcher_dim;
-        write_catcher(&self.scene, self.cfg.obs_velocities, &mut out.obs[..c]);
+        let active = self.cfg.obs_active_object.then_some(self.ep.object);
+        write_catcher(
+            &self.scene,
+            self.cfg.obs_velocities,
+            active,
+            &mut out.obs[..c],
+        );
         if self.multi_agent {
             let (catcher, thrower) = out.obs.split_at_mut(c);
             thrower[..c].copy_from_slice(catcher);

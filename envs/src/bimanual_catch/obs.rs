@@ -5,7 +5,9 @@
 //! (15 x 3), object − right grip site (15 x 3), left grip site position (3) and quaternion (4),
 //! right grip site position (3) and quaternion (4). With `obs_velocities` the catcher's
 //! observation continues with the joint velocities (44, in the order of the q block above) and the
-//! objects' linear (15 x 3) and angular (15 x 3) velocities (+134).
+//! objects' linear (15 x 3) and angular (15 x 3) velocities (+134). With `obs_active_object` it
+//! ends with the thrown object's own block, the same values as its slot: position (3),
+//! orientation (4), object − left grip site (3), object − right grip site (3) (+13).
 //! Thrower: the catcher's observation + the episode-start flag (1 on the first observation of an
 //! episode, else 0). The global state for centralised critics is the thrower's observation.
 
@@ -41,10 +43,15 @@ pub mod layout {
     pub const RIGHT_GRIP: usize = 246;
 }
 
+/// Extra entries with `obs_active_object`.
+pub const ACTIVE_OBJECT_OBS: usize = 13;
+
 /// Size of the catcher observation.
 #[must_use]
-pub fn catcher_dim(velocities: bool) -> usize {
-    CATCHER_OBS + if velocities { VELOCITY_OBS } else { 0 }
+pub fn catcher_dim(velocities: bool, active_object: bool) -> usize {
+    CATCHER_OBS
+        + if velocities { VELOCITY_OBS } else { 0 }
+        + if active_object { ACTIVE_OBJECT_OBS } else { 0 }
 }
 
 fn joint_block(src: &[f32; 2 * ROBOT_DOFS], out: &mut [f32]) {
@@ -54,8 +61,14 @@ fn joint_block(src: &[f32; 2 * ROBOT_DOFS], out: &mut [f32]) {
     out[28..44].copy_from_slice(&src[ROBOT_DOFS + 6..]);
 }
 
-/// Writes the catcher observation into `out` (length [`catcher_dim`]).
-pub fn write_catcher(s: &SceneState, velocities: bool, out: &mut [f32]) {
+/// Writes the catcher observation into `out` (length [`catcher_dim`]); `active_object` is the
+/// thrown object's slot when its block is appended.
+pub fn write_catcher(
+    s: &SceneState,
+    velocities: bool,
+    active_object: Option<usize>,
+    out: &mut [f32],
+) {
     use layout::*;
     joint_block(&s.q, &mut out[..44]);
     for k in 0..NUM_OBJECTS {
@@ -77,6 +90,16 @@ pub fn write_catcher(s: &SceneState, velocities: bool, out: &mut [f32]) {
         for k in 0..NUM_OBJECTS {
             v[44 + 3 * k..44 + 3 * k + 3].copy_from_slice(&s.obj_linvel[k]);
             v[44 + 45 + 3 * k..44 + 45 + 3 * k + 3].copy_from_slice(&s.obj_angvel[k]);
+        }
+    }
+    if let Some(k) = active_object {
+        let start = CATCHER_OBS + if velocities { VELOCITY_OBS } else { 0 };
+        let a = &mut out[start..start + ACTIVE_OBJECT_OBS];
+        a[0..3].copy_from_slice(&s.obj_pos[k]);
+        a[3..7].copy_from_slice(&s.obj_quat[k]);
+        for d in 0..3 {
+            a[7 + d] = s.obj_pos[k][d] - s.grip_pos[0][d];
+            a[10 + d] = s.obj_pos[k][d] - s.grip_pos[1][d];
         }
     }
 }

@@ -556,6 +556,68 @@ fn specs_of_both_envs() {
     );
     assert_eq!(v.spec().agents[0].observation.flat_dim(), 253 + 44 + 90);
     assert_eq!(v.spec().agents[1].observation.flat_dim(), 253 + 44 + 90 + 1);
+    let a = env_with(
+        CatchConfig {
+            obs_velocities: true,
+            obs_active_object: true,
+            ..CatchConfig::default()
+        },
+        true,
+    );
+    assert_eq!(a.spec().agents[0].observation.flat_dim(), 253 + 134 + 13);
+    assert_eq!(
+        a.spec().agents[1].observation.flat_dim(),
+        253 + 134 + 13 + 1
+    );
+}
+
+#[test]
+fn the_active_object_block_repeats_the_thrown_objects_slot() {
+    for velocities in [false, true] {
+        let make = |active: bool| {
+            env_with(
+                CatchConfig {
+                    obs_velocities: velocities,
+                    obs_active_object: active,
+                    ..CatchConfig::default()
+                },
+                false,
+            )
+        };
+        let (mut e, mut plain) = (make(true), make(false));
+        let (mut b, mut pb) = (Bufs::new(&e), Bufs::new(&plain));
+        let start = 253 + if velocities { 134 } else { 0 };
+        let mut objects = std::collections::BTreeSet::new();
+        for seed in 0..12 {
+            e.reset(Some(seed), b.out());
+            plain.reset(Some(seed), pb.out());
+            for t in 0..3 {
+                let o = &b.obs;
+                assert_eq!(o.len(), start + 13);
+                // Everything before the block is the observation without the option.
+                assert_eq!(&o[..start], &pb.obs[..], "seed {seed} step {t}");
+                let k = e.object_id();
+                objects.insert(k);
+                let block = &o[start..start + 13];
+                let slot = |off: usize, n: usize| &o[off + n * k..off + n * k + n];
+                assert_eq!(
+                    &block[0..3],
+                    slot(layout::OBJ_POS, 3),
+                    "seed {seed} step {t}"
+                );
+                assert_eq!(&block[3..7], slot(layout::OBJ_QUAT, 4));
+                assert_eq!(&block[7..10], slot(layout::OBJ_MINUS_LEFT, 3));
+                assert_eq!(&block[10..13], slot(layout::OBJ_MINUS_RIGHT, 3));
+                assert!(
+                    block[0..3] != staging_position(k),
+                    "the thrown object is not parked"
+                );
+                e.step(&[0.1; 44], b.out());
+                plain.step(&[0.1; 44], pb.out());
+            }
+        }
+        assert!(objects.len() > 3, "several objects thrown: {objects:?}");
+    }
 }
 
 #[test]
