@@ -37,3 +37,8 @@ $Z plot --smooth 20 --out figures/fifth --metric return_mean --metric env/succes
 $Z plot --smooth 50 --out figures/sixth --metric return_mean --metric env/success \
   --metric env/reward/hand_dist --metric env/reward/finger_contact --metric charts/learning_rate \
   --run long-sa3-adaptive=$R/long-sa3 --run long-sa3-linear-from-9.75M=$R/long-sa3-lin
+# The seventh sitting: the brick alone (a task deviation, diagnostic only) continued from q6's 2M
+# to the end of the sitting on both cores, beside q6's second seed (2M).
+$Z plot --smooth 50 --out figures/seventh --metric return_mean --metric env/success \
+  --metric episode_length --metric env/reward/hand_dist --metric env/reward/finger_contact \
+  --run long-brick=$R/long-brick --run q6s2-brick-only-seed2=$R/q6s2-brick-only
