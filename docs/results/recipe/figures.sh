@@ -42,3 +42,8 @@ $Z plot --smooth 50 --out figures/sixth --metric return_mean --metric env/succes
 $Z plot --smooth 50 --out figures/seventh --metric return_mean --metric env/success \
   --metric episode_length --metric env/reward/hand_dist --metric env/reward/finger_contact \
   --run long-brick=$R/long-brick --run q6s2-brick-only-seed2=$R/q6s2-brick-only
+# ... and all 15 objects with the thrown object's block appended (a task deviation, diagnostic
+# only) beside p8, the same recipe on the task's observation.
+$Z plot --smooth 50 --out figures/seventh/objects15 --metric return_mean --metric env/success \
+  --metric episode_length --metric env/reward/hand_dist --metric env/reward/finger_contact \
+  --run active-object=$R/active-object --run p8-mb512=$R/p8-orth-mb512
