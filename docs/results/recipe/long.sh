@@ -14,13 +14,7 @@ total=${1:-40000000}
 Z=/work/recipe/zoo-bin7
 src=/work/recipe/r1-sa3-6M
 dir=/work/recipe/long-sa3
-if [ ! -f "$dir/config.toml" ]; then
-  # A copy of the 6M run: its config, metrics (so the curve continues) and latest checkpoint.
-  mkdir -p "$dir/checkpoints"
-  cp "$src/config.toml" "$src/metrics.csv" "$src/metrics_units.csv" "$dir/"
-  latest=$(cat "$src/checkpoints/latest")
-  cp -r "$src/checkpoints/$latest" "$dir/checkpoints/"
-  cp "$src/checkpoints/latest" "$dir/checkpoints/"
-fi
+# A copy of the source run: its config, metrics (so the curve continues) and latest checkpoint.
+"$(dirname "$0")/copy_run.sh" "$src" "$dir"
 exec $Z train --resume "$dir" --steps "$total" --set train.threads=0 \
   --set train.checkpoint_every=20 --quiet >> "$dir.log" 2>&1

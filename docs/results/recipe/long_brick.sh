@@ -14,12 +14,7 @@ total=${1:-40000000}
 Z=/work/recipe/zoo-bin9
 src=/work/recipe/q6-brick-only
 dir=/work/recipe/long-brick
-if [ ! -f "$dir/config.toml" ]; then
-  mkdir -p "$dir/checkpoints"
-  cp "$src/config.toml" "$src/metrics.csv" "$src/metrics_units.csv" "$dir/"
-  latest=$(cat "$src/checkpoints/latest")
-  cp -r "$src/checkpoints/$latest" "$dir/checkpoints/"
-  cp "$src/checkpoints/latest" "$dir/checkpoints/"
-fi
+# A copy of the source run: its config, metrics (so the curve continues) and latest checkpoint.
+"$(dirname "$0")/copy_run.sh" "$src" "$dir"
 exec $Z train --resume "$dir" --steps "$total" --set train.threads=0 \
   --set train.checkpoint_every=20 --quiet >> "$dir.log" 2>&1

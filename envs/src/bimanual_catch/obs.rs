@@ -93,7 +93,7 @@ pub fn write_catcher(
         }
     }
     if let Some(k) = active_object {
-        let start = CATCHER_OBS + if velocities { VELOCITY_OBS } else { 0 };
+        let start = catcher_dim(velocities, false);
         let a = &mut out[start..start + ACTIVE_OBJECT_OBS];
         a[0..3].copy_from_slice(&s.obj_pos[k]);
         a[3..7].copy_from_slice(&s.obj_quat[k]);
