@@ -413,6 +413,7 @@ fn nan_build(t: &toml::Table, _: &Registry) -> zoo_core::error::Result<Box<dyn M
                 name: "agent".into(),
                 observation: Space::unbounded(2),
                 action: Space::uniform_box(1, -1.0, 1.0),
+                slots: None,
             }],
             state: Space::unbounded(2),
             max_episode_steps: 20,

@@ -1237,11 +1237,13 @@ mod tests {
                     name: "mover".into(),
                     observation: Space::unbounded(3),
                     action: Space::uniform_box(2, -1.0, 1.0),
+                    slots: None,
                 },
                 AgentSpec {
                     name: "chooser".into(),
                     observation: Space::unbounded(2),
                     action: Space::Discrete(3),
+                    slots: None,
                 },
             ],
             state: Space::unbounded(4),

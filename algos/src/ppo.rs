@@ -30,6 +30,7 @@ use zoo_core::nn::{
     ActionDist, Activation, Actor, ActorConfig, ActorCritic, Adam, AdamState, Critic, CriticConfig,
     FlatParams, Init, MlpConfig, RunningMeanStd, grads_of, load_params, params_of, sample_actions,
 };
+use zoo_core::nn::{SlotEncoder, SlotWorkspace};
 use zoo_core::rng::{Rng, rng_for};
 use zoo_core::{AlgoPlugin, ConfigError, Space, VecEnv, ZooError, burn};
 
@@ -93,6 +94,14 @@ pub struct PpoConfig {
     pub network: Network,
     /// Hidden sizes of the trunk, or of the actor and of the critic ([1024, 512, 256]).
     pub hidden: Vec<usize>,
+    /// Layer sizes of a slot encoder in front of the network, hidden sizes then the embedding
+    /// (`[]`, none, the default): one MLP shared by the entities the env declares in its
+    /// observation (`AgentSpec::slots`, e.g. the catch task's 15 objects), averaged over them,
+    /// with the other channels passed beside (Deep Sets; [`zoo_core::nn::slots`]). The slots'
+    /// channels are then normalised with statistics shared over the slots. The observation is
+    /// unchanged. Needs the `fused` kernel.
+    #[serde(default)]
+    pub slot_encoder: Vec<usize>,
     /// Hidden activation (`elu`).
     pub activation: Activation,
     /// D2RL input concatenation (true).
@@ -155,6 +164,7 @@ impl Default for PpoConfig {
             normalize_advantage: true,
             network: Network::Shared,
             hidden: vec![1024, 512, 256],
+            slot_encoder: Vec::new(),
             activation: Activation::Elu,
             d2rl: true,
             init: Init::TorchDefault,
@@ -196,6 +206,15 @@ impl PpoConfig {
         }
         if self.hidden.contains(&0) {
             return bad("hidden", "layer sizes must be at least 1");
+        }
+        if self.slot_encoder.contains(&0) {
+            return bad("slot_encoder", "layer sizes must be at least 1");
+        }
+        if !self.slot_encoder.is_empty() && self.kernel != Kernel::Fused {
+            return bad(
+                "slot_encoder",
+                "needs `ppo.kernel = \"fused\"` (the autodiff kernel has no slot encoder)",
+            );
         }
         if !(self.value_loss_weight.is_finite() && self.value_loss_weight >= 0.0) {
             return bad("value_loss_weight", "must be a finite number >= 0");
@@ -292,6 +311,12 @@ struct FusedNets {
     actor: FusedMlp,
     /// The critic MLP (`None` with a shared trunk).
     critic: Option<FusedMlp>,
+    /// The slot encoder in front of both (`ppo.slot_encoder`); its parameters are the last
+    /// tensors, from `n_model`.
+    encoder: Option<SlotEncoder>,
+    /// Number of tensors of the burn model (all but the encoder's).
+    n_model: usize,
+    ws_enc: SlotWorkspace,
     ws_actor: Workspace,
     ws_critic: Workspace,
     /// A minibatch step's buffers, reused: outputs, values, output gradients, parameter gradients.
@@ -309,6 +334,9 @@ struct StepBuffers {
     values: Vec<f32>,
     d_out: Vec<f32>,
     grads: FlatParams,
+    /// The loss gradient with respect to the encoder's output, from the actor and the critic.
+    d_enc: Vec<f32>,
+    d_enc_critic: Vec<f32>,
 }
 
 impl FusedNets {
@@ -317,6 +345,9 @@ impl FusedNets {
         FusedNets {
             actor: self.actor.clone(),
             critic: self.critic.clone(),
+            encoder: self.encoder.clone(),
+            n_model: self.n_model,
+            ws_enc: std::mem::take(&mut self.ws_enc),
             ws_actor: std::mem::take(&mut self.ws_actor),
             ws_critic: std::mem::take(&mut self.ws_critic),
             step: std::mem::take(&mut self.step),
@@ -337,6 +368,13 @@ impl FusedNets {
         values: Option<&mut [f32]>,
     ) {
         let p = self.param_dim;
+        let x = match &self.encoder {
+            Some(enc) => {
+                enc.forward(&params[self.n_model..], x, n, &mut self.ws_enc);
+                &self.ws_enc.y[..n * enc.d_output()]
+            }
+            None => x,
+        };
         self.actor
             .forward(&params[..self.n_actor], x, n, &mut self.ws_actor);
         match &self.critic {
@@ -348,12 +386,20 @@ impl FusedNets {
                 out.copy_from_slice(&self.ws_actor.out[..n * p]);
                 if let Some(v) = values {
                     let c0 = self.n_actor + usize::from(gaussian);
-                    critic.forward(&params[c0..], x, n, &mut self.ws_critic);
+                    critic.forward(&params[c0..self.n_model], x, n, &mut self.ws_critic);
                     v.copy_from_slice(&self.ws_critic.out[..n]);
                 }
             }
         }
     }
+}
+
+/// `buf` resized to `len`, as a slice, when `len` is given.
+fn sized(buf: &mut Vec<f32>, len: Option<usize>) -> Option<&mut [f32]> {
+    len.map(|n| {
+        buf.resize(n, 0.0);
+        buf.as_mut_slice()
+    })
 }
 
 /// Splits rows of `p + 1` columns into the first `p` (to `out`) and the last (to `values`).
@@ -383,6 +429,11 @@ pub struct Ppo {
     lr: f64,
     rng: Rng,
     obs_rms: RunningMeanStd,
+    /// The statistics observations are normalised with: `obs_rms`, with the slot encoder's
+    /// channel groups pooled (see [`PpoConfig::slot_encoder`]).
+    obs_norm: RunningMeanStd,
+    /// The slot encoder's channel groups (empty without one).
+    obs_groups: Vec<Vec<usize>>,
     value_rms: RunningMeanStd,
     env_steps: u64,
     total_steps: u64,
@@ -437,9 +488,35 @@ impl Ppo {
         }
         let agent = &ctx.spec.agents[0];
         let obs_dim = agent.observation.flat_dim();
+        let encoder = match (cfg.slot_encoder.split_last(), &agent.slots) {
+            (None, _) => None,
+            (Some(_), None) => {
+                return Err(ZooError::Incompatible(format!(
+                    "`ppo.slot_encoder` reads the entities an env declares in its observation, and env `{}` declares none for agent `{}`; leave `ppo.slot_encoder = []`",
+                    ctx.spec.name, agent.name
+                )));
+            }
+            (Some((&embed, hidden)), Some(slots)) => Some(
+                SlotEncoder::new(
+                    slots.clone(),
+                    obs_dim,
+                    hidden.to_vec(),
+                    embed,
+                    cfg.activation,
+                )
+                .map_err(|reason| {
+                    ZooError::Incompatible(format!(
+                        "`ppo.slot_encoder` on env `{}`: {reason}",
+                        ctx.spec.name
+                    ))
+                })?,
+            ),
+        };
+        // What the policy and value MLPs read: the encoder's output, or the observation.
+        let net_dim = encoder.as_ref().map_or(obs_dim, SlotEncoder::d_output);
         let mut init_rng = rng_for(ctx.seed, "init", 0);
         let actor_cfg = ActorConfig {
-            obs_dim,
+            obs_dim: net_dim,
             action: agent.action.clone(),
             hidden: cfg.hidden.clone(),
             activation: cfg.activation,
@@ -452,7 +529,7 @@ impl Ppo {
             Network::Separate => PpoModel::Separate(SeparateNets {
                 actor: actor_cfg.init(&ctx.device, &mut init_rng),
                 critic: CriticConfig {
-                    input_dim: obs_dim,
+                    input_dim: net_dim,
                     hidden: cfg.hidden.clone(),
                     activation: cfg.activation,
                     d2rl: cfg.d2rl,
@@ -479,20 +556,31 @@ impl Ppo {
         };
         let param_dim = agent.action.param_dim();
         let actor = match cfg.network {
-            Network::Shared => mlp(obs_dim, param_dim + 1),
-            Network::Separate => mlp(obs_dim, param_dim),
+            Network::Shared => mlp(net_dim, param_dim + 1),
+            Network::Separate => mlp(net_dim, param_dim),
         };
+        let mut params = params_of(&model);
+        let n_model = params.len();
+        if let Some(enc) = &encoder {
+            params.extend(enc.init_params(cfg.init, &mut init_rng));
+        }
+        let obs_groups = encoder
+            .as_ref()
+            .map_or_else(Vec::new, SlotEncoder::channel_groups);
         let fused = FusedNets {
             n_actor: actor.num_tensors(),
             actor,
-            critic: (cfg.network == Network::Separate).then(|| mlp(obs_dim, 1)),
+            critic: (cfg.network == Network::Separate).then(|| mlp(net_dim, 1)),
+            encoder,
+            n_model,
+            ws_enc: SlotWorkspace::default(),
             ws_actor: Workspace::default(),
             ws_critic: Workspace::default(),
             step: StepBuffers::default(),
             param_dim,
         };
         Ok(Self {
-            params: params_of(&model),
+            params,
             fused,
             infer: model.valid(),
             model,
@@ -501,6 +589,8 @@ impl Ppo {
             lr: cfg.lr,
             rng: rng_for(ctx.seed, "policy", 0),
             obs_rms: RunningMeanStd::new(obs_dim),
+            obs_norm: RunningMeanStd::new(obs_dim),
+            obs_groups,
             value_rms: RunningMeanStd::new(1),
             env_steps: 0,
             total_steps: ctx.total_steps,
@@ -515,9 +605,18 @@ impl Ppo {
     fn norm_obs(&self, raw: &[f32]) -> Vec<f32> {
         let mut x = raw.to_vec();
         if self.cfg.normalize_obs {
-            self.obs_rms.normalize(&mut x, self.cfg.obs_clip as f32);
+            self.obs_norm.normalize(&mut x, self.cfg.obs_clip as f32);
         }
         x
+    }
+
+    /// Recomputes the normalising statistics from `obs_rms` (after it changed).
+    fn refresh_obs_norm(&mut self) {
+        self.obs_norm = if self.obs_groups.is_empty() {
+            self.obs_rms.clone()
+        } else {
+            self.obs_rms.pooled(&self.obs_groups)
+        };
     }
 
     /// The policy's outputs on normalised observations (Gaussian means or logits,
@@ -579,7 +678,8 @@ impl Ppo {
     /// Rebuilds the burn modules from the master parameters.
     fn sync_model(&mut self) -> Result<(), ZooError> {
         let model = std::mem::replace(&mut self.model, self.infer.clone());
-        self.model = load_params(model, &self.params).map_err(ZooError::Other)?;
+        self.model =
+            load_params(model, &self.params[..self.fused.n_model]).map_err(ZooError::Other)?;
         self.infer = self.model.valid();
         Ok(())
     }
@@ -834,10 +934,24 @@ impl Ppo {
             g.resize(v.len(), 0.0);
         }
         {
-            let (g_actor, rest) = grads.split_at_mut(n_actor);
+            let n_model = f.n_model;
+            let (g_model, g_enc) = grads.split_at_mut(n_model);
+            let (g_actor, rest) = g_model.split_at_mut(n_actor);
             if gaussian {
                 rest[0].copy_from_slice(&pol.d_log_std);
             }
+            // The MLPs read the encoder's output when there is one; they then also return the
+            // loss gradient with respect to it.
+            let d_net = f.encoder.as_ref().map(SlotEncoder::d_output);
+            let x_net: &[f32] = match d_net {
+                Some(d) => &f.ws_enc.y[..b * d],
+                None => &batch.obs,
+            };
+            let d_x_actor = sized(&mut sb.d_enc, d_net.map(|d| b * d));
+            let d_x_critic = sized(
+                &mut sb.d_enc_critic,
+                d_net.filter(|_| f.critic.is_some()).map(|d| b * d),
+            );
             match &f.critic {
                 // Shared trunk: the policy's and the value's output gradients side by side, one
                 // backward pass, so both reach the trunk.
@@ -852,33 +966,45 @@ impl Ppo {
                         row[..p].copy_from_slice(d_pol);
                         row[p] = *d_v;
                     }
-                    f.actor.backward(
+                    f.actor.backward_input(
                         &self.params[..n_actor],
-                        &batch.obs,
+                        x_net,
                         b,
                         &mut f.ws_actor,
                         &d_out[..b * (p + 1)],
                         g_actor,
+                        d_x_actor,
                     );
                 }
                 Some(critic) => {
-                    f.actor.backward(
+                    f.actor.backward_input(
                         &self.params[..n_actor],
-                        &batch.obs,
+                        x_net,
                         b,
                         &mut f.ws_actor,
                         &pol.d_out,
                         g_actor,
+                        d_x_actor,
                     );
-                    critic.backward(
-                        &self.params[c0..],
-                        &batch.obs,
+                    let has_critic_dx = d_x_critic.is_some();
+                    critic.backward_input(
+                        &self.params[c0..n_model],
+                        x_net,
                         b,
                         &mut f.ws_critic,
                         &d_values,
                         &mut rest[usize::from(gaussian)..],
+                        d_x_critic,
                     );
+                    if has_critic_dx {
+                        for (a, c) in sb.d_enc.iter_mut().zip(&sb.d_enc_critic) {
+                            *a += c;
+                        }
+                    }
                 }
+            }
+            if let Some(enc) = &f.encoder {
+                enc.backward(&self.params[n_model..], b, &mut f.ws_enc, &sb.d_enc, g_enc);
             }
         }
         let finite = grads.iter().all(|g| all_finite(g));
@@ -1024,6 +1150,7 @@ impl Algorithm for Ppo {
         }
         if cfg.normalize_obs {
             self.obs_rms.update(&raw_obs);
+            self.refresh_obs_norm();
         }
 
         // ---- Update: epochs of shuffled minibatches. ----
@@ -1187,12 +1314,13 @@ impl Algorithm for Ppo {
             return Err(ZooError::Checkpoint {
                 path: wpath,
                 reason: format!(
-                    "holds {} parameter tensors, this network has {n_params} (different [ppo] network config? `ppo.network` is `{}` here; checkpoints written before it existed are `separate`)",
+                    "holds {} parameter tensors, this network has {n_params} (different [ppo] network config? `ppo.network` is `{}` and `ppo.slot_encoder` is {:?} here; checkpoints written before `ppo.network` existed are `separate`)",
                     params.len(),
                     match self.cfg.network {
                         Network::Shared => "shared",
                         Network::Separate => "separate",
-                    }
+                    },
+                    self.cfg.slot_encoder
                 ),
             });
         }
@@ -1223,6 +1351,7 @@ impl Algorithm for Ppo {
             step: state.adam_step,
         };
         self.obs_rms = obs_rms;
+        self.refresh_obs_norm();
         self.value_rms = value_rms;
         self.lr = state.lr;
         self.env_steps = state.env_steps;
@@ -1321,6 +1450,7 @@ mod tests {
                 name: "a".into(),
                 observation: Space::unbounded(5),
                 action,
+                slots: None,
             }],
             state: Space::unbounded(5),
             max_episode_steps: 10,
@@ -1399,7 +1529,9 @@ mod tests {
     /// 1 and 0.
     fn random_batch(p: &mut Ppo, n: usize, seed: u64) -> Minibatch {
         let mut rng = Rng::seed_from_u64(seed);
-        let obs: Vec<f32> = (0..n * 5).map(|_| rng.random_range(-2.0..2.0)).collect();
+        let obs: Vec<f32> = (0..n * p.obs_dim)
+            .map(|_| rng.random_range(-2.0..2.0))
+            .collect();
         let mut acts = vec![0.0; n * p.act_dim];
         let mut lp = vec![0.0; n];
         let mut out = vec![0.0; n * p.fused.param_dim];
@@ -1418,6 +1550,192 @@ mod tests {
             returns: jitter(&vec![0.0; n], 1.0),
             old_values: jitter(&vec![0.0; n], 0.3),
         }
+    }
+
+    /// PPO on a 12-channel observation declaring 3 entities (2 + 1 channels each, in two
+    /// blocks), with a slot encoder `[6, 4]`.
+    fn ppo_slots(network: Network, action: Space) -> Result<Ppo, ZooError> {
+        let slots = zoo_core::ObsSlots {
+            count: 3,
+            blocks: vec![
+                zoo_core::SlotBlock {
+                    offset: 2,
+                    width: 2,
+                },
+                zoo_core::SlotBlock {
+                    offset: 9,
+                    width: 1,
+                },
+            ],
+        };
+        let cfg = PpoConfig {
+            network,
+            slot_encoder: vec![6, 4],
+            ..test_cfg(Kernel::Fused)
+        };
+        let spec = EnvSpec {
+            name: "t".into(),
+            agents: vec![AgentSpec {
+                slots: Some(slots),
+                ..AgentSpec::new("a", Space::unbounded(12), action)
+            }],
+            state: Space::unbounded(12),
+            max_episode_steps: 10,
+            info: vec![],
+        };
+        Ppo::new(AlgoContext {
+            spec,
+            config: table_of(&cfg),
+            device: Device::default().autodiff(),
+            seed: 4,
+            num_envs: 1,
+            total_steps: 100,
+        })
+    }
+
+    /// The total loss of `batch` at `params` (a step at learning rate 0, which moves nothing).
+    fn loss_at(p: &mut Ppo, params: &FlatParams, batch: &Minibatch) -> f64 {
+        p.params = params.clone();
+        p.lr = 0.0;
+        let st = p.update_minibatch(batch, 1).unwrap();
+        assert_eq!(&p.params, params, "a step at lr 0 moves nothing");
+        let c = &p.cfg;
+        st.policy_loss + c.value_loss_weight * st.value_loss - c.entropy_coef * st.entropy
+            + c.bounds_loss_coef * st.bounds_loss
+    }
+
+    /// With a slot encoder, the fused update's gradient (read back from one Adam step, which with
+    /// `adam_eps` 1 is `lr · g / (|g| + 1)` per entry) is the total loss's: the directional
+    /// derivative along it, by central differences, is `|g|²`, over every tensor and over the
+    /// encoder's alone (whose gradient arrives through the MLPs' input gradients), for both
+    /// network layouts.
+    #[test]
+    fn slot_encoder_gradients_are_the_losss() {
+        for (action, network) in [
+            (Space::uniform_box(3, -1.0, 1.0), Network::Shared),
+            (Space::uniform_box(3, -1.0, 1.0), Network::Separate),
+            (Space::Discrete(4), Network::Shared),
+        ] {
+            let mut a = ppo_slots(network, action.clone()).unwrap();
+            let n_model = a.fused.n_model;
+            assert_eq!(
+                a.params.len(),
+                n_model + 4,
+                "the encoder's 4 tensors come last"
+            );
+            let batch = random_batch(&mut a, 64, 9);
+            let theta0 = a.params.clone();
+            let lr = a.lr as f32;
+            a.update_minibatch(&batch, 1).unwrap();
+            let g: FlatParams = a
+                .params
+                .iter()
+                .zip(&theta0)
+                .map(|(t1, t0)| {
+                    t1.iter()
+                        .zip(t0)
+                        .map(|(x1, x0)| {
+                            let r = (x0 - x1) / lr;
+                            r / (1.0 - r.abs())
+                        })
+                        .collect()
+                })
+                .collect();
+            let mut probe = ppo_slots(network, action.clone()).unwrap();
+            for (what, from) in [("all tensors", 0), ("the encoder", n_model)] {
+                let norm2: f64 = g[from..]
+                    .iter()
+                    .flatten()
+                    .map(|v| f64::from(*v).powi(2))
+                    .sum();
+                assert!(norm2 > 1e-8, "{action:?} {network:?} {what}: a gradient");
+                let h = 1e-2 / norm2.sqrt();
+                let shifted = |sign: f64| -> FlatParams {
+                    theta0
+                        .iter()
+                        .zip(&g)
+                        .enumerate()
+                        .map(|(k, (t, gk))| {
+                            t.iter()
+                                .zip(gk)
+                                .map(|(x, d)| {
+                                    if k >= from {
+                                        x + (sign * h) as f32 * d
+                                    } else {
+                                        *x
+                                    }
+                                })
+                                .collect()
+                        })
+                        .collect()
+                };
+                let up = loss_at(&mut probe, &shifted(1.0), &batch);
+                let down = loss_at(&mut probe, &shifted(-1.0), &batch);
+                let fd = (up - down) / (2.0 * h);
+                assert!(
+                    (fd - norm2).abs() < 2e-2 * norm2,
+                    "{action:?} {network:?} {what}: directional derivative {fd} vs |g|² {norm2}"
+                );
+            }
+        }
+    }
+
+    /// A slot encoder needs an env that declares slots, and the fused kernel; the slot channels
+    /// are normalised with pooled statistics, the others with their own.
+    #[test]
+    fn slot_encoder_errors_and_normalisation() {
+        let cfg = PpoConfig {
+            slot_encoder: vec![8],
+            ..test_cfg(Kernel::Fused)
+        };
+        let spec = EnvSpec {
+            name: "plain".into(),
+            agents: vec![AgentSpec::new(
+                "a",
+                Space::unbounded(5),
+                Space::uniform_box(3, -1.0, 1.0),
+            )],
+            state: Space::unbounded(5),
+            max_episode_steps: 10,
+            info: vec![],
+        };
+        let err = Ppo::new(AlgoContext {
+            spec,
+            config: table_of(&cfg),
+            device: Device::default().autodiff(),
+            seed: 4,
+            num_envs: 1,
+            total_steps: 100,
+        })
+        .err()
+        .expect("no slots declared");
+        let msg = err.to_string();
+        assert!(
+            msg.contains("declares none") && msg.contains("`plain`"),
+            "{msg}"
+        );
+        let bad = PpoConfig {
+            slot_encoder: vec![8],
+            ..test_cfg(Kernel::Autodiff)
+        };
+        let msg = bad.validate().unwrap_err().to_string();
+        assert!(
+            msg.contains("ppo.slot_encoder") && msg.contains("fused"),
+            "{msg}"
+        );
+
+        let mut p = ppo_slots(Network::Shared, Space::uniform_box(3, -1.0, 1.0)).unwrap();
+        let raw: Vec<f32> = (0..40 * 12).map(|i| ((i * 7) % 13) as f32).collect();
+        p.obs_rms.update(&raw);
+        p.refresh_obs_norm();
+        // Channel 2 is entity 0's first channel, 4 entity 1's and 6 entity 2's: one group.
+        assert_eq!(p.obs_norm.mean[2], p.obs_norm.mean[4]);
+        assert_eq!(p.obs_norm.mean[2], p.obs_norm.mean[6]);
+        assert_ne!(p.obs_rms.mean[2], p.obs_rms.mean[4]);
+        assert_eq!(
+            p.obs_norm.mean[0], p.obs_rms.mean[0],
+            "channel 0 is no slot's"
+        );
     }
 
     /// The schedule's KL of a minibatch is the analytic KL(current || rollout), worked out here
@@ -1589,6 +1907,7 @@ mod tests {
                         name: "catcher".into(),
                         observation: Space::unbounded(253),
                         action: Space::uniform_box(44, -1.0, 1.0),
+                        slots: None,
                     }],
                     state: Space::unbounded(253),
                     max_episode_steps: 150,

@@ -20,6 +20,81 @@ pub struct AgentSpec {
     pub observation: Space,
     /// Action space.
     pub action: Space,
+    /// The repeated entities inside the observation, if the env declares them (networks such as
+    /// PPO's slot encoder read them; a plain MLP ignores them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slots: Option<ObsSlots>,
+}
+
+impl AgentSpec {
+    /// An agent without declared observation slots.
+    #[must_use]
+    pub fn new(name: impl Into<String>, observation: Space, action: Space) -> Self {
+        Self {
+            name: name.into(),
+            observation,
+            action,
+            slots: None,
+        }
+    }
+}
+
+/// `count` entities of the same kind inside an observation (the objects of a scene, say), each
+/// described by the same channels. Their channels may be spread over several blocks: block `b`
+/// holds every entity's `blocks[b].width` channels one entity after the other, so entity `k`'s
+/// channels of block `b` start at `blocks[b].offset + k * blocks[b].width`.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ObsSlots {
+    /// Number of entities.
+    pub count: usize,
+    /// The blocks, in the order an entity's channels are read.
+    pub blocks: Vec<SlotBlock>,
+}
+
+/// One block of [`ObsSlots`]: `count` runs of `width` channels from `offset`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SlotBlock {
+    /// First channel of entity 0's run.
+    pub offset: usize,
+    /// Channels per entity.
+    pub width: usize,
+}
+
+impl ObsSlots {
+    /// Channels per entity (the blocks' widths summed).
+    #[must_use]
+    pub fn width(&self) -> usize {
+        self.blocks.iter().map(|b| b.width).sum()
+    }
+
+    /// Observation channels of entity `k`, in reading order.
+    pub fn channels(&self, k: usize) -> impl Iterator<Item = usize> + '_ {
+        self.blocks
+            .iter()
+            .flat_map(move |b| (0..b.width).map(move |c| b.offset + k * b.width + c))
+    }
+
+    /// Checks that the slots fit an observation of `dim` channels without overlapping, naming
+    /// what is wrong.
+    pub fn check(&self, dim: usize) -> Result<(), String> {
+        if self.count == 0 || self.width() == 0 {
+            return Err("observation slots need at least one entity and one channel".into());
+        }
+        let mut used = vec![false; dim];
+        for k in 0..self.count {
+            for c in self.channels(k) {
+                if c >= dim {
+                    return Err(format!(
+                        "slot {k} reads channel {c}, beyond the observation's {dim}"
+                    ));
+                }
+                if std::mem::replace(&mut used[c], true) {
+                    return Err(format!("channel {c} belongs to two slots or blocks"));
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
 /// How a per-step info scalar is summarised over an episode.

@@ -38,7 +38,9 @@ pub use toml;
 
 pub use algo::{AlgoContext, Algorithm, IterStats};
 pub use config::{Config, ConfigError};
-pub use env::{AgentSpec, EnvOut, EnvSpec, InfoSpec, MultiAgentEnv, Reduce, RgbImage};
+pub use env::{
+    AgentSpec, EnvOut, EnvSpec, InfoSpec, MultiAgentEnv, ObsSlots, Reduce, RgbImage, SlotBlock,
+};
 pub use error::ZooError;
 pub use registry::{AlgoPlugin, EnvPlugin, Registry, RewardTermPlugin};
 pub use reward::{RewardSet, RewardTerm};

@@ -552,6 +552,7 @@ mod tests {
                 name: "a".into(),
                 observation: Space::unbounded(1),
                 action: Space::Discrete(2),
+                slots: None,
             }],
             state: Space::unbounded(1),
             max_episode_steps: 3,

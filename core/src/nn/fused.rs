@@ -285,7 +285,30 @@ impl FusedMlp {
         d_out: &[f32],
         grads: &mut [Vec<f32>],
     ) {
+        self.backward_input(params, x, batch, ws, d_out, grads, None);
+    }
+
+    /// [`FusedMlp::backward`], and, when `d_x` is given (`[batch, d_input]`), the loss gradient
+    /// with respect to the input written (not added) there: for a network whose input is another
+    /// module's output (see [`super::slots`]).
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "backward's operands and the input gradient"
+    )]
+    pub fn backward_input(
+        &self,
+        params: &[Vec<f32>],
+        x: &[f32],
+        batch: usize,
+        ws: &mut Workspace,
+        d_out: &[f32],
+        grads: &mut [Vec<f32>],
+        d_x: Option<&mut [f32]>,
+    ) {
         assert_eq!(d_out.len(), batch * self.d_output, "output gradient size");
+        if let Some(dx) = &d_x {
+            assert_eq!(dx.len(), batch * self.d_input, "input gradient size");
+        }
         for (g, p) in grads.iter_mut().zip(params) {
             g.resize(p.len(), 0.0);
         }
@@ -296,7 +319,7 @@ impl FusedMlp {
         );
         let (di, d) = (self.d_input, self.d_output);
         if chunks == 1 {
-            self.backward_chunk(params, x, batch, &mut ws.chunks[0], d_out, grads);
+            self.backward_chunk(params, x, batch, &mut ws.chunks[0], d_out, grads, d_x);
             return;
         }
         if ws.partial.len() < chunks - 1 {
@@ -313,16 +336,34 @@ impl FusedMlp {
         let (first_d, other_d) = d_out.split_at(rows * d);
         let first = &mut first_scratch[0];
         let partial = &mut ws.partial[..chunks - 1];
+        // The input gradient's rows split like the input's (empty slices when not asked for).
+        let mut no_dx: [f32; 0] = [];
+        let (want_dx, dx_all) = match d_x {
+            Some(dx) => (true, dx),
+            None => (false, &mut no_dx[..]),
+        };
+        let dx_rows = if want_dx { rows * di } else { 0 };
+        let (first_dx, other_dx) = dx_all.split_at_mut(dx_rows);
         rayon::join(
-            || self.backward_chunk(params, first_x, rows, first, first_d, grads),
             || {
+                let dx = want_dx.then_some(first_dx);
+                self.backward_chunk(params, first_x, rows, first, first_d, grads, dx);
+            },
+            || {
+                let mut other_dx: Vec<Option<&mut [f32]>> = if want_dx {
+                    other_dx.chunks_mut(dx_rows).map(Some).collect()
+                } else {
+                    (1..chunks).map(|_| None).collect()
+                };
                 other_scratch
                     .par_iter_mut()
                     .zip(partial.par_iter_mut())
                     .zip(other_x.par_chunks(rows * di))
                     .zip(other_d.par_chunks(rows * d))
-                    .for_each(|(((scratch, part), xc), dc)| {
-                        self.backward_chunk(params, xc, xc.len() / di, scratch, dc, part);
+                    .zip(other_dx.par_iter_mut())
+                    .for_each(|((((scratch, part), xc), dc), dx)| {
+                        let n = xc.len() / di;
+                        self.backward_chunk(params, xc, n, scratch, dc, part, dx.take());
                     });
             },
         );
@@ -338,6 +379,10 @@ impl FusedMlp {
 
     /// The backward pass of one chunk of `n` rows, on the calling thread: this chunk's share of
     /// every gradient, written (not added) into `grads`.
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "backward's operands and the input gradient"
+    )]
     fn backward_chunk(
         &self,
         params: &[Vec<f32>],
@@ -346,8 +391,13 @@ impl FusedMlp {
         scratch: &mut ChunkScratch,
         d_out: &[f32],
         grads: &mut [Vec<f32>],
+        mut d_x: Option<&mut [f32]>,
     ) {
         let l = self.hidden.len();
+        let di = self.d_input;
+        if let Some(dx) = d_x.as_deref_mut() {
+            dx[..n * di].fill(0.0);
+        }
         // `cur` holds dL/dz of the layer being processed.
         let mut cur = std::mem::take(&mut scratch.grad_a);
         let mut next = std::mem::take(&mut scratch.grad_b);
@@ -390,6 +440,21 @@ impl FusedMlp {
                 );
             }
             column_sums(dz, d_cur, gb);
+            if let Some(dx) = d_x.as_deref_mut() {
+                // The input's share: through the first layer, and with D2RL through the input
+                // rows of every hidden layer after it.
+                let w = &params[2 * layer];
+                let w_x = if layer == 0 {
+                    Some(&w[..di * d_cur])
+                } else if self.d2rl && layer < l {
+                    Some(&w[pd * d_cur..])
+                } else {
+                    None
+                };
+                if let Some(w_x) = w_x {
+                    gemm(false, true, n, di, d_cur, dz, w_x, 1.0, &mut dx[..n * di]);
+                }
+            }
             if layer == 0 {
                 break;
             }
@@ -663,12 +728,19 @@ mod tests {
             .map(|_| rng.random_range(-1.0..1.0))
             .collect();
         // Loss = sum(out * w): dL/dout = w.
-        let xt = Tensor::<2>::from_data(TensorData::new(x.clone(), [batch, 5]), &device);
+        let xt =
+            Tensor::<2>::from_data(TensorData::new(x.clone(), [batch, 5]), &device).require_grad();
         let wt = Tensor::<2>::from_data(TensorData::new(w.clone(), [batch, 3]), &device);
-        let out = mlp.forward(xt);
+        let out = mlp.forward(xt.clone());
         let out_host = out.clone().inner().into_data().try_to_vec::<f32>().unwrap();
         let grads = (out * wt).sum().backward();
         let burn_grads = grads_of(&mlp, &grads);
+        let burn_dx = xt
+            .grad(&grads)
+            .expect("the input's gradient")
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
         let params = params_of(&mlp);
         let fused = FusedMlp::of(&cfg);
         let mut ws = Workspace::default();
@@ -686,6 +758,20 @@ mod tests {
                     "{activation:?} d2rl={d2rl} tensor {k}: {x} vs {y}"
                 );
             }
+        }
+        // With the input's gradient asked for: the same parameter gradients, and burn's dL/dx.
+        let mut g2 = vec![Vec::new(); params.len()];
+        let mut dx = vec![f32::NAN; batch * 5];
+        fused.backward_input(&params, &x, batch, &mut ws, &w, &mut g2, Some(&mut dx));
+        assert_eq!(
+            g, g2,
+            "{activation:?} d2rl={d2rl}: the input gradient changes nothing else"
+        );
+        for (a, b) in dx.iter().zip(&burn_dx) {
+            assert!(
+                (a - b).abs() < 1e-4 * (1.0 + b.abs()),
+                "{activation:?} d2rl={d2rl} input gradient: {a} vs {b}"
+            );
         }
     }
 }

@@ -12,6 +12,7 @@ mod init;
 mod mlp;
 mod normalizer;
 mod params;
+pub mod slots;
 
 pub use adam::{Adam, AdamState};
 pub use heads::{
@@ -21,3 +22,4 @@ pub use init::Init;
 pub use mlp::{Activation, Mlp, MlpConfig};
 pub use normalizer::RunningMeanStd;
 pub use params::{FlatParams, global_norm, grads_of, load_params, params_of};
+pub use slots::{SlotEncoder, SlotWorkspace};

@@ -2,7 +2,7 @@
 
 use super::config::CatchConfig;
 use super::objects::{ObjectDesc, load_objects, parse_objects};
-use super::obs::{catcher_dim, write_catcher};
+use super::obs::{catcher_dim, object_slots, write_catcher};
 use super::reward::{CatchCtx, catcher_terms, thrower_terms};
 use super::sim::{CATCHER_DOFS, CatchSim, ROBOT_DOFS, SceneSpec, SceneState, TABLE_TOP};
 use super::throw::{self, Throw};
@@ -164,12 +164,14 @@ impl BimanualCatch {
             name: "catcher".into(),
             observation: Space::unbounded(cdim),
             action: Space::uniform_box(CATCHER_DOFS, -1.0, 1.0),
+            slots: Some(object_slots(cfg.obs_velocities)),
         }];
         if multi_agent {
             agents.push(AgentSpec {
                 name: "thrower".into(),
                 observation: Space::unbounded(cdim + 1),
                 action: Space::uniform_box(6, -1.0, 1.0),
+                slots: Some(object_slots(cfg.obs_velocities)),
             });
         }
         let mut info: Vec<InfoSpec> = catcher_rewards

@@ -13,6 +13,7 @@
 
 use super::objects::NUM_OBJECTS;
 use super::sim::{ROBOT_DOFS, SceneState};
+use zoo_core::{ObsSlots, SlotBlock};
 
 /// Catcher observation size without velocities.
 pub const CATCHER_OBS: usize = 253;
@@ -52,6 +53,30 @@ pub fn catcher_dim(velocities: bool, active_object: bool) -> usize {
     CATCHER_OBS
         + if velocities { VELOCITY_OBS } else { 0 }
         + if active_object { ACTIVE_OBJECT_OBS } else { 0 }
+}
+
+/// The 15 object slots of the catcher's (and thrower's) observation, for networks that share
+/// weights over objects: each object's position, orientation, object − left grip site and
+/// object − right grip site, then (with `velocities`) its linear and angular velocity. The
+/// `obs_active_object` block is not a slot (it repeats the thrown one).
+#[must_use]
+pub fn object_slots(velocities: bool) -> ObsSlots {
+    use layout::*;
+    let block = |offset, width| SlotBlock { offset, width };
+    let mut blocks = vec![
+        block(OBJ_POS, 3),
+        block(OBJ_QUAT, 4),
+        block(OBJ_MINUS_LEFT, 3),
+        block(OBJ_MINUS_RIGHT, 3),
+    ];
+    if velocities {
+        blocks.push(block(CATCHER_OBS + 2 * ROBOT_DOFS, 3));
+        blocks.push(block(CATCHER_OBS + 2 * ROBOT_DOFS + NUM_OBJECTS * 3, 3));
+    }
+    ObsSlots {
+        count: NUM_OBJECTS,
+        blocks,
+    }
 }
 
 fn joint_block(src: &[f32; 2 * ROBOT_DOFS], out: &mut [f32]) {

@@ -1111,3 +1111,53 @@ fn render_rgb_draws_the_scene_from_the_replay_camera() {
     assert_eq!((img.width, img.height), (camera.width, camera.height));
     assert_eq!(img.rgb, render(&e.scene_primitives(), &camera).rgb);
 }
+
+/// The declared object slots (`AgentSpec::slots`, read by slot encoders) are each object's
+/// values: the thrown object's first 13 channels are its `obs_active_object` block, its last 6
+/// its velocities, and a parked object's position is its staging pose; the 58 other channels are
+/// the robots' joints and grip sites.
+#[test]
+fn the_declared_slots_are_the_objects_values() {
+    for velocities in [false, true] {
+        let mut e = env_with(
+            CatchConfig {
+                obs_velocities: velocities,
+                obs_active_object: true,
+                ..CatchConfig::default()
+            },
+            true,
+        );
+        for agent in &e.spec().agents {
+            let slots = agent
+                .slots
+                .as_ref()
+                .expect("the catch env declares its objects");
+            assert_eq!(slots.count, 15);
+            assert_eq!(slots.width(), if velocities { 19 } else { 13 });
+            slots.check(agent.observation.flat_dim()).unwrap();
+            let in_slots = slots.count * slots.width();
+            let outside = 253 + if velocities { 134 } else { 0 } - in_slots;
+            assert_eq!(outside, if velocities { 58 + 44 } else { 58 });
+        }
+        let slots = e.spec().agents[0].slots.clone().unwrap();
+        let mut b = Bufs::new(&e);
+        let start = 253 + if velocities { 134 } else { 0 };
+        for seed in 0..4 {
+            e.reset(Some(seed), b.out());
+            e.step(&[0.1; 50], b.out());
+            let k = e.object_id();
+            let read = |j: usize| -> Vec<f32> { slots.channels(j).map(|c| b.obs[c]).collect() };
+            let thrown = read(k);
+            assert_eq!(&thrown[..13], &b.obs[start..start + 13], "seed {seed}");
+            if velocities {
+                let lin = 253 + 44 + 3 * k;
+                let ang = 253 + 44 + 45 + 3 * k;
+                assert_eq!(&thrown[13..16], &b.obs[lin..lin + 3]);
+                assert_eq!(&thrown[16..19], &b.obs[ang..ang + 3]);
+                assert!(thrown[13..16].iter().any(|v| *v != 0.0), "it flies");
+            }
+            let parked = (k + 1) % 15;
+            assert_eq!(&read(parked)[..3], &staging_position(parked));
+        }
+    }
+}

@@ -106,6 +106,7 @@ impl CartPole {
                     high: high.iter().map(|h| *h as f32).collect(),
                 },
                 action: Space::Discrete(2),
+                slots: None,
             }],
             state: Space::Box {
                 low: high.iter().map(|h| -*h as f32).collect(),

@@ -120,6 +120,7 @@ impl Pendulum {
                 name: "agent".into(),
                 observation: obs.clone(),
                 action: Space::uniform_box(1, -MAX_TORQUE as f32, MAX_TORQUE as f32),
+                slots: None,
             }],
             state: obs,
             max_episode_steps: cfg.max_episode_steps,

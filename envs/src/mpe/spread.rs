@@ -331,6 +331,7 @@ impl MpeSpread {
                     name: format!("agent_{i}"),
                     observation: Space::unbounded(obs_dim),
                     action: action.clone(),
+                    slots: None,
                 })
                 .collect(),
             state: Space::unbounded(obs_dim * n),

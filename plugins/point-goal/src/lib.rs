@@ -130,6 +130,7 @@ fn build(table: &toml::Table, registry: &Registry) -> Result<Box<dyn MultiAgentE
             name: "agent".into(),
             observation: Space::unbounded(6),
             action: Space::uniform_box(2, -1.0, 1.0),
+            slots: None,
         }],
         state: Space::unbounded(6),
         max_episode_steps: cfg.max_episode_steps,

@@ -1,0 +1,395 @@
+//! A slot encoder (Deep Sets, Zaheer et al. 2017, "Deep Sets", NeurIPS): one small MLP applied to
+//! every entity an observation declares ([`ObsSlots`]), its outputs averaged over the entities,
+//! and the observation's other channels passed through beside that average.
+//!
+//! A plain MLP gives every entity its own input weights, so what it learns about one entity (an
+//! object's position relative to a hand, say) is learned again for each of the others. Here the
+//! weights are shared: entity `k`'s input is its channels followed by a one-hot of `k`, so one
+//! physical quantity is read the same way in every slot, while the first layer can still tell the
+//! entities apart (the one-hot acts as a per-slot bias). The observation itself is unchanged: this
+//! is a network, not an env option.
+//!
+//! The passes run on the fused kernels ([`FusedMlp`]), with the `n · count` entity rows as one
+//! batch. The encoder's output `[n, d_output]` is `[the channels outside every slot, in order;
+//! the mean of the entity MLP's outputs]`, and it is meant to feed a network whose backward pass
+//! returns its input gradient ([`FusedMlp::backward_input`]).
+
+use super::fused::{FusedMlp, Workspace};
+use super::init::{Init, linear_weights};
+use super::mlp::Activation;
+use super::normalizer::RunningMeanStd;
+use super::params::FlatParams;
+use crate::env::ObsSlots;
+use crate::rng::Rng;
+
+/// The shape of a slot encoder (see the module docs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SlotEncoder {
+    /// The entities it reads.
+    pub slots: ObsSlots,
+    /// Channels of the whole observation.
+    pub d_obs: usize,
+    /// The entity MLP: `slots.width() + slots.count` inputs (channels, then the one-hot).
+    pub mlp: FusedMlp,
+    /// Observation channels of entity `k`'s inputs: `gather[k * width + j]`.
+    gather: Vec<usize>,
+    /// Channels outside every slot, in order.
+    rest: Vec<usize>,
+}
+
+/// Reusable buffers of a slot encoder's passes.
+#[derive(Clone, Debug, Default)]
+pub struct SlotWorkspace {
+    /// The encoder's output of the last forward pass, `[n, d_output]`.
+    pub y: Vec<f32>,
+    /// The entity rows of the last forward pass, `[n · count, width + count]`.
+    rows: Vec<f32>,
+    /// The entity MLP's output gradient, `[n · count, d_embed]`.
+    d_rows: Vec<f32>,
+    mlp: Workspace,
+}
+
+impl SlotEncoder {
+    /// An encoder of `slots` in an observation of `d_obs` channels: an entity MLP with hidden
+    /// sizes `hidden` and `d_embed` outputs. Fails, naming why, when the slots do not fit the
+    /// observation or a size is zero.
+    pub fn new(
+        slots: ObsSlots,
+        d_obs: usize,
+        hidden: Vec<usize>,
+        d_embed: usize,
+        activation: Activation,
+    ) -> Result<Self, String> {
+        slots.check(d_obs)?;
+        if d_embed == 0 || hidden.contains(&0) {
+            return Err("slot encoder layer sizes must be at least 1".into());
+        }
+        let gather: Vec<usize> = (0..slots.count).flat_map(|k| slots.channels(k)).collect();
+        let mut in_slot = vec![false; d_obs];
+        for &c in &gather {
+            in_slot[c] = true;
+        }
+        let rest = (0..d_obs).filter(|&c| !in_slot[c]).collect();
+        let mlp = FusedMlp {
+            d_input: slots.width() + slots.count,
+            hidden,
+            d_output: d_embed,
+            activation,
+            d2rl: false,
+        };
+        Ok(Self {
+            slots,
+            d_obs,
+            mlp,
+            gather,
+            rest,
+        })
+    }
+
+    /// Output features: the channels outside the slots, then the pooled embedding.
+    #[must_use]
+    pub fn d_output(&self) -> usize {
+        self.rest.len() + self.mlp.d_output
+    }
+
+    /// Number of parameter tensors.
+    #[must_use]
+    pub fn num_tensors(&self) -> usize {
+        self.mlp.num_tensors()
+    }
+
+    /// Fresh parameters, `[W0, b0, ..., W_out, b_out]` (each weight `[d_in, d_out]`): hidden
+    /// layers at the activation's gain under orthogonal init, the output layer at gain 1.
+    #[must_use]
+    pub fn init_params(&self, init: Init, rng: &mut Rng) -> FlatParams {
+        let hidden_gain = if init == Init::Orthogonal {
+            self.mlp.activation.gain()
+        } else {
+            1.0
+        };
+        let mut params = Vec::new();
+        let mut prev = self.mlp.d_input;
+        for &h in &self.mlp.hidden {
+            let (w, b) = linear_weights(init, prev, h, hidden_gain, rng);
+            params.extend([w, b]);
+            prev = h;
+        }
+        let (w, b) = linear_weights(init, prev, self.mlp.d_output, 1.0, rng);
+        params.extend([w, b]);
+        params
+    }
+
+    /// Groups of observation channels that hold the same quantity of different entities (the
+    /// `j`-th channel of every slot), for normalising them with shared statistics
+    /// ([`RunningMeanStd::pooled`]): shared weights then see one physical value as one input in
+    /// every slot.
+    #[must_use]
+    pub fn channel_groups(&self) -> Vec<Vec<usize>> {
+        let w = self.slots.width();
+        (0..w)
+            .map(|j| {
+                (0..self.slots.count)
+                    .map(|k| self.gather[k * w + j])
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Forward pass of `n` observation rows `x` (`[n, d_obs]`); the output is
+    /// `ws.y[..n * d_output]`.
+    pub fn forward(&self, params: &[Vec<f32>], x: &[f32], n: usize, ws: &mut SlotWorkspace) {
+        assert_eq!(x.len(), n * self.d_obs, "slot encoder input size");
+        let (count, w) = (self.slots.count, self.slots.width());
+        let d_in = w + count;
+        let rows = n * count;
+        ws.rows.resize(rows * d_in, 0.0);
+        for (i, obs) in x.chunks_exact(self.d_obs).enumerate() {
+            for k in 0..count {
+                let r = &mut ws.rows[(i * count + k) * d_in..(i * count + k + 1) * d_in];
+                for (v, &c) in r[..w].iter_mut().zip(&self.gather[k * w..(k + 1) * w]) {
+                    *v = obs[c];
+                }
+                r[w..].fill(0.0);
+                r[w + k] = 1.0;
+            }
+        }
+        self.mlp.forward(params, &ws.rows, rows, &mut ws.mlp);
+        let (e, d_out, n_rest) = (self.mlp.d_output, self.d_output(), self.rest.len());
+        ws.y.resize(n * d_out, 0.0);
+        let scale = 1.0 / count as f32;
+        for (i, (y, obs)) in
+            ws.y.chunks_exact_mut(d_out)
+                .zip(x.chunks_exact(self.d_obs))
+                .enumerate()
+        {
+            for (v, &c) in y[..n_rest].iter_mut().zip(&self.rest) {
+                *v = obs[c];
+            }
+            let pooled = &mut y[n_rest..];
+            pooled.fill(0.0);
+            for emb in ws.mlp.out[i * count * e..(i + 1) * count * e].chunks_exact(e) {
+                for (p, v) in pooled.iter_mut().zip(emb) {
+                    *p += v;
+                }
+            }
+            pooled.iter_mut().for_each(|p| *p *= scale);
+        }
+    }
+
+    /// Backward pass after [`SlotEncoder::forward`] of the same `n` rows: `d_y` is the loss
+    /// gradient with respect to the output (`[n, d_output]`); writes the parameters' gradients
+    /// into `grads` (overwriting them). The pass-through channels carry no parameters, and the
+    /// observation gets no gradient.
+    pub fn backward(
+        &self,
+        params: &[Vec<f32>],
+        n: usize,
+        ws: &mut SlotWorkspace,
+        d_y: &[f32],
+        grads: &mut [Vec<f32>],
+    ) {
+        let (count, e, d_out) = (self.slots.count, self.mlp.d_output, self.d_output());
+        assert_eq!(d_y.len(), n * d_out, "slot encoder output gradient size");
+        let n_rest = self.rest.len();
+        let scale = 1.0 / count as f32;
+        ws.d_rows.resize(n * count * e, 0.0);
+        for (dy, d_rows) in d_y
+            .chunks_exact(d_out)
+            .zip(ws.d_rows.chunks_exact_mut(count * e))
+        {
+            for d in d_rows.chunks_exact_mut(e) {
+                for (a, g) in d.iter_mut().zip(&dy[n_rest..]) {
+                    *a = g * scale;
+                }
+            }
+        }
+        let d_in = self.mlp.d_input;
+        self.mlp.backward(
+            params,
+            &ws.rows[..n * count * d_in],
+            n * count,
+            &mut ws.mlp,
+            &ws.d_rows,
+            grads,
+        );
+    }
+}
+
+impl RunningMeanStd {
+    /// These statistics with each group of channels sharing one mean and variance: those of all
+    /// the group's samples together (the members' means averaged, their variances averaged with
+    /// the spread of their means added). Channels in no group keep their own.
+    #[must_use]
+    pub fn pooled(&self, groups: &[Vec<usize>]) -> RunningMeanStd {
+        let mut out = self.clone();
+        for g in groups.iter().filter(|g| !g.is_empty()) {
+            let k = g.len() as f64;
+            let mean = g.iter().map(|&c| self.mean[c]).sum::<f64>() / k;
+            let var = g
+                .iter()
+                .map(|&c| self.var[c] + (self.mean[c] - mean).powi(2))
+                .sum::<f64>()
+                / k;
+            for &c in g {
+                out.mean[c] = mean;
+                out.var[c] = var;
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::SlotBlock;
+    use rand::{Rng as _, SeedableRng};
+
+    /// 3 entities of 2 + 1 channels in a 12-channel observation: block A at 2 (width 2, so
+    /// channels 2..8), block B at 9 (width 1, channels 9..12); channels 0, 1 and 8 outside.
+    fn layout() -> ObsSlots {
+        ObsSlots {
+            count: 3,
+            blocks: vec![
+                SlotBlock {
+                    offset: 2,
+                    width: 2,
+                },
+                SlotBlock {
+                    offset: 9,
+                    width: 1,
+                },
+            ],
+        }
+    }
+
+    /// The encoder in f64, written plainly: for each row, each entity's MLP (tanh), averaged.
+    fn reference(enc: &SlotEncoder, params: &[Vec<f32>], x: &[f64]) -> Vec<f64> {
+        let (count, w) = (enc.slots.count, enc.slots.width());
+        let mut y = Vec::new();
+        for obs in x.chunks_exact(enc.d_obs) {
+            y.extend(enc.rest.iter().map(|&c| obs[c]));
+            let mut pooled = vec![0.0; enc.mlp.d_output];
+            for k in 0..count {
+                let mut h: Vec<f64> = enc.slots.channels(k).map(|c| obs[c]).collect();
+                h.extend((0..count).map(|j| f64::from(u8::from(j == k))));
+                let layers = enc.mlp.hidden.len() + 1;
+                for l in 0..layers {
+                    let (wt, b) = (&params[2 * l], &params[2 * l + 1]);
+                    let d_out = b.len();
+                    let mut z: Vec<f64> = b.iter().map(|v| f64::from(*v)).collect();
+                    for (i, hi) in h.iter().enumerate() {
+                        for (o, zo) in z.iter_mut().enumerate() {
+                            *zo += hi * f64::from(wt[i * d_out + o]);
+                        }
+                    }
+                    h = if l + 1 < layers {
+                        z.iter().map(|v| v.tanh()).collect()
+                    } else {
+                        z
+                    };
+                }
+                for (p, v) in pooled.iter_mut().zip(&h) {
+                    *p += v / count as f64;
+                }
+            }
+            assert_eq!(w + count, enc.mlp.d_input);
+            y.extend(pooled);
+        }
+        y
+    }
+
+    /// The forward pass equals the plain f64 encoder, and the parameter gradients equal central
+    /// finite differences of it (loss = Σ y · r for a random r).
+    #[test]
+    fn forward_and_gradients_match_a_plain_encoder() {
+        let enc = SlotEncoder::new(layout(), 12, vec![5], 4, Activation::Tanh).unwrap();
+        assert_eq!(enc.rest, vec![0, 1, 8]);
+        assert_eq!(enc.d_output(), 3 + 4);
+        let mut rng = Rng::seed_from_u64(5);
+        let params = enc.init_params(Init::TorchDefault, &mut rng);
+        let n = 7;
+        let x: Vec<f32> = (0..n * 12).map(|_| rng.random_range(-1.5..1.5)).collect();
+        let r: Vec<f32> = (0..n * 7).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let x64: Vec<f64> = x.iter().map(|v| f64::from(*v)).collect();
+        let mut ws = SlotWorkspace::default();
+        enc.forward(&params, &x, n, &mut ws);
+        let want = reference(&enc, &params, &x64);
+        for (a, b) in ws.y[..n * 7].iter().zip(&want) {
+            assert!((f64::from(*a) - b).abs() < 1e-5, "forward {a} vs {b}");
+        }
+        let mut grads = vec![Vec::new(); params.len()];
+        enc.backward(&params, n, &mut ws, &r, &mut grads);
+        let loss = |p: &[Vec<f32>]| -> f64 {
+            reference(&enc, p, &x64)
+                .iter()
+                .zip(&r)
+                .map(|(y, r)| y * f64::from(*r))
+                .sum()
+        };
+        for (t, g) in grads.iter().enumerate() {
+            assert_eq!(g.len(), params[t].len());
+            for (i, gi) in g.iter().enumerate() {
+                let h = 1e-3f32;
+                let mut p = params.clone();
+                p[t][i] += h;
+                let up = loss(&p);
+                p[t][i] -= 2.0 * h;
+                let down = loss(&p);
+                let fd = (up - down) / (2.0 * f64::from(h));
+                assert!(
+                    (f64::from(*gi) - fd).abs() < 2e-3 * (1.0 + fd.abs()),
+                    "tensor {t}[{i}]: {gi} vs {fd}"
+                );
+            }
+        }
+    }
+
+    /// The channels outside the slots are copied through, and moving one entity's channel moves
+    /// the pooled part of the output only.
+    #[test]
+    fn pass_through_channels_are_copied() {
+        let enc = SlotEncoder::new(layout(), 12, vec![3], 2, Activation::Elu).unwrap();
+        let mut rng = Rng::seed_from_u64(1);
+        let params = enc.init_params(Init::Orthogonal, &mut rng);
+        let x: Vec<f32> = (0..12).map(|i| i as f32 * 0.1).collect();
+        let mut ws = SlotWorkspace::default();
+        enc.forward(&params, &x, 1, &mut ws);
+        assert_eq!(&ws.y[..3], &[0.0, 0.1, 0.8]);
+        let before = ws.y[3..5].to_vec();
+        let mut x2 = x.clone();
+        x2[4] += 1.0; // entity 1's first channel
+        enc.forward(&params, &x2, 1, &mut ws);
+        assert_eq!(&ws.y[..3], &[0.0, 0.1, 0.8]);
+        assert_ne!(&ws.y[3..5], &before[..]);
+    }
+
+    /// Bad layouts are refused with a reason.
+    #[test]
+    fn bad_layouts_are_refused() {
+        let e = SlotEncoder::new(layout(), 10, vec![3], 2, Activation::Elu).unwrap_err();
+        assert!(e.contains("beyond the observation's 10"), "{e}");
+        let mut overlap = layout();
+        overlap.blocks[1].offset = 3;
+        let e = SlotEncoder::new(overlap, 12, vec![3], 2, Activation::Elu).unwrap_err();
+        assert!(e.contains("two slots"), "{e}");
+        let e = SlotEncoder::new(layout(), 12, vec![0], 2, Activation::Elu).unwrap_err();
+        assert!(e.contains("at least 1"), "{e}");
+    }
+
+    /// Pooled statistics are those of the group's samples taken together.
+    #[test]
+    fn pooled_statistics_are_the_groups_together() {
+        let mut rms = RunningMeanStd::new(3);
+        // Channel 0 ~ {0, 2}, channel 1 ~ {10, 14}, channel 2 ~ {5, 5}.
+        rms.update(&[0.0, 10.0, 5.0, 2.0, 14.0, 5.0]);
+        let p = rms.pooled(&[vec![0, 1]]);
+        // Together: {0, 2, 10, 14}: mean 6.5, population variance 32.75.
+        for c in [0, 1] {
+            assert!((p.mean[c] - 6.5).abs() < 1e-3, "{}", p.mean[c]);
+            assert!((p.var[c] - 32.75).abs() < 1e-2, "{}", p.var[c]);
+        }
+        assert_eq!(p.mean[2], rms.mean[2]);
+        assert_eq!(p.var[2], rms.var[2]);
+    }
+}
