@@ -76,6 +76,7 @@ fn bench_ppo(device: &Device, cfg: PpoConfig) -> Ppo {
         state: Space::unbounded(253),
         max_episode_steps: 150,
         info: vec![],
+        state_slots: None,
     };
     Ppo::new(AlgoContext {
         spec,
@@ -141,6 +142,7 @@ fn shapes_spec() -> EnvSpec {
         state: Space::unbounded(254),
         max_episode_steps: 150,
         info: vec![],
+        state_slots: None,
     }
 }
 

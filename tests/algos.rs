@@ -8,7 +8,9 @@ use zoo_core::algo::{AlgoContext, Algorithm};
 use zoo_core::burn::tensor::Device;
 use zoo_core::config::table_of;
 use zoo_core::env::Done;
-use zoo_core::{AgentSpec, EnvOut, EnvSpec, MultiAgentEnv, Registry, Space, VecEnv};
+use zoo_core::{
+    AgentSpec, EnvOut, EnvSpec, MultiAgentEnv, ObsSlots, Registry, SlotBlock, Space, VecEnv,
+};
 use zoo_plugin_ippo::{Ippo, IppoConfig};
 
 /// Two heterogeneous agents: `mover` (obs 3, Box(2) action) and `chooser` (obs 2, Discrete(3)).
@@ -39,6 +41,7 @@ impl Toy {
             state: Space::unbounded(5),
             max_episode_steps: 10,
             info: vec![],
+            state_slots: None,
         };
         Box::new(Toy {
             spec,
@@ -185,6 +188,72 @@ fn save_and_load_continue_exactly() {
         }
         assert_eq!(a.critic_params(), c.critic_params(), "{variant:?} critic");
     }
+}
+
+/// The toy's spec with slots declared: the mover's two positions (entities of one channel, its
+/// time channel outside), the chooser's two channels, and the state's first four channels.
+fn toy_spec_with_slots(state: bool) -> EnvSpec {
+    let slots = |count| {
+        Some(ObsSlots {
+            count,
+            blocks: vec![SlotBlock {
+                offset: 0,
+                width: 1,
+            }],
+        })
+    };
+    let mut spec = toy_envs().spec().clone();
+    spec.agents[0].slots = slots(2);
+    spec.agents[1].slots = slots(2);
+    spec.state_slots = if state { slots(4) } else { None };
+    spec
+}
+
+/// HAPPO and MAPPO with a slot encoder in front of every network: they train (the encoders'
+/// weights move), a checkpoint continues exactly, and a state without declared slots is refused
+/// by name.
+#[test]
+fn slot_encoders_train_and_round_trip() {
+    let cfg = MaConfig {
+        slot_encoder: vec![8, 4],
+        ..small()
+    };
+    for variant in [Variant::Happo, Variant::Mappo] {
+        let dir = tempfile::tempdir().unwrap();
+        let spec = toy_spec_with_slots(true);
+        let (mut envs_a, mut envs_b) = (toy_envs(), toy_envs());
+        let mut a = ma(variant, &cfg, spec.clone()).unwrap();
+        let before = (a.actor_params(0).clone(), a.critic_params().clone());
+        // A slot encoder's 4 tensors after the mover's MLP (3 layers) and its log-std.
+        assert_eq!(before.0.len(), 6 + 1 + 4);
+        assert_eq!(before.1.len(), 6 + 4);
+        a.iterate(&mut envs_a, 1).unwrap();
+        for (k, (p, p0)) in a.actor_params(0).iter().zip(&before.0).enumerate() {
+            assert_ne!(p, p0, "{variant:?}: actor tensor {k} moved");
+        }
+        for (k, (p, p0)) in a.critic_params().iter().zip(&before.1).enumerate() {
+            assert_ne!(p, p0, "{variant:?}: critic tensor {k} moved");
+        }
+        a.iterate(&mut envs_a, 2).unwrap();
+        let mut b = ma(variant, &cfg, spec.clone()).unwrap();
+        b.iterate(&mut envs_b, 1).unwrap();
+        b.save(dir.path()).unwrap();
+        let mut c = ma(variant, &cfg, spec.clone()).unwrap();
+        c.load(dir.path()).unwrap();
+        c.iterate(&mut envs_b, 2).unwrap();
+        for agent in 0..2 {
+            assert_eq!(a.actor_params(agent), c.actor_params(agent), "{variant:?}");
+        }
+        assert_eq!(a.critic_params(), c.critic_params(), "{variant:?} critic");
+    }
+    let err = ma(Variant::Happo, &cfg, toy_spec_with_slots(false))
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        err.contains("happo.slot_encoder") && err.contains("the state") && err.contains("`toy`"),
+        "{err}"
+    );
 }
 
 /// With a single agent, HAPPO's actor update is exactly PPO's (same seed, same rollout, no

@@ -418,6 +418,7 @@ fn nan_build(t: &toml::Table, _: &Registry) -> zoo_core::error::Result<Box<dyn M
             state: Space::unbounded(2),
             max_episode_steps: 20,
             info: vec![],
+            state_slots: None,
         },
         steps: 0,
         after: t["after"].as_integer().unwrap() as usize,

@@ -30,13 +30,14 @@ use zoo_core::algo::{
 use zoo_core::buffer::{all_finite, gae, normalize_in_place};
 use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{ConfigError, from_table};
+use zoo_core::nn::SlotEncoder;
 use zoo_core::nn::fused::{FusedMlp, FusedNet};
 use zoo_core::nn::{
     Activation, ActorConfig, Adam, AdamState, CriticConfig, FlatParams, Init, MlpConfig,
     RunningMeanStd, params_of, sample_actions,
 };
 use zoo_core::rng::{Rng, rng_for};
-use zoo_core::{VecEnv, ZooError};
+use zoo_core::{ObsSlots, VecEnv, ZooError};
 
 /// Which multi-agent update.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -106,6 +107,11 @@ pub struct MaConfig {
     pub normalize_advantage: bool,
     /// Hidden sizes of actors and critic ([1024, 512, 256]).
     pub hidden: Vec<usize>,
+    /// Layer sizes of a slot encoder in front of every actor and the critic, hidden sizes then the
+    /// embedding (`[]`, none, the default): as PPO's `slot_encoder`, one per network, over the
+    /// entities the env declares in each agent's observation and in the state.
+    #[serde(default)]
+    pub slot_encoder: Vec<usize>,
     /// Hidden activation (`elu`).
     pub activation: Activation,
     /// D2RL inputs (true).
@@ -149,6 +155,7 @@ impl Default for MaConfig {
             normalize_value: true,
             normalize_advantage: true,
             hidden: vec![1024, 512, 256],
+            slot_encoder: Vec::new(),
             activation: Activation::Elu,
             d2rl: true,
             init: Init::TorchDefault,
@@ -202,9 +209,50 @@ struct Net {
     f: FusedNet,
     lr: f64,
     input_rms: RunningMeanStd,
+    /// What inputs are normalised with: `input_rms`, with the slot encoder's channel groups
+    /// pooled (see [`SlotEncoder::channel_groups`]).
+    norm: RunningMeanStd,
+    groups: Vec<Vec<usize>>,
 }
 
 impl Net {
+    /// A network reading `d_raw` channels: `mlp` with `params`, behind `encoder` if given (its
+    /// parameters drawn from `rng`).
+    fn new(
+        mlp: FusedMlp,
+        params: FlatParams,
+        encoder: Option<SlotEncoder>,
+        init: Init,
+        rng: &mut Rng,
+        lr: f64,
+        d_raw: usize,
+    ) -> Self {
+        let groups = encoder
+            .as_ref()
+            .map_or_else(Vec::new, SlotEncoder::channel_groups);
+        let mut f = FusedNet::new(mlp, params);
+        if let Some(enc) = encoder {
+            let p = enc.init_params(init, rng);
+            f = f.with_encoder(enc, p);
+        }
+        Self {
+            f,
+            lr,
+            input_rms: RunningMeanStd::new(d_raw),
+            norm: RunningMeanStd::new(d_raw),
+            groups,
+        }
+    }
+
+    /// Recomputes `norm` from `input_rms` (after it changed).
+    fn refresh_norm(&mut self) {
+        self.norm = if self.groups.is_empty() {
+            self.input_rms.clone()
+        } else {
+            self.input_rms.pooled(&self.groups)
+        };
+    }
+
     fn forward(&mut self, x: &[f32], n: usize) -> &[f32] {
         self.f.forward(x, n)
     }
@@ -407,12 +455,37 @@ impl MultiAgentPpo {
         } else {
             ctx.spec.num_agents()
         };
+        let encoder = |what: &str, slots: Option<&ObsSlots>, dim: usize| {
+            let Some((&embed, hidden)) = cfg.slot_encoder.split_last() else {
+                return Ok(None);
+            };
+            let Some(slots) = slots else {
+                return Err(ZooError::Incompatible(format!(
+                    "`{section}.slot_encoder` reads the entities an env declares, and env `{}` declares none in {what}; leave `{section}.slot_encoder = []`",
+                    ctx.spec.name
+                )));
+            };
+            SlotEncoder::new(slots.clone(), dim, hidden.to_vec(), embed, cfg.activation)
+                .map(Some)
+                .map_err(|reason| {
+                    ZooError::Incompatible(format!(
+                        "`{section}.slot_encoder` on env `{}`, {what}: {reason}",
+                        ctx.spec.name
+                    ))
+                })
+        };
         let actors: Vec<Net> = (0..n_actors)
             .map(|a| {
                 let agent = &ctx.spec.agents[a];
                 let od = agent.observation.flat_dim();
+                let enc = encoder(
+                    &format!("agent `{}`'s observation", agent.name),
+                    agent.slots.as_ref(),
+                    od,
+                )?;
+                let d_in = enc.as_ref().map_or(od, SlotEncoder::d_output);
                 let actor = ActorConfig {
-                    obs_dim: od,
+                    obs_dim: d_in,
                     action: agent.action.clone(),
                     hidden: cfg.hidden.clone(),
                     activation: cfg.activation,
@@ -421,30 +494,37 @@ impl MultiAgentPpo {
                     log_std_init: cfg.log_std_init as f32,
                 }
                 .init(&ctx.device, &mut init_rng);
-                Net {
-                    f: FusedNet::new(
-                        mlp_of(&cfg, od, agent.action.param_dim()),
-                        params_of(&actor),
-                    ),
-                    lr: cfg.lr,
-                    input_rms: RunningMeanStd::new(od),
-                }
+                Ok(Net::new(
+                    mlp_of(&cfg, d_in, agent.action.param_dim()),
+                    params_of(&actor),
+                    enc,
+                    cfg.init,
+                    &mut init_rng,
+                    cfg.lr,
+                    od,
+                ))
             })
-            .collect();
+            .collect::<Result<_, ZooError>>()?;
         let sd = ctx.spec.state.flat_dim();
+        let enc = encoder("the state", ctx.spec.state_slots.as_ref(), sd)?;
+        let d_in = enc.as_ref().map_or(sd, SlotEncoder::d_output);
         let critic_module = CriticConfig {
-            input_dim: sd,
+            input_dim: d_in,
             hidden: cfg.hidden.clone(),
             activation: cfg.activation,
             d2rl: cfg.d2rl,
             init: cfg.init,
         }
         .init(&ctx.device, &mut init_rng);
-        let critic = Net {
-            f: FusedNet::new(mlp_of(&cfg, sd, 1), params_of(&critic_module)),
-            lr: cfg.critic_lr,
-            input_rms: RunningMeanStd::new(sd),
-        };
+        let critic = Net::new(
+            mlp_of(&cfg, d_in, 1),
+            params_of(&critic_module),
+            enc,
+            cfg.init,
+            &mut init_rng,
+            cfg.critic_lr,
+            sd,
+        );
         Ok(Self {
             variant,
             actor_of: (0..ctx.spec.num_agents())
@@ -475,7 +555,7 @@ impl MultiAgentPpo {
     }
 
     fn values(&mut self, raw_state: &[f32], n: usize) -> Vec<f32> {
-        let x = self.normalize(&self.critic.input_rms, raw_state);
+        let x = self.normalize(&self.critic.norm, raw_state);
         self.critic.forward(&x, n).to_vec()
     }
 
@@ -723,15 +803,11 @@ impl Algorithm for MultiAgentPpo {
                     ));
                 }
                 let net = self.actor_of[a];
-                let x = self.normalize(&self.actors[net].input_rms, raw);
+                let x = self.normalize(&self.actors[net].norm, raw);
                 let actor = &mut self.actors[net];
                 let p = actor.f.mlp.d_output;
-                let k = actor.f.n_mlp();
-                actor
-                    .f
-                    .mlp
-                    .forward(&actor.f.params[..k], &x, n, &mut actor.f.ws);
-                let log_std = actor.f.params.get(k).map(Vec::as_slice);
+                actor.f.forward(&x, n);
+                let log_std = actor.f.log_std();
                 sample_actions(
                     &actor.f.ws.out[..n * p],
                     log_std,
@@ -753,7 +829,7 @@ impl Algorithm for MultiAgentPpo {
             }
             let v = self.values(&s, n);
             val[t * n..(t + 1) * n].copy_from_slice(&v);
-            state_buf.extend_from_slice(&self.normalize(&self.critic.input_rms, &s));
+            state_buf.extend_from_slice(&self.normalize(&self.critic.norm, &s));
             raw_state.extend_from_slice(&s);
             let refs: Vec<&[f32]> = acts.iter().map(Vec::as_slice).collect();
             envs.step(&refs);
@@ -825,6 +901,8 @@ impl Algorithm for MultiAgentPpo {
                 self.actors[net].input_rms.update(&buf.raw_obs);
             }
             self.critic.input_rms.update(&raw_state);
+            self.actors.iter_mut().for_each(Net::refresh_norm);
+            self.critic.refresh_norm();
         }
 
         // ---- Actors. ----
@@ -941,18 +1019,14 @@ impl Algorithm for MultiAgentPpo {
         actions: &mut [f32],
     ) {
         let net = self.actor_of[agent];
-        let x = self.normalize(&self.actors[net].input_rms, obs);
+        let x = self.normalize(&self.actors[net].norm, obs);
         let actor = &mut self.actors[net];
         let p = actor.f.mlp.d_output;
-        let k = actor.f.n_mlp();
-        actor
-            .f
-            .mlp
-            .forward(&actor.f.params[..k], &x, n, &mut actor.f.ws);
+        actor.f.forward(&x, n);
         let mut lp = vec![0.0; n];
         sample_actions(
             &actor.f.ws.out[..n * p],
-            actor.f.params.get(k).map(Vec::as_slice),
+            actor.f.log_std(),
             n,
             deterministic,
             &mut self.rng,
@@ -1081,10 +1155,12 @@ impl Algorithm for MultiAgentPpo {
             a.lr = state.actor_lrs[i];
             a.f.adam.step = state.actor_steps[i];
             a.input_rms = state.actor_rms[i].clone();
+            a.refresh_norm();
         }
         self.critic.lr = state.critic_lr;
         self.critic.f.adam.step = state.critic_step;
         self.critic.input_rms = state.state_rms;
+        self.critic.refresh_norm();
         self.value_rms = state.value_rms;
         self.env_steps = state.env_steps;
         self.rng = state.rng;
@@ -1249,6 +1325,7 @@ mod tests {
             state: Space::unbounded(4),
             max_episode_steps: 10,
             info: vec![],
+            state_slots: None,
         }
     }
 

@@ -1455,6 +1455,7 @@ mod tests {
             state: Space::unbounded(5),
             max_episode_steps: 10,
             info: vec![],
+            state_slots: None,
         };
         Ppo::new(AlgoContext {
             spec,
@@ -1582,6 +1583,7 @@ mod tests {
             state: Space::unbounded(12),
             max_episode_steps: 10,
             info: vec![],
+            state_slots: None,
         };
         Ppo::new(AlgoContext {
             spec,
@@ -1698,6 +1700,7 @@ mod tests {
             state: Space::unbounded(5),
             max_episode_steps: 10,
             info: vec![],
+            state_slots: None,
         };
         let err = Ppo::new(AlgoContext {
             spec,
@@ -1912,6 +1915,7 @@ mod tests {
                     state: Space::unbounded(253),
                     max_episode_steps: 150,
                     info: vec![],
+                    state_slots: None,
                 },
                 config: table_of(&cfg),
                 device: Device::default().autodiff(),

@@ -140,6 +140,10 @@ pub struct EnvSpec {
     pub agents: Vec<AgentSpec>,
     /// The global state for centralised critics.
     pub state: Space,
+    /// The repeated entities inside the global state, if the env declares them (see
+    /// [`AgentSpec::slots`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub state_slots: Option<ObsSlots>,
     /// Episode limit in steps (the env truncates there).
     pub max_episode_steps: usize,
     /// Per-step info scalars, in the order of [`EnvOut::info`].

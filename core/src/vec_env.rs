@@ -560,6 +560,7 @@ mod tests {
                 .iter()
                 .map(|n| InfoSpec::new(*n, Reduce::Last, "steps"))
                 .collect(),
+            state_slots: None,
         };
         let envs: Vec<Box<dyn MultiAgentEnv>> = (0..n)
             .map(|_| {

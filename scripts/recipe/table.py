@@ -17,7 +17,8 @@ import sys
 import tomllib
 
 KNOBS = [("algo", "train.algo"), ("envs", "train.num_envs"), ("threads", "train.threads"),
-         ("network", "{a}.network"), ("hidden", "{a}.hidden"), ("init", "{a}.init"), ("log_std", "{a}.log_std_init"),
+         ("network", "{a}.network"), ("hidden", "{a}.hidden"),
+         ("slot encoder", "{a}.slot_encoder"), ("init", "{a}.init"), ("log_std", "{a}.log_std_init"),
          ("lr", "{a}.lr"), ("schedule", "{a}.lr_schedule"), ("kl", "{a}.kl_threshold"), ("horizon", "{a}.horizon"),
          ("minibatch", "{a}.minibatch_size"), ("epochs", "{a}.epochs"), ("bounds", "{a}.bounds_loss_coef"), ("gamma", "{a}.gamma"),
          ("alpha", "env.alpha")]
@@ -39,6 +40,8 @@ def row(run):
     for _, key in KNOBS:
         v = get(cfg, key.format(a=algo))
         if key == "env.alpha" and cfg["train"]["env"] != "bimanual-catch":
+            v = ""
+        if v == []:
             v = ""
         cells.append(str(v).replace(" ", ""))
     # Task-side deviations a diagnostic run made (never in a comparison arm): velocities or the

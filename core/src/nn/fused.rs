@@ -15,6 +15,7 @@
 use super::adam::{Adam, AdamState};
 use super::mlp::{Activation, MlpConfig};
 use super::params::FlatParams;
+use super::slots::{SlotEncoder, SlotWorkspace};
 use rayon::prelude::*;
 use std::ffi::c_int;
 
@@ -483,18 +484,24 @@ impl FusedMlp {
 }
 
 /// An MLP's fused passes together with its flat parameters (MLP tensors, then optionally one more
-/// tensor such as a Gaussian policy's log-std), its Adam state and its buffers: what an algorithm
-/// trains per network.
+/// tensor such as a Gaussian policy's log-std, then optionally a slot encoder's tensors), its Adam
+/// state and its buffers: what an algorithm trains per network.
 #[derive(Clone, Debug)]
 pub struct FusedNet {
     /// The network's shape.
     pub mlp: FusedMlp,
-    /// MLP tensors in [`super::params_of`] order, then the log-std of a Gaussian actor if any.
+    /// MLP tensors in [`super::params_of`] order, then the log-std of a Gaussian actor if any,
+    /// then the slot encoder's tensors if any.
     pub params: FlatParams,
     /// Adam's moments and step count.
     pub adam: AdamState,
     /// Pass buffers.
     pub ws: Workspace,
+    /// A slot encoder in front of the MLP (see [`FusedNet::with_encoder`]).
+    pub encoder: Option<SlotEncoder>,
+    ws_enc: SlotWorkspace,
+    /// The loss gradient with respect to the encoder's output, reused.
+    d_enc: Vec<f32>,
     /// The gradient buffers of [`FusedNet::step`], reused.
     grads: FlatParams,
 }
@@ -508,8 +515,30 @@ impl FusedNet {
             params,
             adam: AdamState::default(),
             ws: Workspace::default(),
+            encoder: None,
+            ws_enc: SlotWorkspace::default(),
+            d_enc: Vec::new(),
             grads: FlatParams::default(),
         }
+    }
+
+    /// This network with `encoder` in front of its MLP (whose input must be the encoder's
+    /// output), the encoder's parameters `params` appended after the others.
+    #[must_use]
+    pub fn with_encoder(mut self, encoder: SlotEncoder, params: FlatParams) -> Self {
+        assert_eq!(
+            self.mlp.d_input,
+            encoder.d_output(),
+            "the MLP reads the encoder's output"
+        );
+        assert_eq!(
+            params.len(),
+            encoder.num_tensors(),
+            "encoder parameter count"
+        );
+        self.params.extend(params);
+        self.encoder = Some(encoder);
+        self
     }
 
     /// Number of MLP tensors (the index of the log-std, when there is one).
@@ -518,9 +547,22 @@ impl FusedNet {
         self.mlp.num_tensors()
     }
 
-    /// Forward pass of `n` rows; returns the outputs `[n][d_output]`.
+    /// Index of the encoder's first tensor (the number of tensors without one).
+    fn enc_start(&self) -> usize {
+        self.params.len() - self.encoder.as_ref().map_or(0, SlotEncoder::num_tensors)
+    }
+
+    /// Forward pass of `n` rows (through the encoder, when there is one); returns the outputs
+    /// `[n][d_output]`.
     pub fn forward(&mut self, x: &[f32], n: usize) -> &[f32] {
-        let k = self.n_mlp();
+        let (k, e) = (self.n_mlp(), self.enc_start());
+        let x = match &self.encoder {
+            Some(enc) => {
+                enc.forward(&self.params[e..], x, n, &mut self.ws_enc);
+                &self.ws_enc.y[..n * enc.d_output()]
+            }
+            None => x,
+        };
         self.mlp.forward(&self.params[..k], x, n, &mut self.ws);
         &self.ws.out[..n * self.mlp.d_output]
     }
@@ -528,7 +570,8 @@ impl FusedNet {
     /// The extra tensor after the MLP (a Gaussian actor's log-std), if any.
     #[must_use]
     pub fn log_std(&self) -> Option<&[f32]> {
-        self.params.get(self.n_mlp()).map(Vec::as_slice)
+        let k = self.n_mlp();
+        (k < self.enc_start()).then(|| self.params[k].as_slice())
     }
 
     /// Backward from output gradients after [`FusedNet::forward`] on the same `x` (plus the extra
@@ -543,23 +586,46 @@ impl FusedNet {
         d_log_std: Option<&[f32]>,
         lr: f32,
     ) -> Option<f32> {
-        let k = self.n_mlp();
-        // Every tensor is overwritten (the MLP's by the backward pass, the extra one by its copy,
-        // or zeroed when there is no gradient for it), so the reused buffers need sizing only.
+        let (k, e) = (self.n_mlp(), self.enc_start());
+        // Every tensor is overwritten (the MLP's and the encoder's by the backward passes, the
+        // extra one by its copy, or zeroed when there is no gradient for it), so the reused
+        // buffers need sizing only.
         let mut grads = std::mem::take(&mut self.grads);
         grads.resize(self.params.len(), Vec::new());
         for (g, p) in grads.iter_mut().zip(&self.params) {
             g.resize(p.len(), 0.0);
         }
-        self.mlp.backward(
-            &self.params[..k],
-            x,
-            n,
-            &mut self.ws,
-            d_out,
-            &mut grads[..k],
-        );
-        for g in &mut grads[k..] {
+        match &self.encoder {
+            None => self.mlp.backward(
+                &self.params[..k],
+                x,
+                n,
+                &mut self.ws,
+                d_out,
+                &mut grads[..k],
+            ),
+            Some(enc) => {
+                let d = enc.d_output();
+                self.d_enc.resize(n * d, 0.0);
+                self.mlp.backward_input(
+                    &self.params[..k],
+                    &self.ws_enc.y[..n * d],
+                    n,
+                    &mut self.ws,
+                    d_out,
+                    &mut grads[..k],
+                    Some(&mut self.d_enc),
+                );
+                enc.backward(
+                    &self.params[e..],
+                    n,
+                    &mut self.ws_enc,
+                    &self.d_enc,
+                    &mut grads[e..],
+                );
+            }
+        }
+        for g in &mut grads[k..e] {
             g.fill(0.0);
         }
         if let Some(d) = d_log_std {
@@ -706,6 +772,119 @@ mod tests {
         }
         assert_eq!(chunking(64), (1, 64));
         assert_eq!(chunking(512), (2, 256));
+    }
+
+    /// A [`FusedNet`] with a slot encoder and a log-std: its step's gradient (read back from one
+    /// Adam step, `lr · g / (|g| + 1)` per entry with eps 1) is the loss's, by central
+    /// differences of the forward pass along it, over every tensor and over the encoder's alone;
+    /// the log-std keeps its index and takes the gradient given for it.
+    #[test]
+    fn a_net_with_a_slot_encoder_steps_along_its_gradient() {
+        use crate::env::{ObsSlots, SlotBlock};
+        let slots = ObsSlots {
+            count: 4,
+            blocks: vec![SlotBlock {
+                offset: 1,
+                width: 3,
+            }],
+        };
+        let enc = SlotEncoder::new(slots, 15, vec![6], 5, Activation::Elu).unwrap();
+        let mlp_cfg = MlpConfig {
+            d_input: enc.d_output(),
+            hidden: vec![7, 6],
+            d_output: 3,
+            activation: Activation::Elu,
+            d2rl: true,
+            init: Init::TorchDefault,
+            output_gain: 1.0,
+        };
+        let mut rng = Rng::seed_from_u64(2);
+        let mlp = mlp_cfg.init(&Device::default(), &mut rng);
+        let mut params = params_of(&mlp);
+        params.push(vec![0.1, -0.2, 0.3]);
+        let enc_params = enc.init_params(Init::TorchDefault, &mut rng);
+        let mut net = FusedNet::new(FusedMlp::of(&mlp_cfg), params).with_encoder(enc, enc_params);
+        let k = net.n_mlp();
+        assert_eq!(net.log_std(), Some(&[0.1, -0.2, 0.3][..]));
+        let n = 20;
+        let x: Vec<f32> = (0..n * 15).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let w: Vec<f32> = (0..n * 3).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let theta0 = net.params.clone();
+        let loss = |net: &mut FusedNet, p: &FlatParams| -> f64 {
+            net.params = p.clone();
+            let out = net.forward(&x, n).to_vec();
+            out.iter()
+                .zip(&w)
+                .map(|(o, w)| f64::from(*o) * f64::from(*w))
+                .sum()
+        };
+        let mut probe = net.clone();
+        let adam = Adam {
+            eps: 1.0,
+            max_grad_norm: 0.0,
+            ..Adam::default()
+        };
+        let lr = 1e-3f32;
+        net.forward(&x, n);
+        let d_log_std = [0.5f32, -0.25, 0.125];
+        net.step(&adam, &x, n, &w, Some(&d_log_std), lr).unwrap();
+        let g: FlatParams = net
+            .params
+            .iter()
+            .zip(&theta0)
+            .map(|(t1, t0)| {
+                t1.iter()
+                    .zip(t0)
+                    .map(|(a, b)| {
+                        let r = (b - a) / lr;
+                        r / (1.0 - r.abs())
+                    })
+                    .collect()
+            })
+            .collect();
+        for (got, want) in g[k].iter().zip(d_log_std) {
+            assert!(
+                (got - want).abs() < 1e-3 * (1.0 + want.abs()),
+                "log-std {got} vs {want}"
+            );
+        }
+        for (what, from) in [("every MLP and encoder tensor", 0), ("the encoder", k + 1)] {
+            let moved = |t: usize| t >= from && t != k;
+            let norm2: f64 = g
+                .iter()
+                .enumerate()
+                .filter(|(t, _)| moved(*t))
+                .flat_map(|(_, v)| v)
+                .map(|v| f64::from(*v).powi(2))
+                .sum();
+            assert!(norm2 > 1e-6, "{what}: a gradient");
+            let h = 1e-2 / norm2.sqrt();
+            let shifted = |sign: f64| -> FlatParams {
+                theta0
+                    .iter()
+                    .zip(&g)
+                    .enumerate()
+                    .map(|(t, (p, gt))| {
+                        p.iter()
+                            .zip(gt)
+                            .map(|(v, d)| {
+                                if moved(t) {
+                                    v + (sign * h) as f32 * d
+                                } else {
+                                    *v
+                                }
+                            })
+                            .collect()
+                    })
+                    .collect()
+            };
+            let fd =
+                (loss(&mut probe, &shifted(1.0)) - loss(&mut probe, &shifted(-1.0))) / (2.0 * h);
+            assert!(
+                (fd - norm2).abs() < 1e-2 * norm2,
+                "{what}: directional derivative {fd} vs |g|² {norm2}"
+            );
+        }
     }
 
     fn check(activation: Activation, d2rl: bool, batch: usize) {

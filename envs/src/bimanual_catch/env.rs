@@ -200,6 +200,8 @@ impl BimanualCatch {
             agents,
             max_episode_steps: cfg.max_episode_steps,
             info,
+            // The state is the thrower's observation (or the catcher's): the same object slots.
+            state_slots: Some(object_slots(cfg.obs_velocities)),
         };
 
         let mut default_q = [0.0f32; CATCHER_DOFS];

@@ -114,6 +114,7 @@ impl CartPole {
             },
             max_episode_steps: cfg.max_episode_steps,
             info,
+            state_slots: None,
         };
         Ok(Self {
             spec,

@@ -128,6 +128,7 @@ impl Pendulum {
                 .names()
                 .map(|n| InfoSpec::new(format!("reward/{n}"), Reduce::Sum, "reward"))
                 .collect(),
+            state_slots: None,
         };
         Ok(Self {
             spec,

@@ -337,6 +337,7 @@ impl MpeSpread {
             state: Space::unbounded(obs_dim * n),
             max_episode_steps: cfg.max_cycles,
             info,
+            state_slots: None,
         };
         let n_terms = rewards.len();
         Ok(Self {

@@ -138,6 +138,7 @@ fn build(table: &toml::Table, registry: &Registry) -> Result<Box<dyn MultiAgentE
             .names()
             .map(|n| InfoSpec::new(format!("reward/{n}"), Reduce::Sum, "reward"))
             .collect(),
+        state_slots: None,
     };
     Ok(Box::new(PointGoal {
         spec,
