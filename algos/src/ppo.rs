@@ -1629,20 +1629,7 @@ mod tests {
             let theta0 = a.params.clone();
             let lr = a.lr as f32;
             a.update_minibatch(&batch, 1).unwrap();
-            let g: FlatParams = a
-                .params
-                .iter()
-                .zip(&theta0)
-                .map(|(t1, t0)| {
-                    t1.iter()
-                        .zip(t0)
-                        .map(|(x1, x0)| {
-                            let r = (x0 - x1) / lr;
-                            r / (1.0 - r.abs())
-                        })
-                        .collect()
-                })
-                .collect();
+            let g = zoo_core::nn::first_step_gradient(&theta0, &a.params, lr);
             let mut probe = ppo_slots(network, action.clone()).unwrap();
             for (what, from) in [("all tensors", 0), ("the encoder", n_model)] {
                 let norm2: f64 = g[from..]

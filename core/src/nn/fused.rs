@@ -828,20 +828,7 @@ mod tests {
         net.forward(&x, n);
         let d_log_std = [0.5f32, -0.25, 0.125];
         net.step(&adam, &x, n, &w, Some(&d_log_std), lr).unwrap();
-        let g: FlatParams = net
-            .params
-            .iter()
-            .zip(&theta0)
-            .map(|(t1, t0)| {
-                t1.iter()
-                    .zip(t0)
-                    .map(|(a, b)| {
-                        let r = (b - a) / lr;
-                        r / (1.0 - r.abs())
-                    })
-                    .collect()
-            })
-            .collect();
+        let g = crate::nn::first_step_gradient(&theta0, &net.params, lr);
         for (got, want) in g[k].iter().zip(d_log_std) {
             assert!(
                 (got - want).abs() < 1e-3 * (1.0 + want.abs()),

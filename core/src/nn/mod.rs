@@ -14,7 +14,7 @@ mod normalizer;
 mod params;
 pub mod slots;
 
-pub use adam::{Adam, AdamState};
+pub use adam::{Adam, AdamState, first_step_gradient};
 pub use heads::{
     ActionDist, Actor, ActorConfig, ActorCritic, Critic, CriticConfig, sample_actions,
 };

@@ -47,3 +47,9 @@ $Z plot --smooth 50 --out figures/seventh --metric return_mean --metric env/succ
 $Z plot --smooth 50 --out figures/seventh/objects15 --metric return_mean --metric env/success \
   --metric episode_length --metric env/reward/hand_dist --metric env/reward/finger_contact \
   --run active-object=$R/active-object --run p8-mb512=$R/p8-orth-mb512
+# The eighth sitting: the slot encoder on the task's observation (slots.sh) beside the seventh
+# sitting's shared-channel diagnostic and p8, the same recipe without either.
+$Z plot --smooth 50 --out figures/eighth --metric return_mean --metric env/success \
+  --metric episode_length --metric env/reward/hand_dist --metric env/reward/finger_contact \
+  --metric charts/learning_rate \
+  --run slots=$R/slots --run active-object=$R/active-object --run p8-mb512=$R/p8-orth-mb512
