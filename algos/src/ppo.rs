@@ -99,7 +99,8 @@ pub struct PpoConfig {
     /// observation (`AgentSpec::slots`, e.g. the catch task's 15 objects), averaged over them,
     /// with the other channels passed beside (Deep Sets; [`zoo_core::nn::slots`]). The slots'
     /// channels are then normalised with statistics shared over the slots. The observation is
-    /// unchanged. Needs the `fused` kernel.
+    /// unchanged. With `network = "separate"` one encoder feeds both MLPs and takes both losses'
+    /// gradients. Needs the `fused` kernel.
     #[serde(default)]
     pub slot_encoder: Vec<usize>,
     /// Hidden activation (`elu`).
@@ -1613,6 +1614,7 @@ mod tests {
     /// network layouts.
     #[test]
     fn slot_encoder_gradients_are_the_losss() {
+        use zoo_core::nn::gradcheck::{first_step_gradient, squared_norm, step_along};
         for (action, network) in [
             (Space::uniform_box(3, -1.0, 1.0), Network::Shared),
             (Space::uniform_box(3, -1.0, 1.0), Network::Separate),
@@ -1629,35 +1631,14 @@ mod tests {
             let theta0 = a.params.clone();
             let lr = a.lr as f32;
             a.update_minibatch(&batch, 1).unwrap();
-            let g = zoo_core::nn::first_step_gradient(&theta0, &a.params, lr);
+            let g = first_step_gradient(&theta0, &a.params, lr);
             let mut probe = ppo_slots(network, action.clone()).unwrap();
             for (what, from) in [("all tensors", 0), ("the encoder", n_model)] {
-                let norm2: f64 = g[from..]
-                    .iter()
-                    .flatten()
-                    .map(|v| f64::from(*v).powi(2))
-                    .sum();
+                let tensors = |k: usize| k >= from;
+                let norm2 = squared_norm(&g, tensors);
                 assert!(norm2 > 1e-8, "{action:?} {network:?} {what}: a gradient");
                 let h = 1e-2 / norm2.sqrt();
-                let shifted = |sign: f64| -> FlatParams {
-                    theta0
-                        .iter()
-                        .zip(&g)
-                        .enumerate()
-                        .map(|(k, (t, gk))| {
-                            t.iter()
-                                .zip(gk)
-                                .map(|(x, d)| {
-                                    if k >= from {
-                                        x + (sign * h) as f32 * d
-                                    } else {
-                                        *x
-                                    }
-                                })
-                                .collect()
-                        })
-                        .collect()
-                };
+                let shifted = |sign: f64| step_along(&theta0, &g, sign * h, tensors);
                 let up = loss_at(&mut probe, &shifted(1.0), &batch);
                 let down = loss_at(&mut probe, &shifted(-1.0), &batch);
                 let fd = (up - down) / (2.0 * h);

@@ -109,27 +109,6 @@ impl Adam {
     }
 }
 
-/// The gradient that the first [`Adam::step`] from a fresh state took, read back from the
-/// parameters before and after it, when that step ran with `eps = 1` and no gradient clipping:
-/// each entry then moved by `lr · g / (|g| + 1)`, which this inverts. For checking hand-derived
-/// backward passes against finite differences of the forward pass.
-#[must_use]
-pub fn first_step_gradient(before: &FlatParams, after: &FlatParams, lr: f32) -> FlatParams {
-    after
-        .iter()
-        .zip(before)
-        .map(|(t1, t0)| {
-            t1.iter()
-                .zip(t0)
-                .map(|(x1, x0)| {
-                    let r = (x0 - x1) / lr;
-                    r / (1.0 - r.abs())
-                })
-                .collect()
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -781,6 +781,7 @@ mod tests {
     #[test]
     fn a_net_with_a_slot_encoder_steps_along_its_gradient() {
         use crate::env::{ObsSlots, SlotBlock};
+        use crate::nn::gradcheck::{first_step_gradient, squared_norm, step_along};
         let slots = ObsSlots {
             count: 4,
             blocks: vec![SlotBlock {
@@ -828,7 +829,7 @@ mod tests {
         net.forward(&x, n);
         let d_log_std = [0.5f32, -0.25, 0.125];
         net.step(&adam, &x, n, &w, Some(&d_log_std), lr).unwrap();
-        let g = crate::nn::first_step_gradient(&theta0, &net.params, lr);
+        let g = first_step_gradient(&theta0, &net.params, lr);
         for (got, want) in g[k].iter().zip(d_log_std) {
             assert!(
                 (got - want).abs() < 1e-3 * (1.0 + want.abs()),
@@ -837,34 +838,10 @@ mod tests {
         }
         for (what, from) in [("every MLP and encoder tensor", 0), ("the encoder", k + 1)] {
             let moved = |t: usize| t >= from && t != k;
-            let norm2: f64 = g
-                .iter()
-                .enumerate()
-                .filter(|(t, _)| moved(*t))
-                .flat_map(|(_, v)| v)
-                .map(|v| f64::from(*v).powi(2))
-                .sum();
+            let norm2 = squared_norm(&g, moved);
             assert!(norm2 > 1e-6, "{what}: a gradient");
             let h = 1e-2 / norm2.sqrt();
-            let shifted = |sign: f64| -> FlatParams {
-                theta0
-                    .iter()
-                    .zip(&g)
-                    .enumerate()
-                    .map(|(t, (p, gt))| {
-                        p.iter()
-                            .zip(gt)
-                            .map(|(v, d)| {
-                                if moved(t) {
-                                    v + (sign * h) as f32 * d
-                                } else {
-                                    *v
-                                }
-                            })
-                            .collect()
-                    })
-                    .collect()
-            };
+            let shifted = |sign: f64| step_along(&theta0, &g, sign * h, moved);
             let fd =
                 (loss(&mut probe, &shifted(1.0)) - loss(&mut probe, &shifted(-1.0))) / (2.0 * h);
             assert!(

@@ -7,6 +7,7 @@
 
 mod adam;
 pub mod fused;
+pub mod gradcheck;
 mod heads;
 mod init;
 mod mlp;
@@ -14,7 +15,7 @@ mod normalizer;
 mod params;
 pub mod slots;
 
-pub use adam::{Adam, AdamState, first_step_gradient};
+pub use adam::{Adam, AdamState};
 pub use heads::{
     ActionDist, Actor, ActorConfig, ActorCritic, Critic, CriticConfig, sample_actions,
 };
