@@ -1445,15 +1445,16 @@ mod tests {
     }
 
     fn ppo_with(cfg: &PpoConfig, action: Space) -> Ppo {
+        ppo_on(cfg, "t", AgentSpec::new("a", Space::unbounded(5), action)).unwrap()
+    }
+
+    /// PPO with `cfg` on a one-agent spec named `name` whose agent is `agent` (the state is the
+    /// agent's observation space).
+    fn ppo_on(cfg: &PpoConfig, name: &str, agent: AgentSpec) -> Result<Ppo, ZooError> {
         let spec = EnvSpec {
-            name: "t".into(),
-            agents: vec![AgentSpec {
-                name: "a".into(),
-                observation: Space::unbounded(5),
-                action,
-                slots: None,
-            }],
-            state: Space::unbounded(5),
+            name: name.into(),
+            state: agent.observation.clone(),
+            agents: vec![agent],
             max_episode_steps: 10,
             info: vec![],
             state_slots: None,
@@ -1466,7 +1467,6 @@ mod tests {
             num_envs: 1,
             total_steps: 100,
         })
-        .unwrap()
     }
 
     /// The fused kernel's hand-derived gradients give the same update as burn's autodiff, for
@@ -1575,25 +1575,11 @@ mod tests {
             slot_encoder: vec![6, 4],
             ..test_cfg(Kernel::Fused)
         };
-        let spec = EnvSpec {
-            name: "t".into(),
-            agents: vec![AgentSpec {
-                slots: Some(slots),
-                ..AgentSpec::new("a", Space::unbounded(12), action)
-            }],
-            state: Space::unbounded(12),
-            max_episode_steps: 10,
-            info: vec![],
-            state_slots: None,
+        let agent = AgentSpec {
+            slots: Some(slots),
+            ..AgentSpec::new("a", Space::unbounded(12), action)
         };
-        Ppo::new(AlgoContext {
-            spec,
-            config: table_of(&cfg),
-            device: Device::default().autodiff(),
-            seed: 4,
-            num_envs: 1,
-            total_steps: 100,
-        })
+        ppo_on(&cfg, "t", agent)
     }
 
     /// The total loss of `batch` at `params` (a step at learning rate 0, which moves nothing).
@@ -1658,28 +1644,10 @@ mod tests {
             slot_encoder: vec![8],
             ..test_cfg(Kernel::Fused)
         };
-        let spec = EnvSpec {
-            name: "plain".into(),
-            agents: vec![AgentSpec::new(
-                "a",
-                Space::unbounded(5),
-                Space::uniform_box(3, -1.0, 1.0),
-            )],
-            state: Space::unbounded(5),
-            max_episode_steps: 10,
-            info: vec![],
-            state_slots: None,
-        };
-        let err = Ppo::new(AlgoContext {
-            spec,
-            config: table_of(&cfg),
-            device: Device::default().autodiff(),
-            seed: 4,
-            num_envs: 1,
-            total_steps: 100,
-        })
-        .err()
-        .expect("no slots declared");
+        let plain = AgentSpec::new("a", Space::unbounded(5), Space::uniform_box(3, -1.0, 1.0));
+        let err = ppo_on(&cfg, "plain", plain)
+            .err()
+            .expect("no slots declared");
         let msg = err.to_string();
         assert!(
             msg.contains("declares none") && msg.contains("`plain`"),
