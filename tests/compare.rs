@@ -176,6 +176,24 @@ fn smoke_comparison_writes_every_file_and_its_tables_match_the_csvs() {
         serde_json::from_str(&std::fs::read_to_string(run.join("eval.json")).unwrap()).unwrap();
     assert_eq!(json["noise_scales"][0]["noise_scale"], 1.2);
     assert_eq!(json["noise_scales"][0]["catch_reward"]["n"], 12);
+    // Per-object success: one rate per thrown object, which weighted by its episodes is the
+    // overall rate.
+    let ns0 = &json["noise_scales"][0];
+    let rates = ns0["per_object_success"].as_object().unwrap();
+    let counts = ns0["per_object_episodes"].as_object().unwrap();
+    assert_eq!(
+        rates.keys().collect::<Vec<_>>(),
+        counts.keys().collect::<Vec<_>>()
+    );
+    let successes: f64 = rates
+        .iter()
+        .map(|(o, r)| r.as_f64().unwrap() * counts[o].as_f64().unwrap())
+        .sum();
+    let csv_successes: f64 = read_eval_csv(&run.join("eval/ns1.2.csv"))
+        .iter()
+        .map(|e| e.1)
+        .sum();
+    assert!((successes - csv_successes).abs() < 1e-9, "{rates:?}");
 
     // `--stochastic` samples the actions and writes beside, under `stochastic/`; the
     // deterministic files stay as they were.

@@ -133,6 +133,10 @@ pub struct NoiseScaleReport {
     pub per_object_mean: BTreeMap<String, f64>,
     /// Episodes per object name.
     pub per_object_episodes: BTreeMap<String, usize>,
+    /// Fraction of successful episodes per object name (absent from evaluations written before
+    /// it was recorded).
+    #[serde(default)]
+    pub per_object_success: BTreeMap<String, f64>,
     /// The CSV with every episode, relative to the run directory.
     pub csv: String,
 }
@@ -301,26 +305,31 @@ pub fn object_name(id: i64) -> String {
 pub fn summarize(noise_scale: f64, records: &[EpisodeRecord], csv: String) -> NoiseScaleReport {
     let rewards: Vec<f64> = records.iter().map(|r| r.catch_reward).collect();
     let k = records.len().max(1) as f64;
-    let mut by_object: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    // Per object: (catcher reward, success) of each of its episodes.
+    let mut by_object: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
     for r in records.iter().filter(|r| r.object_id >= 0) {
         by_object
             .entry(object_name(r.object_id))
             .or_default()
-            .push(r.catch_reward);
+            .push((r.catch_reward, r.success));
     }
+    let per_object = |f: fn(&(f64, f64)) -> f64| -> BTreeMap<String, f64> {
+        by_object
+            .iter()
+            .map(|(o, v)| (o.clone(), v.iter().map(f).sum::<f64>() / v.len() as f64))
+            .collect()
+    };
     NoiseScaleReport {
         noise_scale,
         catch_reward: Describe::of(&rewards),
         success_rate: records.iter().map(|r| r.success).sum::<f64>() / k,
         length_mean: records.iter().map(|r| r.length as f64).sum::<f64>() / k,
-        per_object_mean: by_object
-            .iter()
-            .map(|(o, v)| (o.clone(), v.iter().sum::<f64>() / v.len() as f64))
-            .collect(),
+        per_object_mean: per_object(|e| e.0),
         per_object_episodes: by_object
             .iter()
             .map(|(o, v)| (o.clone(), v.len()))
             .collect(),
+        per_object_success: per_object(|e| e.1),
         csv,
     }
 }
