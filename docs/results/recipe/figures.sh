@@ -53,3 +53,9 @@ $Z plot --smooth 50 --out figures/eighth --metric return_mean --metric env/succe
   --metric episode_length --metric env/reward/hand_dist --metric env/reward/finger_contact \
   --metric charts/learning_rate \
   --run slots=$R/slots --run active-object=$R/active-object --run p8-mb512=$R/p8-orth-mb512
+# The ninth sitting: HAPPO alpha 0.7 with the slots recipe (ha_slots.sh) beside `slots` (SA). Only
+# the terms both log: HA's training throws are its thrower's, SA's uniform ones. ($R/slots here is
+# the committed runs/slots: its config.toml and the unzipped metrics.csv.gz.)
+$Z plot --smooth 50 --out figures/ninth --metric env/success --metric episode_length \
+  --metric env/reward/hand_dist --metric env/reward/finger_contact \
+  --run ha-slots=$R/ha-slots --run slots=$R/slots
