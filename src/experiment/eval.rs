@@ -384,3 +384,50 @@ pub fn evaluate_noise_scales(
     write_json(&dir.join("eval.json"), &out)?;
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn episode(episode: usize, catch_reward: f64, success: f64, object_id: i64) -> EpisodeRecord {
+        EpisodeRecord {
+            episode,
+            catch_reward,
+            success,
+            object_id,
+            length: 10,
+        }
+    }
+
+    #[test]
+    fn summaries_hold_each_objects_mean_and_success() {
+        // Slot 0 is the gymball, slot 14 the brick (MISSION §6 order).
+        let records = [
+            episode(0, 2.0, 1.0, 14),
+            episode(1, 4.0, 0.0, 14),
+            episode(2, -1.0, 0.0, 0),
+            episode(3, 6.0, 1.0, 14),
+        ];
+        let r = summarize(1.0, &records, "eval/ns1.0.csv".into());
+        assert_eq!(r.success_rate, 0.5);
+        assert_eq!(r.per_object_episodes["brick"], 3);
+        assert_eq!(r.per_object_mean["brick"], 4.0);
+        assert_eq!(r.per_object_success["brick"], 2.0 / 3.0);
+        assert_eq!(r.per_object_success["gymball"], 0.0);
+        assert_eq!(r.per_object_success.len(), 2);
+    }
+
+    #[test]
+    fn reports_written_before_per_object_success_still_load() {
+        let mut json = serde_json::to_value(summarize(
+            1.0,
+            &[episode(0, 1.0, 1.0, 14)],
+            "eval/ns1.0.csv".into(),
+        ))
+        .unwrap();
+        json.as_object_mut().unwrap().remove("per_object_success");
+        let r: NoiseScaleReport = serde_json::from_value(json).unwrap();
+        assert!(r.per_object_success.is_empty());
+        assert_eq!(r.per_object_mean["brick"], 1.0);
+    }
+}
