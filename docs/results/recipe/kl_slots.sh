@@ -1,0 +1,30 @@
+#!/bin/bash
+# Tenth sitting: does the adaptive rule's KL threshold hold `slots` back? In `slots` (eighth
+# sitting) the rule kept the learning rate at 1.3-4.3e-5 from 1M env steps on (per-epoch KL
+# 0.009-0.013 against MISSION's 0.008 threshold) and the action std only fell from 1.0 to 0.83 in
+# 25M env steps. MISSION §11's threshold was set for minibatches of 16384; ours are 512, so more
+# of each epoch's KL is minibatch noise. These probes are `slots`' recipe (64 envs x 32 steps,
+# [256, 128] shared trunk, slot encoder [64, 32], minibatch 512, 5 epochs, orthogonal init, seed 1)
+# with only the threshold raised, one core each, two at a time. A hyperparameter of the learner,
+# not a task change.
+#
+# usage: [THREADS=N] kl_slots.sh NAME KL [TOTAL]   (TOTAL defaults to 40000000; rerun the same
+# command to resume; THREADS, default 1, is `train.threads`: 0 = both cores, and on a resume it
+# replaces the run's own)
+# Runs /work/recipe/zoo-bin12, a copy of target/release/zoo at commit ae74094.
+set -e
+name=$1
+kl=$2
+total=${3:-40000000}
+threads=${THREADS:-1}
+Z=/work/recipe/zoo-bin12
+dir=/work/recipe/$name
+if [ -f "$dir/config.toml" ]; then
+  exec $Z train --resume "$dir" --steps "$total" --set train.threads="$threads" --quiet \
+    >> "$dir.log" 2>&1
+fi
+exec $Z train --algo ppo --env bimanual-catch-sa --steps "$total" --seed 1 --quiet \
+  --set train.num_envs=64 --set 'ppo.hidden=[256, 128]' --set ppo.minibatch_size=512 \
+  --set ppo.init=orthogonal --set 'ppo.slot_encoder=[64, 32]' --set ppo.kl_threshold="$kl" \
+  --set train.threads="$threads" --set train.checkpoint_every=20 --set train.eval_episodes=16 \
+  --out "$dir" >> "$dir.log" 2>&1
