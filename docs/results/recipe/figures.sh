@@ -59,3 +59,9 @@ $Z plot --smooth 50 --out figures/eighth --metric return_mean --metric env/succe
 $Z plot --smooth 50 --out figures/ninth --metric env/success --metric episode_length \
   --metric env/reward/hand_dist --metric env/reward/finger_contact \
   --run ha-slots=$R/ha-slots --run slots=$R/slots
+# The tenth sitting: `slots`' recipe with the KL threshold raised (kl_slots.sh: 0.02 and 0.05, seed
+# 1) and its second seed (slots-s2), beside `slots` (seed 1). ($R/slots: the committed runs/slots.)
+$Z plot --smooth 50 --out figures/tenth --metric return_mean --metric env/success \
+  --metric env/reward/hand_dist --metric env/reward/finger_contact --metric charts/learning_rate \
+  --run slots=$R/slots --run kl02-slots=$R/kl02-slots --run kl05-slots=$R/kl05-slots \
+  --run slots-s2-seed2=$R/slots-s2

@@ -8,22 +8,25 @@
 # with only the threshold raised, one core each, two at a time. A hyperparameter of the learner,
 # not a task change.
 #
-# usage: [THREADS=N] kl_slots.sh NAME KL [TOTAL]   (TOTAL defaults to 40000000; rerun the same
+# usage: [SEED=S] [THREADS=N] kl_slots.sh NAME KL [TOTAL]   (TOTAL defaults to 40000000; rerun the same
 # command to resume; THREADS, default 1, is `train.threads`: 0 = both cores, and on a resume it
-# replaces the run's own)
+# replaces the run's own; SEED, default 1, is the root seed of a new run). With KL 0.008,
+# MISSION's threshold, it is `slots`' recipe itself: `SEED=2 THREADS=0 kl_slots.sh slots-s2 0.008`
+# is the tenth sitting's second seed of `slots`.
 # Runs /work/recipe/zoo-bin12, a copy of target/release/zoo at commit ae74094.
 set -e
 name=$1
 kl=$2
 total=${3:-40000000}
 threads=${THREADS:-1}
+seed=${SEED:-1}
 Z=/work/recipe/zoo-bin12
 dir=/work/recipe/$name
 if [ -f "$dir/config.toml" ]; then
   exec $Z train --resume "$dir" --steps "$total" --set train.threads="$threads" --quiet \
     >> "$dir.log" 2>&1
 fi
-exec $Z train --algo ppo --env bimanual-catch-sa --steps "$total" --seed 1 --quiet \
+exec $Z train --algo ppo --env bimanual-catch-sa --steps "$total" --seed "$seed" --quiet \
   --set train.num_envs=64 --set 'ppo.hidden=[256, 128]' --set ppo.minibatch_size=512 \
   --set ppo.init=orthogonal --set 'ppo.slot_encoder=[64, 32]' --set ppo.kl_threshold="$kl" \
   --set train.threads="$threads" --set train.checkpoint_every=20 --set train.eval_episodes=16 \
