@@ -1,0 +1,33 @@
+#!/bin/bash
+# Eleventh sitting: levers against the fingertip plateau. Two of the encoder recipe's three runs
+# (tenth sitting: `slots-s2`, seed 2, and `kl02-slots`) settled within 2M env steps on
+# fingertips touching anything but the object, while `slots` (seed 1) brought the hands to the
+# object. A run here is `slots`' recipe (64 envs x 32 steps, [256, 128] shared trunk, slot
+# encoder [64, 32], minibatch 512, 5 epochs, orthogonal init, MISSION's KL threshold 0.008) plus
+# the learner settings given after NAME (`--set ppo.KEY=VALUE ...`): hyperparameters of the
+# learner, never of the task (observation, actions, reward terms and weights, throws unchanged).
+# The eleventh sitting's runs are listed in the recipe README's "The eleventh sitting".
+#
+# usage: [SEED=S] [THREADS=N] [TOTAL=T] lever.sh NAME [--set KEY=VALUE ...]
+#   SEED: the root seed of a new run, default 2 (the seed that plateaued with `slots`' recipe).
+#   THREADS: `train.threads`, default 1 (0 = both cores); on a resume it replaces the run's own.
+#   TOTAL: env-step budget, default 40000000; rerun the same command to resume /work/recipe/NAME
+#   (the run's own config.toml then holds its settings; the --set arguments are not reapplied).
+# Runs /work/recipe/zoo-bin12, a copy of target/release/zoo at commit ae74094.
+set -e
+name=$1
+shift
+total=${TOTAL:-40000000}
+threads=${THREADS:-1}
+seed=${SEED:-2}
+Z=/work/recipe/zoo-bin12
+dir=/work/recipe/$name
+if [ -f "$dir/config.toml" ]; then
+  exec $Z train --resume "$dir" --steps "$total" --set train.threads="$threads" --quiet \
+    >> "$dir.log" 2>&1
+fi
+exec $Z train --algo ppo --env bimanual-catch-sa --steps "$total" --seed "$seed" --quiet \
+  --set train.num_envs=64 --set 'ppo.hidden=[256, 128]' --set ppo.minibatch_size=512 \
+  --set ppo.init=orthogonal --set 'ppo.slot_encoder=[64, 32]' \
+  --set train.threads="$threads" --set train.checkpoint_every=20 --set train.eval_episodes=16 \
+  "$@" --out "$dir" >> "$dir.log" 2>&1
