@@ -5,7 +5,8 @@ usage: windows.py WINDOW_STEPS RUN_DIR...
 
 For each run and each window of WINDOW_STEPS env steps, prints the episode-weighted mean of the
 training return (sum of the reward per episode), the success rate, the episode length and the
-catcher's reward terms, read from the run's metrics.csv (iterations without finished episodes
+catcher's reward terms (hand distance, action penalty, fingertip contact: sums per episode) and
+the fraction of fingertips touching anything and touching the object (means over steps), read from the run's metrics.csv (iterations without finished episodes
 are skipped)."""
 import csv
 import math
@@ -23,7 +24,9 @@ def windows(run, width):
         acc = out.setdefault(w, {"n": 0.0})
         acc["n"] += n
         for k in ["return_mean", "env/success", "episode_length", "env/r_catch",
-                  "env/reward/hand_dist", "env/reward/catcher_action"]:
+                  "env/reward/hand_dist", "env/reward/catcher_action",
+                  "env/reward/finger_contact", "env/contact/tips_any",
+                  "env/contact/tips_object"]:
             v = r.get(k)
             if v not in (None, "") and not math.isnan(float(v)):
                 acc[k] = acc.get(k, 0.0) + n * float(v)
@@ -35,13 +38,15 @@ def main():
     for run in sys.argv[2:]:
         print(f"== {run}")
         print(f"{'steps (M)':>10} {'episodes':>8} {'return':>8} {'r_catch':>8} {'success':>8} "
-              f"{'length':>7} {'hand':>7} {'action':>7}")
+              f"{'length':>7} {'hand':>7} {'action':>7} {'finger':>7} {'tips_any':>8} {'tips_obj':>8}")
         for w, acc in sorted(windows(run, width).items()):
             n = acc["n"]
             g = lambda k: acc.get(k, float("nan")) / n
             print(f"{(w + 1) * width / 1e6:>10.2f} {n:>8.0f} {g('return_mean'):>8.2f} "
                   f"{g('env/r_catch'):>8.2f} {g('env/success'):>8.3f} {g('episode_length'):>7.1f} "
-                  f"{g('env/reward/hand_dist'):>7.2f} {g('env/reward/catcher_action'):>7.2f}")
+                  f"{g('env/reward/hand_dist'):>7.2f} {g('env/reward/catcher_action'):>7.2f} "
+                  f"{g('env/reward/finger_contact'):>7.2f} {g('env/contact/tips_any'):>8.3f} "
+                  f"{g('env/contact/tips_object'):>8.3f}")
 
 
 if __name__ == "__main__":

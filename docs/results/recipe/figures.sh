@@ -65,3 +65,12 @@ $Z plot --smooth 50 --out figures/tenth --metric return_mean --metric env/succes
   --metric env/reward/hand_dist --metric env/reward/finger_contact --metric charts/learning_rate \
   --run slots=$R/slots --run kl02-slots=$R/kl02-slots --run kl05-slots=$R/kl05-slots \
   --run slots-s2-seed2=$R/slots-s2
+
+# The eleventh sitting: `slots`' recipe on seed 2 (the seed that settled on the fingertip plateau,
+# slots-s2) with one learner lever each (lever.sh): an initial log-std of -1 (ls1-s2) and separate
+# actor and critic networks (sep-s2), beside slots (seed 1) and slots-s2.
+$Z plot --smooth 50 --out figures/eleventh --metric return_mean --metric env/success \
+  --metric env/reward/hand_dist --metric env/reward/finger_contact --metric env/contact/tips_any \
+  --metric charts/action_std \
+  --run slots=$R/slots --run slots-s2-seed2=$R/slots-s2 --run ls1-s2=$R/ls1-s2 \
+  --run sep-s2=$R/sep-s2
