@@ -15,21 +15,10 @@
 #   TOTAL: env-step budget, default 40000000; rerun the same command to resume /work/recipe/NAME.
 #   THREADS: `train.threads`, default 1 (0 = both cores); on a resume it replaces the run's own.
 #   SEED: the root seed of a new run, default 1.
-# Runs /work/recipe/zoo-bin12, a copy of target/release/zoo at commit ae74094.
+# Runs lever.sh (same start-or-resume, same binary: /work/recipe/zoo-bin12, a copy of
+# target/release/zoo at commit ae74094) with `--set ppo.kl_threshold=KL` and seed 1 by default.
 set -e
 name=$1
 kl=$2
-total=${3:-40000000}
-threads=${THREADS:-1}
-seed=${SEED:-1}
-Z=/work/recipe/zoo-bin12
-dir=/work/recipe/$name
-if [ -f "$dir/config.toml" ]; then
-  exec $Z train --resume "$dir" --steps "$total" --set train.threads="$threads" --quiet \
-    >> "$dir.log" 2>&1
-fi
-exec $Z train --algo ppo --env bimanual-catch-sa --steps "$total" --seed "$seed" --quiet \
-  --set train.num_envs=64 --set 'ppo.hidden=[256, 128]' --set ppo.minibatch_size=512 \
-  --set ppo.init=orthogonal --set 'ppo.slot_encoder=[64, 32]' --set ppo.kl_threshold="$kl" \
-  --set train.threads="$threads" --set train.checkpoint_every=20 --set train.eval_episodes=16 \
-  --out "$dir" >> "$dir.log" 2>&1
+export TOTAL=${3:-40000000} SEED=${SEED:-1} THREADS=${THREADS:-1}
+exec "$(dirname "$0")/lever.sh" "$name" --set ppo.kl_threshold="$kl"

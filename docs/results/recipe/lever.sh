@@ -6,21 +6,24 @@
 # encoder [64, 32], minibatch 512, 5 epochs, orthogonal init, MISSION's KL threshold 0.008) plus
 # the learner settings given after NAME (`--set ppo.KEY=VALUE ...`): hyperparameters of the
 # learner, never of the task (observation, actions, reward terms and weights, throws unchanged).
-# The eleventh sitting's runs are listed in the recipe README's "The eleventh sitting".
+# The eleventh sitting's runs (seed 2, one core each, side by side; README "The eleventh sitting"):
+#   lever.sh ls1-s2 --set ppo.log_std_init=-1.0;  lever.sh sep-s2 --set ppo.network=separate
 #
 # usage: [SEED=S] [THREADS=N] [TOTAL=T] lever.sh NAME [--set KEY=VALUE ...]
 #   SEED: the root seed of a new run, default 2 (the seed that plateaued with `slots`' recipe).
 #   THREADS: `train.threads`, default 1 (0 = both cores); on a resume it replaces the run's own.
 #   TOTAL: env-step budget, default 40000000; rerun the same command to resume /work/recipe/NAME
 #   (the run's own config.toml then holds its settings; the --set arguments are not reapplied).
-# Runs /work/recipe/zoo-bin12, a copy of target/release/zoo at commit ae74094.
+#   ZOO_BIN: the zoo binary, default /work/recipe/zoo-bin12, a copy of target/release/zoo at
+#   commit ae74094 (the binary of the tenth and eleventh sittings).
+# kl_slots.sh (tenth sitting) is this script with seed 1 and `--set ppo.kl_threshold=KL`.
 set -e
 name=$1
 shift
 total=${TOTAL:-40000000}
 threads=${THREADS:-1}
 seed=${SEED:-2}
-Z=/work/recipe/zoo-bin12
+Z=${ZOO_BIN:-/work/recipe/zoo-bin12}
 dir=/work/recipe/$name
 if [ -f "$dir/config.toml" ]; then
   exec $Z train --resume "$dir" --steps "$total" --set train.threads="$threads" --quiet \
