@@ -6,8 +6,9 @@ usage: windows.py WINDOW_STEPS RUN_DIR...
 For each run and each window of WINDOW_STEPS env steps, prints the episode-weighted mean of the
 training return (sum of the reward per episode), the success rate, the episode length and the
 catcher's reward terms (hand distance, action penalty, fingertip contact: sums per episode) and
-the fraction of fingertips touching anything and touching the object (means over steps), read from the run's metrics.csv (iterations without finished episodes
-are skipped)."""
+the fractions of fingertips touching anything and touching the object (each iteration's mean over
+its steps, weighted like the rest by the iteration's finished episodes), read from the run's
+metrics.csv (iterations without finished episodes are skipped)."""
 import csv
 import math
 import sys
