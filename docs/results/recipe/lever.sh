@@ -6,8 +6,10 @@
 # encoder [64, 32], minibatch 512, 5 epochs, orthogonal init, MISSION's KL threshold 0.008) plus
 # the learner settings given after NAME (`--set ppo.KEY=VALUE ...`): hyperparameters of the
 # learner, never of the task (observation, actions, reward terms and weights, throws unchanged).
-# The eleventh sitting's runs (seed 2, one core each, side by side; README "The eleventh sitting"):
+# The eleventh sitting's runs (one core each, two side by side; README "The eleventh sitting"):
 #   lever.sh ls1-s2 --set ppo.log_std_init=-1.0;  lever.sh sep-s2 --set ppo.network=separate
+#   SEED=3 TOTAL=2000000 lever.sh base-s3;  SEED=4 TOTAL=2000000 lever.sh base-s4  (no --set:
+#   `slots`' recipe itself on two more seeds)
 #
 # usage: [SEED=S] [THREADS=N] [TOTAL=T] lever.sh NAME [--set KEY=VALUE ...]
 #   SEED: the root seed of a new run, default 2 (the seed that plateaued with `slots`' recipe).
