@@ -200,6 +200,7 @@ fn toy_spec_with_slots(state: bool) -> EnvSpec {
                 offset: 0,
                 width: 1,
             }],
+            absent: None,
         })
     };
     let mut spec = toy_envs().spec().clone();

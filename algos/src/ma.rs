@@ -30,12 +30,12 @@ use zoo_core::algo::{
 use zoo_core::buffer::{all_finite, gae, normalize_in_place};
 use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{ConfigError, from_table};
-use zoo_core::nn::SlotEncoder;
 use zoo_core::nn::fused::{FusedMlp, FusedNet};
 use zoo_core::nn::{
     Activation, ActorConfig, Adam, AdamState, CriticConfig, FlatParams, Init, MlpConfig,
     RunningMeanStd, params_of, sample_actions,
 };
+use zoo_core::nn::{SlotEncoder, SlotPool};
 use zoo_core::rng::{Rng, rng_for};
 use zoo_core::{ObsSlots, VecEnv, ZooError};
 
@@ -465,14 +465,21 @@ impl MultiAgentPpo {
                     ctx.spec.name
                 )));
             };
-            SlotEncoder::new(slots.clone(), dim, hidden.to_vec(), embed, cfg.activation)
-                .map(Some)
-                .map_err(|reason| {
-                    ZooError::Incompatible(format!(
-                        "`{section}.slot_encoder` on env `{}`, {what}: {reason}",
-                        ctx.spec.name
-                    ))
-                })
+            SlotEncoder::new(
+                slots.clone(),
+                dim,
+                hidden.to_vec(),
+                embed,
+                cfg.activation,
+                SlotPool::Mean,
+            )
+            .map(Some)
+            .map_err(|reason| {
+                ZooError::Incompatible(format!(
+                    "`{section}.slot_encoder` on env `{}`, {what}: {reason}",
+                    ctx.spec.name
+                ))
+            })
         };
         let actors: Vec<Net> = (0..n_actors)
             .map(|a| {

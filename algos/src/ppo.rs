@@ -30,7 +30,7 @@ use zoo_core::nn::{
     ActionDist, Activation, Actor, ActorConfig, ActorCritic, Adam, AdamState, Critic, CriticConfig,
     FlatParams, Init, MlpConfig, RunningMeanStd, grads_of, load_params, params_of, sample_actions,
 };
-use zoo_core::nn::{SlotEncoder, SlotWorkspace};
+use zoo_core::nn::{SlotEncoder, SlotPool, SlotWorkspace};
 use zoo_core::rng::{Rng, rng_for};
 use zoo_core::{AlgoPlugin, ConfigError, Space, VecEnv, ZooError, burn};
 
@@ -103,6 +103,12 @@ pub struct PpoConfig {
     /// gradients. Needs the `fused` kernel.
     #[serde(default)]
     pub slot_encoder: Vec<usize>,
+    /// What the slot encoder averages over: `mean`, every slot (the default); `present`, the
+    /// entities the observation shows present ([`zoo_core::ObsSlots::absent`]: the catch task's
+    /// thrown object, its 14 parked ones left out), with the slots' channels normalised by the
+    /// statistics of the present entities alone ([`zoo_core::nn::slots`]).
+    #[serde(default)]
+    pub slot_pool: SlotPool,
     /// Hidden activation (`elu`).
     pub activation: Activation,
     /// D2RL input concatenation (true).
@@ -166,6 +172,7 @@ impl Default for PpoConfig {
             network: Network::Shared,
             hidden: vec![1024, 512, 256],
             slot_encoder: Vec::new(),
+            slot_pool: SlotPool::Mean,
             activation: Activation::Elu,
             d2rl: true,
             init: Init::TorchDefault,
@@ -215,6 +222,12 @@ impl PpoConfig {
             return bad(
                 "slot_encoder",
                 "needs `ppo.kernel = \"fused\"` (the autodiff kernel has no slot encoder)",
+            );
+        }
+        if self.slot_pool != SlotPool::Mean && self.slot_encoder.is_empty() {
+            return bad(
+                "slot_pool",
+                "pools a slot encoder's entities, and `ppo.slot_encoder` is `[]` (none)",
             );
         }
         if !(self.value_loss_weight.is_finite() && self.value_loss_weight >= 0.0) {
@@ -435,6 +448,9 @@ pub struct Ppo {
     obs_norm: RunningMeanStd,
     /// The slot encoder's channel groups (empty without one).
     obs_groups: Vec<Vec<usize>>,
+    /// With `slot_pool = "present"`: the statistics of the present entities' slot channels
+    /// (`slots.width()` channels), which the groups are normalised with.
+    slot_rms: Option<RunningMeanStd>,
     value_rms: RunningMeanStd,
     env_steps: u64,
     total_steps: u64,
@@ -504,6 +520,7 @@ impl Ppo {
                     hidden.to_vec(),
                     embed,
                     cfg.activation,
+                    cfg.slot_pool,
                 )
                 .map_err(|reason| {
                     ZooError::Incompatible(format!(
@@ -568,6 +585,10 @@ impl Ppo {
         let obs_groups = encoder
             .as_ref()
             .map_or_else(Vec::new, SlotEncoder::channel_groups);
+        let slot_rms = encoder
+            .as_ref()
+            .filter(|e| e.pool == SlotPool::Present)
+            .map(|e| RunningMeanStd::new(e.slots.width()));
         let fused = FusedNets {
             n_actor: actor.num_tensors(),
             actor,
@@ -592,6 +613,7 @@ impl Ppo {
             obs_rms: RunningMeanStd::new(obs_dim),
             obs_norm: RunningMeanStd::new(obs_dim),
             obs_groups,
+            slot_rms,
             value_rms: RunningMeanStd::new(1),
             env_steps: 0,
             total_steps: ctx.total_steps,
@@ -608,16 +630,37 @@ impl Ppo {
         if self.cfg.normalize_obs {
             self.obs_norm.normalize(&mut x, self.cfg.obs_clip as f32);
         }
+        if let Some(enc) = &self.fused.encoder {
+            enc.zero_absent(raw, &mut x);
+        }
         x
     }
 
-    /// Recomputes the normalising statistics from `obs_rms` (after it changed).
+    /// Updates the observation statistics with the raw observations `raw` and recomputes the
+    /// normalising ones.
+    fn update_obs_stats(&mut self, raw: &[f32]) {
+        self.obs_rms.update(raw);
+        if let (Some(rms), Some(enc)) = (&mut self.slot_rms, &self.fused.encoder) {
+            rms.update(&enc.present_rows(raw));
+        }
+        self.refresh_obs_norm();
+    }
+
+    /// Recomputes the normalising statistics from `obs_rms` (and `slot_rms`) after they changed.
     fn refresh_obs_norm(&mut self) {
         self.obs_norm = if self.obs_groups.is_empty() {
             self.obs_rms.clone()
         } else {
             self.obs_rms.pooled(&self.obs_groups)
         };
+        if let Some(rms) = &self.slot_rms {
+            for (j, group) in self.obs_groups.iter().enumerate() {
+                for &c in group {
+                    self.obs_norm.mean[c] = rms.mean[j];
+                    self.obs_norm.var[c] = rms.var[j];
+                }
+            }
+        }
     }
 
     /// The policy's outputs on normalised observations (Gaussian means or logits,
@@ -1150,8 +1193,7 @@ impl Algorithm for Ppo {
             normalize_in_place(&mut adv);
         }
         if cfg.normalize_obs {
-            self.obs_rms.update(&raw_obs);
-            self.refresh_obs_norm();
+            self.update_obs_stats(&raw_obs);
         }
 
         // ---- Update: epochs of shuffled minibatches. ----
@@ -1271,6 +1313,9 @@ impl Algorithm for Ppo {
             &dir.join("normalizers.json"),
             &(&self.obs_rms, &self.value_rms),
         )?;
+        if let Some(rms) = &self.slot_rms {
+            write_json(&dir.join("slot_normalizer.json"), rms)?;
+        }
         write_json(
             &dir.join("state.json"),
             &PpoState {
@@ -1351,6 +1396,21 @@ impl Algorithm for Ppo {
             v: take("adam_v"),
             step: state.adam_step,
         };
+        if let Some(rms) = &mut self.slot_rms {
+            let path = dir.join("slot_normalizer.json");
+            let read: RunningMeanStd = read_json(&path)?;
+            if read.dim() != rms.dim() {
+                return Err(ZooError::Checkpoint {
+                    path,
+                    reason: format!(
+                        "holds statistics of {} slot channels, this env's slots have {}",
+                        read.dim(),
+                        rms.dim()
+                    ),
+                });
+            }
+            *rms = read;
+        }
         self.obs_rms = obs_rms;
         self.refresh_obs_norm();
         self.value_rms = value_rms;
@@ -1555,8 +1615,14 @@ mod tests {
     }
 
     /// PPO on a 12-channel observation declaring 3 entities (2 + 1 channels each, in two
-    /// blocks), with a slot encoder `[6, 4]`.
+    /// blocks; entity `k` absent when its channel of the second block is `-1 - k`), with a slot
+    /// encoder `[6, 4]`.
     fn ppo_slots(network: Network, action: Space) -> Result<Ppo, ZooError> {
+        ppo_slots_pooled(network, action, SlotPool::Mean)
+    }
+
+    /// [`ppo_slots`] with the encoder averaging as `pool` says.
+    fn ppo_slots_pooled(network: Network, action: Space, pool: SlotPool) -> Result<Ppo, ZooError> {
         let slots = zoo_core::ObsSlots {
             count: 3,
             blocks: vec![
@@ -1569,10 +1635,15 @@ mod tests {
                     width: 1,
                 },
             ],
+            absent: Some(zoo_core::SlotAbsence {
+                block: 1,
+                values: vec![-1.0, -2.0, -3.0],
+            }),
         };
         let cfg = PpoConfig {
             network,
             slot_encoder: vec![6, 4],
+            slot_pool: pool,
             ..test_cfg(Kernel::Fused)
         };
         let agent = AgentSpec {
@@ -1662,6 +1733,15 @@ mod tests {
             msg.contains("ppo.slot_encoder") && msg.contains("fused"),
             "{msg}"
         );
+        let no_encoder = PpoConfig {
+            slot_pool: SlotPool::Present,
+            ..test_cfg(Kernel::Fused)
+        };
+        let msg = no_encoder.validate().unwrap_err().to_string();
+        assert!(
+            msg.contains("ppo.slot_pool") && msg.contains("`ppo.slot_encoder` is `[]`"),
+            "{msg}"
+        );
 
         let mut p = ppo_slots(Network::Shared, Space::uniform_box(3, -1.0, 1.0)).unwrap();
         let raw: Vec<f32> = (0..40 * 12).map(|i| ((i * 7) % 13) as f32).collect();
@@ -1674,6 +1754,85 @@ mod tests {
         assert_eq!(
             p.obs_norm.mean[0], p.obs_rms.mean[0],
             "channel 0 is no slot's"
+        );
+    }
+
+    /// With `slot_pool = "present"` the slots' channels are normalised with the statistics of
+    /// the present entities alone, absent entities' channels reach the encoder as zeros, the
+    /// statistics survive a checkpoint, and an env without an absence rule is refused by name.
+    #[test]
+    fn present_pooling_normalises_with_the_present_entities() {
+        let mut p = ppo_slots_pooled(
+            Network::Shared,
+            Space::uniform_box(3, -1.0, 1.0),
+            SlotPool::Present,
+        )
+        .unwrap();
+        // 40 rows: entity 1 always absent (channel 10 = -2), entities 0 and 2 present with
+        // first channels 100 + i and 200 + i.
+        let mut raw = vec![0.5f32; 40 * 12];
+        for (i, row) in raw.chunks_exact_mut(12).enumerate() {
+            row[2] = 100.0 + i as f32;
+            row[4] = -50.0; // entity 1's first channel, at its parked value
+            row[6] = 200.0 + i as f32;
+            row[10] = -2.0;
+        }
+        p.update_obs_stats(&raw);
+        // Group 0 (channels 2, 4, 6) has the statistics of 100..=139 and 200..=239 together:
+        // mean 169.5 (less a hair: the statistics start from a tiny prior count); the parked
+        // entity's -50 is not among them.
+        for c in [2, 4, 6] {
+            assert!(
+                (p.obs_norm.mean[c] - 169.5).abs() < 1e-2,
+                "{}",
+                p.obs_norm.mean[c]
+            );
+        }
+        let x = p.norm_obs(&raw[..12]);
+        assert_eq!([x[4], x[5], x[10]], [0.0; 3], "entity 1's channels zeroed");
+        assert!(x[2] != 0.0 && x[6] != 0.0);
+
+        let dir = std::env::temp_dir().join(format!("zoo-present-{}", std::process::id()));
+        p.save(&dir).unwrap();
+        let mut q = ppo_slots_pooled(
+            Network::Shared,
+            Space::uniform_box(3, -1.0, 1.0),
+            SlotPool::Present,
+        )
+        .unwrap();
+        q.load(&dir).unwrap();
+        // Equal to a few ulps: serde_json without its `float_roundtrip` feature may read an f64
+        // back one ulp off (measured here on the slot statistics).
+        let close = |a: &[f64], b: &[f64]| {
+            a.iter()
+                .zip(b)
+                .all(|(x, y)| (x - y).abs() <= 1e-14 * x.abs().max(1.0))
+        };
+        assert!(close(&q.obs_norm.mean, &p.obs_norm.mean));
+        assert!(close(&q.obs_norm.var, &p.obs_norm.var));
+        assert_eq!(q.obs_norm.mean[2], p.obs_norm.mean[2], "the group's mean");
+        std::fs::remove_dir_all(&dir).unwrap();
+
+        let cfg = PpoConfig {
+            slot_encoder: vec![6, 4],
+            slot_pool: SlotPool::Present,
+            ..test_cfg(Kernel::Fused)
+        };
+        let agent = AgentSpec {
+            slots: Some(zoo_core::ObsSlots {
+                count: 2,
+                blocks: vec![zoo_core::SlotBlock {
+                    offset: 0,
+                    width: 2,
+                }],
+                absent: None,
+            }),
+            ..AgentSpec::new("a", Space::unbounded(5), Space::uniform_box(3, -1.0, 1.0))
+        };
+        let msg = ppo_on(&cfg, "noabsence", agent).err().unwrap().to_string();
+        assert!(
+            msg.contains("ppo.slot_encoder") && msg.contains("declares when an entity is absent"),
+            "{msg}"
         );
     }
 

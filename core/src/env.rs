@@ -43,12 +43,27 @@ impl AgentSpec {
 /// described by the same channels. Their channels may be spread over several blocks: block `b`
 /// holds every entity's `blocks[b].width` channels one entity after the other, so entity `k`'s
 /// channels of block `b` start at `blocks[b].offset + k * blocks[b].width`.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ObsSlots {
     /// Number of entities.
     pub count: usize,
     /// The blocks, in the order an entity's channels are read.
     pub blocks: Vec<SlotBlock>,
+    /// How the observation shows that an entity is absent from the scene, if it can (the catch
+    /// task's parked objects, say); `None` when every entity is always present.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub absent: Option<SlotAbsence>,
+}
+
+/// How an observation shows an absent entity of [`ObsSlots`]: entity `k` is absent when its
+/// channels of block `block` hold exactly `values[k * w..(k + 1) * w]` (`w` that block's width),
+/// e.g. the fixed pose an env parks an unused object at.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SlotAbsence {
+    /// Index into [`ObsSlots::blocks`] of the block that shows it.
+    pub block: usize,
+    /// The block's values of each absent entity, `count × width`.
+    pub values: Vec<f32>,
 }
 
 /// One block of [`ObsSlots`]: `count` runs of `width` channels from `offset`.
@@ -93,7 +108,36 @@ impl ObsSlots {
                 }
             }
         }
+        if let Some(a) = &self.absent {
+            let Some(b) = self.blocks.get(a.block) else {
+                return Err(format!(
+                    "the absence rule reads block {}, and the slots have {} blocks",
+                    a.block,
+                    self.blocks.len()
+                ));
+            };
+            if a.values.len() != self.count * b.width {
+                return Err(format!(
+                    "the absence rule holds {} values, and {} entities of block {} need {}",
+                    a.values.len(),
+                    self.count,
+                    a.block,
+                    self.count * b.width
+                ));
+            }
+        }
         Ok(())
+    }
+
+    /// Whether entity `k` is present in the observation `obs` (always, without an absence rule).
+    #[must_use]
+    pub fn present(&self, obs: &[f32], k: usize) -> bool {
+        let Some(a) = &self.absent else {
+            return true;
+        };
+        let b = self.blocks[a.block];
+        let at = b.offset + k * b.width;
+        obs[at..at + b.width] != a.values[k * b.width..(k + 1) * b.width]
     }
 }
 

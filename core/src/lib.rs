@@ -39,7 +39,8 @@ pub use toml;
 pub use algo::{AlgoContext, Algorithm, IterStats};
 pub use config::{Config, ConfigError};
 pub use env::{
-    AgentSpec, EnvOut, EnvSpec, InfoSpec, MultiAgentEnv, ObsSlots, Reduce, RgbImage, SlotBlock,
+    AgentSpec, EnvOut, EnvSpec, InfoSpec, MultiAgentEnv, ObsSlots, Reduce, RgbImage, SlotAbsence,
+    SlotBlock,
 };
 pub use error::ZooError;
 pub use registry::{AlgoPlugin, EnvPlugin, Registry, RewardTermPlugin};

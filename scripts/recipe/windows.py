@@ -8,14 +8,19 @@ training return (sum of the reward per episode), the success rate, the episode l
 catcher's reward terms (hand distance, action penalty, fingertip contact: sums per episode) and
 the fractions of fingertips touching anything and touching the object (each iteration's mean over
 its steps, weighted like the rest by the iteration's finished episodes), read from the run's
-metrics.csv (iterations without finished episodes are skipped)."""
+metrics.csv, or the metrics.csv.gz of a run committed under docs/results/ (iterations without
+finished episodes are skipped)."""
 import csv
+import gzip
 import math
+import os
 import sys
 
 
 def windows(run, width):
-    rows = list(csv.DictReader(open(f"{run}/metrics.csv")))
+    path = f"{run}/metrics.csv"
+    f = open(path) if os.path.exists(path) else gzip.open(path + ".gz", "rt")
+    rows = list(csv.DictReader(f))
     out = {}
     for r in rows:
         n = float(r.get("episodes") or 0)

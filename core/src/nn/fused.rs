@@ -782,14 +782,17 @@ mod tests {
     fn a_net_with_a_slot_encoder_steps_along_its_gradient() {
         use crate::env::{ObsSlots, SlotBlock};
         use crate::nn::gradcheck::{first_step_gradient, squared_norm, step_along};
+        use crate::nn::slots::SlotPool;
         let slots = ObsSlots {
             count: 4,
             blocks: vec![SlotBlock {
                 offset: 1,
                 width: 3,
             }],
+            absent: None,
         };
-        let enc = SlotEncoder::new(slots, 15, vec![6], 5, Activation::Elu).unwrap();
+        let enc = SlotEncoder::new(slots, 15, vec![6], 5, Activation::Elu, SlotPool::Mean);
+        let enc = enc.unwrap();
         let mlp_cfg = MlpConfig {
             d_input: enc.d_output(),
             hidden: vec![7, 6],

@@ -23,4 +23,4 @@ pub use init::Init;
 pub use mlp::{Activation, Mlp, MlpConfig};
 pub use normalizer::RunningMeanStd;
 pub use params::{FlatParams, global_norm, grads_of, load_params, params_of};
-pub use slots::{SlotEncoder, SlotWorkspace};
+pub use slots::{SlotEncoder, SlotPool, SlotWorkspace};

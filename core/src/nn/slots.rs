@@ -9,6 +9,13 @@
 //! entities apart (the one-hot acts as a per-slot bias). The observation itself is unchanged: this
 //! is a network, not an env option.
 //!
+//! With [`SlotPool::Present`] the average is over the entities the observation shows present
+//! ([`ObsSlots::absent`]): the catch task parks its 14 unthrown objects at fixed poses, and an
+//! average over all 15 slots would carry the thrown object's features at 1/15 of their size
+//! beside 14 constant rows. The observation's normaliser then zeroes an absent entity's channels
+//! ([`SlotEncoder::zero_absent`]), the encoder skips every slot whose channels are all zero, and the
+//! slots' statistics are those of the present entities ([`SlotEncoder::present_rows`]).
+//!
 //! The passes run on the fused kernels ([`FusedMlp`]), with the `n · count` entity rows as one
 //! batch. The encoder's output `[n, d_output]` is `[the channels outside every slot, in order;
 //! the mean of the entity MLP's outputs]`, and it is meant to feed a network whose backward pass
@@ -21,6 +28,20 @@ use super::normalizer::RunningMeanStd;
 use super::params::FlatParams;
 use crate::env::ObsSlots;
 use crate::rng::Rng;
+use serde::{Deserialize, Serialize};
+
+/// What a slot encoder averages its entity embeddings over.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SlotPool {
+    /// Every slot, present or not (Deep Sets' mean).
+    #[default]
+    Mean,
+    /// The slots whose channels are not all zero: the entities the observation shows present,
+    /// once [`SlotEncoder::zero_absent`] has zeroed the others (zeros when none is). Needs an
+    /// env that declares when an entity is absent ([`ObsSlots::absent`]).
+    Present,
+}
 
 /// The shape of a slot encoder (see the module docs).
 #[derive(Clone, Debug, PartialEq)]
@@ -31,6 +52,8 @@ pub struct SlotEncoder {
     pub d_obs: usize,
     /// The entity MLP: `slots.width() + slots.count` inputs (channels, then the one-hot).
     pub mlp: FusedMlp,
+    /// What the embeddings are averaged over.
+    pub pool: SlotPool,
     /// Observation channels of entity `k`'s inputs: `gather[k * width + j]`.
     gather: Vec<usize>,
     /// Channels outside every slot, in order.
@@ -46,23 +69,32 @@ pub struct SlotWorkspace {
     rows: Vec<f32>,
     /// The entity MLP's output gradient, `[n · count, d_embed]`.
     d_rows: Vec<f32>,
+    /// Each entity row's weight in its sample's average, `[n · count]`.
+    weights: Vec<f32>,
     mlp: Workspace,
 }
 
 impl SlotEncoder {
     /// An encoder of `slots` in an observation of `d_obs` channels: an entity MLP with hidden
-    /// sizes `hidden` and `d_embed` outputs. Fails, naming why, when the slots do not fit the
-    /// observation or a size is zero.
+    /// sizes `hidden` and `d_embed` outputs, averaged as `pool` says. Fails, naming why, when
+    /// the slots do not fit the observation, a size is zero, or `pool` is
+    /// [`SlotPool::Present`] and the slots have no absence rule.
     pub fn new(
         slots: ObsSlots,
         d_obs: usize,
         hidden: Vec<usize>,
         d_embed: usize,
         activation: Activation,
+        pool: SlotPool,
     ) -> Result<Self, String> {
         slots.check(d_obs)?;
         if d_embed == 0 || hidden.contains(&0) {
             return Err("slot encoder layer sizes must be at least 1".into());
+        }
+        if pool == SlotPool::Present && slots.absent.is_none() {
+            return Err(
+                "pooling over the present entities needs an env that declares when an entity is absent (`ObsSlots::absent`), and this one does not".into(),
+            );
         }
         let gather: Vec<usize> = (0..slots.count).flat_map(|k| slots.channels(k)).collect();
         let mut in_slot = vec![false; d_obs];
@@ -81,9 +113,44 @@ impl SlotEncoder {
             slots,
             d_obs,
             mlp,
+            pool,
             gather,
             rest,
         })
+    }
+
+    /// With [`SlotPool::Present`], sets the channels of every entity absent in the raw
+    /// observations `raw` to zero in `x` (the same rows, normalised); without, does nothing.
+    pub fn zero_absent(&self, raw: &[f32], x: &mut [f32]) {
+        if self.pool != SlotPool::Present {
+            return;
+        }
+        let w = self.slots.width();
+        for (obs, row) in raw
+            .chunks_exact(self.d_obs)
+            .zip(x.chunks_exact_mut(self.d_obs))
+        {
+            for k in (0..self.slots.count).filter(|&k| !self.slots.present(obs, k)) {
+                for &c in &self.gather[k * w..(k + 1) * w] {
+                    row[c] = 0.0;
+                }
+            }
+        }
+    }
+
+    /// The channels of every present entity of the raw observations `raw`, one row of
+    /// `slots.width()` values each (for the slots' normalising statistics under
+    /// [`SlotPool::Present`]).
+    #[must_use]
+    pub fn present_rows(&self, raw: &[f32]) -> Vec<f32> {
+        let w = self.slots.width();
+        let mut out = Vec::new();
+        for obs in raw.chunks_exact(self.d_obs) {
+            for k in (0..self.slots.count).filter(|&k| self.slots.present(obs, k)) {
+                out.extend(self.gather[k * w..(k + 1) * w].iter().map(|&c| obs[c]));
+            }
+        }
+        out
     }
 
     /// Output features: the channels outside the slots, then the pooled embedding.
@@ -154,9 +221,29 @@ impl SlotEncoder {
             }
         }
         self.mlp.forward(params, &ws.rows, rows, &mut ws.mlp);
+        ws.weights.resize(rows, 0.0);
+        for (i, wt) in ws.weights.chunks_exact_mut(count).enumerate() {
+            match self.pool {
+                SlotPool::Mean => wt.fill(1.0 / count as f32),
+                SlotPool::Present => {
+                    let r = &ws.rows[i * count * d_in..(i + 1) * count * d_in];
+                    for (k, v) in wt.iter_mut().enumerate() {
+                        let ch = &r[k * d_in..k * d_in + w];
+                        *v = if ch.iter().any(|&c| c != 0.0) {
+                            1.0
+                        } else {
+                            0.0
+                        };
+                    }
+                    let present: f32 = wt.iter().sum();
+                    if present > 0.0 {
+                        wt.iter_mut().for_each(|v| *v /= present);
+                    }
+                }
+            }
+        }
         let (e, d_out, n_rest) = (self.mlp.d_output, self.d_output(), self.rest.len());
         ws.y.resize(n * d_out, 0.0);
-        let scale = 1.0 / count as f32;
         for (i, (y, obs)) in
             ws.y.chunks_exact_mut(d_out)
                 .zip(x.chunks_exact(self.d_obs))
@@ -167,12 +254,24 @@ impl SlotEncoder {
             }
             let pooled = &mut y[n_rest..];
             pooled.fill(0.0);
-            for emb in ws.mlp.out[i * count * e..(i + 1) * count * e].chunks_exact(e) {
-                for (p, v) in pooled.iter_mut().zip(emb) {
-                    *p += v;
+            let embs = ws.mlp.out[i * count * e..(i + 1) * count * e].chunks_exact(e);
+            match self.pool {
+                SlotPool::Mean => {
+                    for emb in embs {
+                        for (p, v) in pooled.iter_mut().zip(emb) {
+                            *p += v;
+                        }
+                    }
+                    pooled.iter_mut().for_each(|p| *p *= 1.0 / count as f32);
+                }
+                SlotPool::Present => {
+                    for (emb, &wk) in embs.zip(&ws.weights[i * count..(i + 1) * count]) {
+                        for (p, v) in pooled.iter_mut().zip(emb) {
+                            *p += wk * v;
+                        }
+                    }
                 }
             }
-            pooled.iter_mut().for_each(|p| *p *= scale);
         }
     }
 
@@ -191,15 +290,15 @@ impl SlotEncoder {
         let (count, e, d_out) = (self.slots.count, self.mlp.d_output, self.d_output());
         assert_eq!(d_y.len(), n * d_out, "slot encoder output gradient size");
         let n_rest = self.rest.len();
-        let scale = 1.0 / count as f32;
         ws.d_rows.resize(n * count * e, 0.0);
-        for (dy, d_rows) in d_y
+        for ((dy, d_rows), wt) in d_y
             .chunks_exact(d_out)
             .zip(ws.d_rows.chunks_exact_mut(count * e))
+            .zip(ws.weights.chunks_exact(count))
         {
-            for d in d_rows.chunks_exact_mut(e) {
+            for (d, &wk) in d_rows.chunks_exact_mut(e).zip(wt) {
                 for (a, g) in d.iter_mut().zip(&dy[n_rest..]) {
-                    *a = g * scale;
+                    *a = g * wk;
                 }
             }
         }
@@ -242,7 +341,7 @@ impl RunningMeanStd {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::SlotBlock;
+    use crate::env::{SlotAbsence, SlotBlock};
     use rand::{Rng as _, SeedableRng};
 
     /// 3 entities of 2 + 1 channels in a 12-channel observation: block A at 2 (width 2, so
@@ -260,17 +359,36 @@ mod tests {
                     width: 1,
                 },
             ],
+            absent: None,
         }
     }
 
-    /// The encoder in f64, written plainly: for each row, each entity's MLP (tanh), averaged.
+    /// [`layout`] with an absence rule on block B: entity `k` is absent when its channel there
+    /// holds `10 + k`.
+    fn layout_with_absence() -> ObsSlots {
+        ObsSlots {
+            absent: Some(SlotAbsence {
+                block: 1,
+                values: vec![10.0, 11.0, 12.0],
+            }),
+            ..layout()
+        }
+    }
+
+    /// The encoder in f64, written plainly: for each row, each entity's MLP (tanh), averaged
+    /// over every entity ([`SlotPool::Mean`]) or over those with a non-zero channel.
     fn reference(enc: &SlotEncoder, params: &[Vec<f32>], x: &[f64]) -> Vec<f64> {
         let (count, w) = (enc.slots.count, enc.slots.width());
         let mut y = Vec::new();
         for obs in x.chunks_exact(enc.d_obs) {
             y.extend(enc.rest.iter().map(|&c| obs[c]));
             let mut pooled = vec![0.0; enc.mlp.d_output];
-            for k in 0..count {
+            let pooled_over: Vec<usize> = (0..count)
+                .filter(|&k| {
+                    enc.pool == SlotPool::Mean || enc.slots.channels(k).any(|c| obs[c] != 0.0)
+                })
+                .collect();
+            for &k in &pooled_over {
                 let mut h: Vec<f64> = enc.slots.channels(k).map(|c| obs[c]).collect();
                 h.extend((0..count).map(|j| f64::from(u8::from(j == k))));
                 let layers = enc.mlp.hidden.len() + 1;
@@ -290,7 +408,7 @@ mod tests {
                     };
                 }
                 for (p, v) in pooled.iter_mut().zip(&h) {
-                    *p += v / count as f64;
+                    *p += v / pooled_over.len() as f64;
                 }
             }
             assert_eq!(w + count, enc.mlp.d_input);
@@ -303,25 +421,61 @@ mod tests {
     /// finite differences of it (loss = Σ y · r for a random r).
     #[test]
     fn forward_and_gradients_match_a_plain_encoder() {
-        let enc = SlotEncoder::new(layout(), 12, vec![5], 4, Activation::Tanh).unwrap();
+        let enc = SlotEncoder::new(layout(), 12, vec![5], 4, Activation::Tanh, SlotPool::Mean);
+        check_against_reference(&enc.unwrap(), &[]);
+    }
+
+    /// With [`SlotPool::Present`] the average is over the entities with a non-zero channel, in
+    /// the forward pass and the gradients: rows with one, two and no entity zeroed (a row with
+    /// every entity zeroed pools to zeros).
+    #[test]
+    fn present_pooling_matches_a_plain_encoder() {
+        let enc = SlotEncoder::new(
+            layout_with_absence(),
+            12,
+            vec![5],
+            4,
+            Activation::Tanh,
+            SlotPool::Present,
+        )
+        .unwrap();
+        check_against_reference(&enc, &[(0, 1), (2, 0), (2, 2), (4, 0), (4, 1), (4, 2)]);
+    }
+
+    /// Checks `enc`'s forward pass and parameter gradients on 7 random rows against
+    /// [`reference`], with entity `k` of row `i` zeroed for each `(i, k)` of `zeroed`.
+    fn check_against_reference(enc: &SlotEncoder, zeroed: &[(usize, usize)]) {
         assert_eq!(enc.rest, vec![0, 1, 8]);
         assert_eq!(enc.d_output(), 3 + 4);
         let mut rng = Rng::seed_from_u64(5);
         let params = enc.init_params(Init::TorchDefault, &mut rng);
         let n = 7;
-        let x: Vec<f32> = (0..n * 12).map(|_| rng.random_range(-1.5..1.5)).collect();
+        let mut x: Vec<f32> = (0..n * 12).map(|_| rng.random_range(-1.5..1.5)).collect();
+        for &(i, k) in zeroed {
+            for c in enc.slots.channels(k) {
+                x[i * 12 + c] = 0.0;
+            }
+        }
         let r: Vec<f32> = (0..n * 7).map(|_| rng.random_range(-1.0..1.0)).collect();
         let x64: Vec<f64> = x.iter().map(|v| f64::from(*v)).collect();
         let mut ws = SlotWorkspace::default();
         enc.forward(&params, &x, n, &mut ws);
-        let want = reference(&enc, &params, &x64);
+        let want = reference(enc, &params, &x64);
         for (a, b) in ws.y[..n * 7].iter().zip(&want) {
             assert!((f64::from(*a) - b).abs() < 1e-5, "forward {a} vs {b}");
+        }
+        for i in 0..n {
+            if zeroed.iter().filter(|z| z.0 == i).count() == enc.slots.count {
+                assert!(
+                    ws.y[i * 7 + 3..(i + 1) * 7].iter().all(|&v| v == 0.0),
+                    "row {i}"
+                );
+            }
         }
         let mut grads = vec![Vec::new(); params.len()];
         enc.backward(&params, n, &mut ws, &r, &mut grads);
         let loss = |p: &[Vec<f32>]| -> f64 {
-            reference(&enc, p, &x64)
+            reference(enc, p, &x64)
                 .iter()
                 .zip(&r)
                 .map(|(y, r)| y * f64::from(*r))
@@ -349,7 +503,8 @@ mod tests {
     /// the pooled part of the output only.
     #[test]
     fn pass_through_channels_are_copied() {
-        let enc = SlotEncoder::new(layout(), 12, vec![3], 2, Activation::Elu).unwrap();
+        let enc =
+            SlotEncoder::new(layout(), 12, vec![3], 2, Activation::Elu, SlotPool::Mean).unwrap();
         let mut rng = Rng::seed_from_u64(1);
         let params = enc.init_params(Init::Orthogonal, &mut rng);
         let x: Vec<f32> = (0..12).map(|i| i as f32 * 0.1).collect();
@@ -367,14 +522,78 @@ mod tests {
     /// Bad layouts are refused with a reason.
     #[test]
     fn bad_layouts_are_refused() {
-        let e = SlotEncoder::new(layout(), 10, vec![3], 2, Activation::Elu).unwrap_err();
+        let new = |slots, d_obs, hidden, pool| {
+            SlotEncoder::new(slots, d_obs, hidden, 2, Activation::Elu, pool).unwrap_err()
+        };
+        let e = new(layout(), 10, vec![3], SlotPool::Mean);
         assert!(e.contains("beyond the observation's 10"), "{e}");
         let mut overlap = layout();
         overlap.blocks[1].offset = 3;
-        let e = SlotEncoder::new(overlap, 12, vec![3], 2, Activation::Elu).unwrap_err();
+        let e = new(overlap, 12, vec![3], SlotPool::Mean);
         assert!(e.contains("two slots"), "{e}");
-        let e = SlotEncoder::new(layout(), 12, vec![0], 2, Activation::Elu).unwrap_err();
+        let e = new(layout(), 12, vec![0], SlotPool::Mean);
         assert!(e.contains("at least 1"), "{e}");
+        let e = new(layout(), 12, vec![3], SlotPool::Present);
+        assert!(e.contains("declares when an entity is absent"), "{e}");
+        let mut wrong = layout_with_absence();
+        wrong.absent.as_mut().unwrap().values.pop();
+        let e = new(wrong, 12, vec![3], SlotPool::Present);
+        assert!(e.contains("holds 2 values") && e.contains("need 3"), "{e}");
+        let mut wrong = layout_with_absence();
+        wrong.absent.as_mut().unwrap().block = 2;
+        let e = new(wrong, 12, vec![3], SlotPool::Present);
+        assert!(e.contains("reads block 2") && e.contains("2 blocks"), "{e}");
+    }
+
+    /// Absent entities (block B's channel at `10 + k`) are zeroed in the normalised rows and
+    /// left out of the statistics' rows; present ones are kept, in order.
+    #[test]
+    fn absent_entities_are_zeroed_and_left_out_of_the_statistics() {
+        let enc = SlotEncoder::new(
+            layout_with_absence(),
+            12,
+            vec![3],
+            2,
+            Activation::Elu,
+            SlotPool::Present,
+        )
+        .unwrap();
+        // Row 0: entity 1 absent (channel 10 = 11); row 1: entities 0 and 2 absent.
+        let mut raw: Vec<f32> = (0..24).map(|i| i as f32 * 0.5).collect();
+        raw[10] = 11.0;
+        raw[12 + 9] = 10.0;
+        raw[12 + 10] = 0.25; // 11.0 otherwise: entity 1 present
+        raw[12 + 11] = 12.0;
+        assert!(enc.slots.present(&raw[..12], 0) && !enc.slots.present(&raw[..12], 1));
+        let mut x = vec![1.0f32; 24];
+        enc.zero_absent(&raw, &mut x);
+        let zeroed: Vec<usize> = (0..24).filter(|&i| x[i] == 0.0).collect();
+        // Entity 1 of row 0 is channels 4, 5 and 10; entities 0 and 2 of row 1 are channels
+        // 2, 3, 9 and 6, 7, 11 of that row.
+        assert_eq!(zeroed, vec![4, 5, 10, 14, 15, 18, 19, 21, 23]);
+        let rows = enc.present_rows(&raw);
+        assert_eq!(
+            rows,
+            vec![
+                raw[2],
+                raw[3],
+                raw[9],
+                raw[6],
+                raw[7],
+                raw[11], // row 0: entities 0 and 2
+                raw[12 + 4],
+                raw[12 + 5],
+                raw[12 + 10] // row 1: entity 1
+            ]
+        );
+        // Mean pooling zeroes nothing.
+        let mean = SlotEncoder {
+            pool: SlotPool::Mean,
+            ..enc
+        };
+        let mut x = vec![1.0f32; 24];
+        mean.zero_absent(&raw, &mut x);
+        assert!(x.iter().all(|&v| v == 1.0));
     }
 
     /// Pooled statistics are those of the group's samples taken together.

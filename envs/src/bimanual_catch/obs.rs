@@ -12,8 +12,8 @@
 //! episode, else 0). The global state for centralised critics is the thrower's observation.
 
 use super::objects::NUM_OBJECTS;
-use super::sim::{ROBOT_DOFS, SceneState};
-use zoo_core::{ObsSlots, SlotBlock};
+use super::sim::{ROBOT_DOFS, SceneState, staging_position};
+use zoo_core::{ObsSlots, SlotAbsence, SlotBlock};
 
 /// Catcher observation size without velocities.
 pub const CATCHER_OBS: usize = 253;
@@ -58,7 +58,8 @@ pub fn catcher_dim(velocities: bool, active_object: bool) -> usize {
 /// The 15 object slots of the catcher's (and thrower's) observation, for networks that share
 /// weights over objects: each object's position, orientation, object − left grip site and
 /// object − right grip site, then (with `velocities`) its linear and angular velocity. The
-/// `obs_active_object` block is not a slot (it repeats the thrown one).
+/// `obs_active_object` block is not a slot (it repeats the thrown one). A slot whose position is
+/// its object's staging pose is a parked object ([`ObsSlots::absent`]).
 #[must_use]
 pub fn object_slots(velocities: bool) -> ObsSlots {
     use layout::*;
@@ -76,6 +77,11 @@ pub fn object_slots(velocities: bool) -> ObsSlots {
     ObsSlots {
         count: NUM_OBJECTS,
         blocks,
+        // A parked object sits at its staging pose (the position block, block 0).
+        absent: Some(SlotAbsence {
+            block: 0,
+            values: (0..NUM_OBJECTS).flat_map(staging_position).collect(),
+        }),
     }
 }
 

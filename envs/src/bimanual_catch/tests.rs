@@ -1115,7 +1115,8 @@ fn render_rgb_draws_the_scene_from_the_replay_camera() {
 /// The declared object slots (`AgentSpec::slots`, read by slot encoders) are each object's
 /// values: the thrown object's first 13 channels are its `obs_active_object` block, its last 6
 /// its velocities, and a parked object's position is its staging pose; the 58 other channels are
-/// the robots' joints and grip sites.
+/// the robots' joints and grip sites; the parked objects are the ones the slots' absence rule
+/// names.
 #[test]
 fn the_declared_slots_are_the_objects_values() {
     for velocities in [false, true] {
@@ -1158,6 +1159,14 @@ fn the_declared_slots_are_the_objects_values() {
             }
             let parked = (k + 1) % 15;
             assert_eq!(&read(parked)[..3], &staging_position(parked));
+            // The absence rule shows the thrown object alone as present, step after step.
+            for _ in 0..20 {
+                let present: Vec<usize> = (0..15).filter(|&j| slots.present(&b.obs, j)).collect();
+                assert_eq!(present, vec![k], "seed {seed}");
+                if e.step(&[0.1; 50], b.out()).any() {
+                    break;
+                }
+            }
         }
     }
 }
