@@ -8,8 +8,10 @@ use zoo_core::algo::{AlgoContext, Algorithm};
 use zoo_core::burn::tensor::Device;
 use zoo_core::config::table_of;
 use zoo_core::env::Done;
+use zoo_core::nn::SlotPool;
 use zoo_core::{
-    AgentSpec, EnvOut, EnvSpec, MultiAgentEnv, ObsSlots, Registry, SlotBlock, Space, VecEnv,
+    AgentSpec, EnvOut, EnvSpec, MultiAgentEnv, ObsSlots, Registry, SlotAbsence, SlotBlock, Space,
+    VecEnv,
 };
 use zoo_plugin_ippo::{Ippo, IppoConfig};
 
@@ -210,18 +212,36 @@ fn toy_spec_with_slots(state: bool) -> EnvSpec {
     spec
 }
 
-/// HAPPO and MAPPO with a slot encoder in front of every network: they train (the encoders'
-/// weights move), a checkpoint continues exactly, and a state without declared slots is refused
-/// by name.
+/// HAPPO and MAPPO with a slot encoder in front of every network, pooling over every slot or
+/// over the present entities (an absence rule the toy's positions never meet, so the same
+/// entities, through the present-entity statistics): they train (the encoders' weights move), a
+/// checkpoint continues exactly, and a state without declared slots is refused by name.
 #[test]
 fn slot_encoders_train_and_round_trip() {
-    let cfg = MaConfig {
-        slot_encoder: vec![8, 4],
-        ..small()
-    };
-    for variant in [Variant::Happo, Variant::Mappo] {
+    for (variant, pool) in [
+        (Variant::Happo, SlotPool::Mean),
+        (Variant::Mappo, SlotPool::Mean),
+        (Variant::Happo, SlotPool::Present),
+        (Variant::Mappo, SlotPool::Present),
+    ] {
+        let cfg = MaConfig {
+            slot_encoder: vec![8, 4],
+            slot_pool: pool,
+            ..small()
+        };
         let dir = tempfile::tempdir().unwrap();
-        let spec = toy_spec_with_slots(true);
+        let mut spec = toy_spec_with_slots(true);
+        if pool == SlotPool::Present {
+            let absent = |count: usize| {
+                Some(SlotAbsence {
+                    block: 0,
+                    values: vec![99.0; count],
+                })
+            };
+            spec.agents[0].slots.as_mut().unwrap().absent = absent(2);
+            spec.agents[1].slots.as_mut().unwrap().absent = absent(2);
+            spec.state_slots.as_mut().unwrap().absent = absent(4);
+        }
         let (mut envs_a, mut envs_b) = (toy_envs(), toy_envs());
         let mut a = ma(variant, &cfg, spec.clone()).unwrap();
         let before = (a.actor_params(0).clone(), a.critic_params().clone());
@@ -246,7 +266,21 @@ fn slot_encoders_train_and_round_trip() {
             assert_eq!(a.actor_params(agent), c.actor_params(agent), "{variant:?}");
         }
         assert_eq!(a.critic_params(), c.critic_params(), "{variant:?} critic");
+        if pool == SlotPool::Present {
+            // A mean-pooling network refuses the present-pooling checkpoint by name.
+            let mean = MaConfig {
+                slot_pool: SlotPool::Mean,
+                ..cfg.clone()
+            };
+            let mut d = ma(variant, &mean, spec.clone()).unwrap();
+            let err = d.load(dir.path()).unwrap_err().to_string();
+            assert!(err.contains("slot_pool"), "{err}");
+        }
     }
+    let cfg = MaConfig {
+        slot_encoder: vec![8, 4],
+        ..small()
+    };
     let err = ma(Variant::Happo, &cfg, toy_spec_with_slots(false))
         .err()
         .expect("refused")

@@ -112,6 +112,10 @@ pub struct MaConfig {
     /// entities the env declares in each agent's observation and in the state.
     #[serde(default)]
     pub slot_encoder: Vec<usize>,
+    /// What the slot encoders average over (`mean`, every slot): as PPO's `slot_pool`;
+    /// `present` also in the critic's encoder of the state.
+    #[serde(default)]
+    pub slot_pool: SlotPool,
     /// Hidden activation (`elu`).
     pub activation: Activation,
     /// D2RL inputs (true).
@@ -156,6 +160,7 @@ impl Default for MaConfig {
             normalize_advantage: true,
             hidden: vec![1024, 512, 256],
             slot_encoder: Vec::new(),
+            slot_pool: SlotPool::Mean,
             activation: Activation::Elu,
             d2rl: true,
             init: Init::TorchDefault,
@@ -213,6 +218,9 @@ struct Net {
     /// pooled (see [`SlotEncoder::channel_groups`]).
     norm: RunningMeanStd,
     groups: Vec<Vec<usize>>,
+    /// With `slot_pool = "present"`: the statistics of the present entities' slot channels,
+    /// which the groups are normalised with.
+    slot_rms: Option<RunningMeanStd>,
 }
 
 impl Net {
@@ -230,6 +238,10 @@ impl Net {
         let groups = encoder
             .as_ref()
             .map_or_else(Vec::new, SlotEncoder::channel_groups);
+        let slot_rms = encoder
+            .as_ref()
+            .filter(|e| e.pool == SlotPool::Present)
+            .map(|e| RunningMeanStd::new(e.slots.width()));
         let mut f = FusedNet::new(mlp, params);
         if let Some(enc) = encoder {
             let p = enc.init_params(init, rng);
@@ -241,16 +253,34 @@ impl Net {
             input_rms: RunningMeanStd::new(d_raw),
             norm: RunningMeanStd::new(d_raw),
             groups,
+            slot_rms,
         }
     }
 
-    /// Recomputes `norm` from `input_rms` (after it changed).
+    /// Updates the input statistics with the raw inputs `raw` and recomputes `norm`.
+    fn update_stats(&mut self, raw: &[f32]) {
+        self.input_rms.update(raw);
+        if let (Some(rms), Some(enc)) = (&mut self.slot_rms, &self.f.encoder) {
+            rms.update(&enc.present_rows(raw));
+        }
+        self.refresh_norm();
+    }
+
+    /// Recomputes `norm` from `input_rms` (and `slot_rms`) after they changed.
     fn refresh_norm(&mut self) {
         self.norm = if self.groups.is_empty() {
             self.input_rms.clone()
         } else {
             self.input_rms.pooled(&self.groups)
         };
+        if let Some(rms) = &self.slot_rms {
+            for (j, group) in self.groups.iter().enumerate() {
+                for &c in group {
+                    self.norm.mean[c] = rms.mean[j];
+                    self.norm.var[c] = rms.var[j];
+                }
+            }
+        }
     }
 
     fn forward(&mut self, x: &[f32], n: usize) -> &[f32] {
@@ -352,6 +382,10 @@ struct SavedState {
     actor_rms: Vec<RunningMeanStd>,
     state_rms: RunningMeanStd,
     value_rms: RunningMeanStd,
+    /// With `slot_pool = "present"`, each actor's and the critic's present-entity statistics
+    /// (absent in checkpoints of mean pooling).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    slot_rms: Option<(Vec<Option<RunningMeanStd>>, Option<RunningMeanStd>)>,
     /// The mutable hyperparameters (absent in checkpoints written before PBT existed).
     #[serde(default)]
     hyper: Option<MaHyper>,
@@ -414,6 +448,14 @@ impl MultiAgentPpo {
         if cfg.hidden.contains(&0) {
             return Err(bad("hidden", "layer sizes must be at least 1".into()));
         }
+        if cfg.slot_pool != SlotPool::Mean && cfg.slot_encoder.is_empty() {
+            return Err(bad(
+                "slot_pool",
+                format!(
+                    "pools a slot encoder's entities, and `{section}.slot_encoder` is `[]` (none)"
+                ),
+            ));
+        }
         if !(cfg.value_loss_weight.is_finite() && cfg.value_loss_weight >= 0.0) {
             return Err(bad(
                 "value_loss_weight",
@@ -471,7 +513,7 @@ impl MultiAgentPpo {
                 hidden.to_vec(),
                 embed,
                 cfg.activation,
-                SlotPool::Mean,
+                cfg.slot_pool,
             )
             .map(Some)
             .map_err(|reason| {
@@ -553,16 +595,20 @@ impl MultiAgentPpo {
         })
     }
 
-    fn normalize(&self, rms: &RunningMeanStd, raw: &[f32]) -> Vec<f32> {
+    /// `raw` normalised for `net` (with absent entities zeroed for a `present` slot encoder).
+    fn normalize(&self, net: &Net, raw: &[f32]) -> Vec<f32> {
         let mut x = raw.to_vec();
         if self.cfg.normalize_obs {
-            rms.normalize(&mut x, self.cfg.obs_clip as f32);
+            net.norm.normalize(&mut x, self.cfg.obs_clip as f32);
+        }
+        if let Some(enc) = &net.f.encoder {
+            enc.zero_absent(raw, &mut x);
         }
         x
     }
 
     fn values(&mut self, raw_state: &[f32], n: usize) -> Vec<f32> {
-        let x = self.normalize(&self.critic.norm, raw_state);
+        let x = self.normalize(&self.critic, raw_state);
         self.critic.forward(&x, n).to_vec()
     }
 
@@ -810,7 +856,7 @@ impl Algorithm for MultiAgentPpo {
                     ));
                 }
                 let net = self.actor_of[a];
-                let x = self.normalize(&self.actors[net].norm, raw);
+                let x = self.normalize(&self.actors[net], raw);
                 let actor = &mut self.actors[net];
                 let p = actor.f.mlp.d_output;
                 actor.f.forward(&x, n);
@@ -836,7 +882,7 @@ impl Algorithm for MultiAgentPpo {
             }
             let v = self.values(&s, n);
             val[t * n..(t + 1) * n].copy_from_slice(&v);
-            state_buf.extend_from_slice(&self.normalize(&self.critic.norm, &s));
+            state_buf.extend_from_slice(&self.normalize(&self.critic, &s));
             raw_state.extend_from_slice(&s);
             let refs: Vec<&[f32]> = acts.iter().map(Vec::as_slice).collect();
             envs.step(&refs);
@@ -905,11 +951,9 @@ impl Algorithm for MultiAgentPpo {
         if cfg.normalize_obs {
             for (a, buf) in bufs.iter().enumerate() {
                 let net = self.actor_of[a];
-                self.actors[net].input_rms.update(&buf.raw_obs);
+                self.actors[net].update_stats(&buf.raw_obs);
             }
-            self.critic.input_rms.update(&raw_state);
-            self.actors.iter_mut().for_each(Net::refresh_norm);
-            self.critic.refresh_norm();
+            self.critic.update_stats(&raw_state);
         }
 
         // ---- Actors. ----
@@ -1026,7 +1070,7 @@ impl Algorithm for MultiAgentPpo {
         actions: &mut [f32],
     ) {
         let net = self.actor_of[agent];
-        let x = self.normalize(&self.actors[net].norm, obs);
+        let x = self.normalize(&self.actors[net], obs);
         let actor = &mut self.actors[net];
         let p = actor.f.mlp.d_output;
         actor.f.forward(&x, n);
@@ -1076,6 +1120,12 @@ impl Algorithm for MultiAgentPpo {
                 actor_rms: self.actors.iter().map(|a| a.input_rms.clone()).collect(),
                 state_rms: self.critic.input_rms.clone(),
                 value_rms: self.value_rms.clone(),
+                slot_rms: (self.cfg.slot_pool == SlotPool::Present).then(|| {
+                    (
+                        self.actors.iter().map(|a| a.slot_rms.clone()).collect(),
+                        self.critic.slot_rms.clone(),
+                    )
+                }),
                 hyper: Some(MaHyper {
                     lr_base: self.cfg.lr,
                     critic_lr_base: self.cfg.critic_lr,
@@ -1158,15 +1208,40 @@ impl Algorithm for MultiAgentPpo {
             net.f.params = params;
             net.f.adam = AdamState { m, v, step: 0 };
         }
+        let (actor_slot_rms, critic_slot_rms) = match state.slot_rms {
+            Some((a, c)) if a.len() == self.actors.len() => (a, c),
+            _ => (vec![None; self.actors.len()], None),
+        };
+        let mismatch = |net: &Net, saved: &Option<RunningMeanStd>| {
+            net.slot_rms.as_ref().map(RunningMeanStd::dim)
+                != saved.as_ref().map(RunningMeanStd::dim)
+        };
+        if self
+            .actors
+            .iter()
+            .zip(&actor_slot_rms)
+            .any(|(a, s)| mismatch(a, s))
+            || mismatch(&self.critic, &critic_slot_rms)
+        {
+            return Err(ZooError::Checkpoint {
+                path: dir.join("state.json"),
+                reason: format!(
+                    "its present-entity slot statistics do not match this network's (`slot_pool` is `{:?}` here: a checkpoint of the other pooling?)",
+                    self.cfg.slot_pool
+                ),
+            });
+        }
         for (i, a) in self.actors.iter_mut().enumerate() {
             a.lr = state.actor_lrs[i];
             a.f.adam.step = state.actor_steps[i];
             a.input_rms = state.actor_rms[i].clone();
+            a.slot_rms.clone_from(&actor_slot_rms[i]);
             a.refresh_norm();
         }
         self.critic.lr = state.critic_lr;
         self.critic.f.adam.step = state.critic_step;
         self.critic.input_rms = state.state_rms;
+        self.critic.slot_rms = critic_slot_rms;
         self.critic.refresh_norm();
         self.value_rms = state.value_rms;
         self.env_steps = state.env_steps;

@@ -43,7 +43,9 @@ def row(run):
             v = ""
         if v == []:
             v = ""
-        cells.append(str(v).replace(" ", ""))
+        if key.endswith(".slot_encoder") and v and get(cfg, f"{algo}.slot_pool") == "present":
+            v = f"{v} present"
+        cells.append(str(v).replace(" ", "").replace("]present", "] present"))
     # Task-side deviations a diagnostic run made (never in a comparison arm): velocities or the
     # thrown object's own block in the observation, or a subset of the 15 objects.
     dev = []
