@@ -15,7 +15,8 @@
 #   cur.sh cur-slots --set 'ppo.slot_encoder=[64, 32]'   (on the task's observation; stopped in
 #     stage 1 at 2.35M: the encoder learned the brick no faster than the 15 objects)
 #   cur.sh cur-active --set env.obs_active_object=true   (a diagnostic: the thrown object's block
-#     appended to the observation, as in `active-object`)
+#     appended to the observation, as in `active-object`; both cores to 4.34M, then
+#     THREADS=1 STAGE1=8000000, stopped in stage 1 at 6.62M to free the cores)
 #
 # usage: [SEED=S] [THREADS=N] [STAGE1=N] [TOTAL=T] cur.sh NAME [--set KEY=VALUE ...]
 #   SEED 1, THREADS 0 (both cores), STAGE1 12000000, TOTAL 40000000 by default. Rerun the same

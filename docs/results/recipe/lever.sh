@@ -10,6 +10,9 @@
 #   lever.sh ls1-s2 --set ppo.log_std_init=-1.0;  lever.sh sep-s2 --set ppo.network=separate
 #   SEED=3 TOTAL=2000000 lever.sh base-s3;  SEED=4 TOTAL=2000000 lever.sh base-s4  (no --set:
 #   `slots`' recipe itself on two more seeds)
+# The twelfth sitting's run (README "The twelfth sitting"), with the binary that has slot_pool:
+#   SEED=1 ZOO_BIN=/work/recipe/zoo-bin13 lever.sh present-s1 --set ppo.slot_pool=present
+#   (one core to 2.23M env steps, then resumed with THREADS=0, both cores)
 #
 # usage: [SEED=S] [THREADS=N] [TOTAL=T] lever.sh NAME [--set KEY=VALUE ...]
 #   SEED: the root seed of a new run, default 2 (the seed that plateaued with `slots`' recipe).
