@@ -74,3 +74,15 @@ $Z plot --smooth 50 --out figures/eleventh --metric return_mean --metric env/suc
   --metric charts/action_std \
   --run slots=$R/slots --run slots-s2-seed2=$R/slots-s2 --run ls1-s2=$R/ls1-s2 \
   --run sep-s2=$R/sep-s2
+
+# The twelfth sitting: `slots`' recipe with the encoder pooling over the present objects
+# (present-s1, ppo.slot_pool = "present", seed 1) beside `slots` (mean pooling, seed 1) and the
+# diagnostic with the thrown object's block appended (active-object); then the brick-only first
+# stages of cur.sh (cur-slots: mean-pooling encoder; cur-active: the appended block) beside
+# q6-brick-only (plain MLP). ($R/slots, $R/active-object, $R/q6-brick-only: the committed runs'
+# config.toml and unzipped metrics.csv.gz.)
+$Z plot --smooth 50 --out figures/twelfth --metric return_mean --metric env/success \
+  --metric episode_length --metric env/reward/hand_dist --metric env/reward/finger_contact \
+  --run present-s1=$R/present-s1 --run slots=$R/slots --run active-object=$R/active-object
+$Z plot --smooth 50 --out figures/twelfth/brick --metric return_mean --metric env/reward/hand_dist \
+  --run cur-slots=$R/cur-slots --run cur-active=$R/cur-active --run q6-brick-only=$R/q6-brick-only
