@@ -274,7 +274,7 @@ fn slot_encoders_train_and_round_trip() {
             };
             let mut d = ma(variant, &mean, spec.clone()).unwrap();
             let err = d.load(dir.path()).unwrap_err().to_string();
-            assert!(err.contains("slot_pool"), "{err}");
+            assert!(err.contains("`slot_pool` is `mean` here"), "{err}");
         }
     }
     let cfg = MaConfig {

@@ -1226,8 +1226,8 @@ impl Algorithm for MultiAgentPpo {
             return Err(ZooError::Checkpoint {
                 path: dir.join("state.json"),
                 reason: format!(
-                    "its present-entity slot statistics do not match this network's (`slot_pool` is `{:?}` here: a checkpoint of the other pooling?)",
-                    self.cfg.slot_pool
+                    "its present-entity slot statistics do not match this network's (`slot_pool` is `{}` here: a checkpoint of the other pooling?)",
+                    self.cfg.slot_pool.name()
                 ),
             });
         }

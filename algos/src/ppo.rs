@@ -1396,8 +1396,22 @@ impl Algorithm for Ppo {
             v: take("adam_v"),
             step: state.adam_step,
         };
+        let path = dir.join("slot_normalizer.json");
+        if self.slot_rms.is_some() != path.exists() {
+            return Err(ZooError::Checkpoint {
+                path,
+                reason: format!(
+                    "a checkpoint of the other slot pooling (`ppo.slot_pool` is `{}` here, and this file is {}): resume with the run's own config",
+                    self.cfg.slot_pool.name(),
+                    if self.slot_rms.is_some() {
+                        "missing"
+                    } else {
+                        "present"
+                    }
+                ),
+            });
+        }
         if let Some(rms) = &mut self.slot_rms {
-            let path = dir.join("slot_normalizer.json");
             let read: RunningMeanStd = read_json(&path)?;
             if read.dim() != rms.dim() {
                 return Err(ZooError::Checkpoint {
@@ -1800,6 +1814,12 @@ mod tests {
             SlotPool::Present,
         )
         .unwrap();
+        let mut mean = ppo_slots(Network::Shared, Space::uniform_box(3, -1.0, 1.0)).unwrap();
+        let msg = mean.load(&dir).unwrap_err().to_string();
+        assert!(
+            msg.contains("other slot pooling") && msg.contains("`mean` here"),
+            "{msg}"
+        );
         q.load(&dir).unwrap();
         // Equal to a few ulps: serde_json without its `float_roundtrip` feature may read an f64
         // back one ulp off (measured here on the slot statistics).

@@ -12,7 +12,7 @@
 //! With [`SlotPool::Present`] the average is over the entities the observation shows present
 //! ([`ObsSlots::absent`]): the catch task parks its 14 unthrown objects at fixed poses, and an
 //! average over all 15 slots would carry the thrown object's features at 1/15 of their size
-//! beside 14 constant rows. The observation's normaliser then zeroes an absent entity's channels
+//! beside 14 rows of parked objects (which move only with the hands). The observation's normaliser then zeroes an absent entity's channels
 //! ([`SlotEncoder::zero_absent`]), the encoder skips every slot whose channels are all zero, and the
 //! slots' statistics are those of the present entities ([`SlotEncoder::present_rows`]).
 //!
@@ -41,6 +41,17 @@ pub enum SlotPool {
     /// once [`SlotEncoder::zero_absent`] has zeroed the others (zeros when none is). Needs an
     /// env that declares when an entity is absent ([`ObsSlots::absent`]).
     Present,
+}
+
+impl SlotPool {
+    /// The name a config gives it (`mean`, `present`).
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Mean => "mean",
+            Self::Present => "present",
+        }
+    }
 }
 
 /// The shape of a slot encoder (see the module docs).
