@@ -274,12 +274,7 @@ impl Net {
             self.input_rms.pooled(&self.groups)
         };
         if let Some(rms) = &self.slot_rms {
-            for (j, group) in self.groups.iter().enumerate() {
-                for &c in group {
-                    self.norm.mean[c] = rms.mean[j];
-                    self.norm.var[c] = rms.var[j];
-                }
-            }
+            self.norm.set_groups_from(&self.groups, rms);
         }
     }
 

@@ -654,12 +654,7 @@ impl Ppo {
             self.obs_rms.pooled(&self.obs_groups)
         };
         if let Some(rms) = &self.slot_rms {
-            for (j, group) in self.obs_groups.iter().enumerate() {
-                for &c in group {
-                    self.obs_norm.mean[c] = rms.mean[j];
-                    self.obs_norm.var[c] = rms.var[j];
-                }
-            }
+            self.obs_norm.set_groups_from(&self.obs_groups, rms);
         }
     }
 

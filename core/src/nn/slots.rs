@@ -326,6 +326,17 @@ impl SlotEncoder {
 }
 
 impl RunningMeanStd {
+    /// Sets every channel of group `j` to the mean and variance of channel `j` of `stats` (the
+    /// present entities' statistics under [`SlotPool::Present`]).
+    pub fn set_groups_from(&mut self, groups: &[Vec<usize>], stats: &RunningMeanStd) {
+        for (j, group) in groups.iter().enumerate() {
+            for &c in group {
+                self.mean[c] = stats.mean[j];
+                self.var[c] = stats.var[j];
+            }
+        }
+    }
+
     /// These statistics with each group of channels sharing one mean and variance: those of all
     /// the group's samples together (the members' means averaged, their variances averaged with
     /// the spread of their means added). Channels in no group keep their own.
