@@ -86,3 +86,11 @@ $Z plot --smooth 50 --out figures/twelfth --metric return_mean --metric env/succ
   --run present-s1=$R/present-s1 --run slots=$R/slots --run active-object=$R/active-object
 $Z plot --smooth 50 --out figures/twelfth/brick --metric return_mean --metric env/reward/hand_dist \
   --run cur-slots=$R/cur-slots --run cur-active=$R/cur-active --run q6-brick-only=$R/q6-brick-only
+# The thirteenth sitting: HAPPO alpha 0.7 with the encoder pooling over the present objects
+# (ha-present-s1, ha_lever.sh, happo.slot_pool = "present", seed 1, 2 h) beside present-s1 (SA, the
+# same recipe, 2 h) and ha-slots (HAPPO with mean pooling, ninth sitting). Only the terms both
+# algorithms log: HA's training throws are its thrower's, SA's uniform ones. ($R/present-s1 and
+# $R/ha-slots: the run directories, or the committed runs' config.toml and unzipped metrics.csv.gz.)
+$Z plot --smooth 50 --out figures/thirteenth --metric env/success --metric episode_length \
+  --metric env/reward/hand_dist --metric env/reward/finger_contact \
+  --run ha-present-s1=$R/ha-present-s1 --run present-s1=$R/present-s1 --run ha-slots=$R/ha-slots
