@@ -66,6 +66,8 @@ pub struct BoxStats {
     pub low: f64,
     /// Upper whisker end.
     pub high: f64,
+    /// A second line under the name (the report puts the success rate there); `None`: no line.
+    pub note: Option<String>,
 }
 
 /// A group of boxes sharing one label (e.g. one noise scale).
@@ -325,6 +327,7 @@ fn draw_boxes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &BoxChart) -
         x += 0.6;
     }
     let width = (x - 0.6).max(1.0);
+    let notes = slots.iter().any(|(_, _, b)| b.note.is_some());
     let (y0, y1) = padded(
         slots
             .iter()
@@ -333,7 +336,7 @@ fn draw_boxes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &BoxChart) -
     let mut chart = ChartBuilder::on(root)
         .caption(&c.title, ("sans-serif", 24))
         .margin(16)
-        .x_label_area_size(if c.groups.len() > 1 { 70 } else { 48 })
+        .x_label_area_size(if c.groups.len() > 1 { 70 } else { 48 } + if notes { 18 } else { 0 })
         .y_label_area_size(72)
         .build_cartesian_2d(0.0..width, y0..y1)
         .map_err(err)?;
@@ -380,13 +383,17 @@ fn draw_boxes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &BoxChart) -
             .map_err(err)?;
         root.draw(&Text::new(b.name.clone(), (px, y_axis + 14), centered(14)))
             .map_err(err)?;
+        if let Some(note) = &b.note {
+            root.draw(&Text::new(note.clone(), (px, y_axis + 31), centered(12)))
+                .map_err(err)?;
+        }
     }
     if c.groups.len() > 1 {
         for (xc, label) in &group_centres {
             let (px, y_axis) = chart.backend_coord(&(*xc, y0));
             root.draw(&Text::new(
                 label.to_string(),
-                (px, y_axis + 40),
+                (px, y_axis + if notes { 58 } else { 40 }),
                 centered(17),
             ))
             .map_err(err)?;
@@ -491,6 +498,7 @@ mod tests {
             mean: 2.2,
             low: 0.0,
             high: 4.0,
+            note: Some("12.5 % success".into()),
         };
         let boxes = BoxChart {
             title: "b".into(),

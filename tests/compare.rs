@@ -98,6 +98,7 @@ fn smoke_comparison_writes_every_file_and_its_tables_match_the_csvs() {
         "fig6_alpha_sweep",
         "fig7_noise_scales",
         "fig8_per_object",
+        "fig8_per_object_success",
         "learning_curves",
         "success_curves",
     ] {
@@ -143,6 +144,50 @@ fn smoke_comparison_writes_every_file_and_its_tables_match_the_csvs() {
             assert_eq!(table[*arm], want, "{arm} at ns {ns}");
         }
     }
+    // The per-object success table: each arm's rates are its eval CSV's, object by object.
+    let head = "## Per-object success rate at ns = 1.0";
+    let start = md
+        .find(head)
+        .unwrap_or_else(|| panic!("no `{head}` in report"));
+    let mut lines = md[start..].lines().skip(2);
+    let arms: Vec<String> = lines
+        .next()
+        .unwrap()
+        .trim_matches('|')
+        .split('|')
+        .skip(1)
+        .map(|c| c.trim().to_string())
+        .collect();
+    assert_eq!(arms, ["SA", "HA-fixed-0.7"]);
+    let mut rows = 0;
+    for l in lines.skip(1).take_while(|l| l.starts_with('|')) {
+        let cells: Vec<&str> = l.trim_matches('|').split('|').map(str::trim).collect();
+        for (arm, cell) in arms.iter().zip(&cells[1..]) {
+            let text =
+                std::fs::read_to_string(out.join(format!("runs/{arm}/seed1/eval/ns1.0.csv")))
+                    .unwrap();
+            let eps: Vec<(i64, f64)> = text
+                .lines()
+                .skip(1)
+                .map(|l| {
+                    let f: Vec<&str> = l.split(',').collect();
+                    (f[3].parse().unwrap(), f[2].parse().unwrap())
+                })
+                .filter(|(id, _)| zoo::experiment::eval::object_name(*id) == cells[0])
+                .collect();
+            let want = if eps.is_empty() {
+                "NaN".to_string()
+            } else {
+                format!(
+                    "{:.3}",
+                    eps.iter().map(|e| e.1).sum::<f64>() / eps.len() as f64
+                )
+            };
+            assert_eq!(*cell, want, "{arm}, {}", cells[0]);
+        }
+        rows += 1;
+    }
+    assert!(rows > 0, "no objects in the per-object success table");
     // The still reference applies zero actions: its episodes must differ from random's.
     assert_ne!(
         read_eval_csv(&out.join("reference/still/eval/ns1.0.csv")),

@@ -72,15 +72,19 @@ fn fmt_list(v: &[f64]) -> String {
         .join(", ")
 }
 
-fn box_of(name: &str, d: &Describe) -> BoxStats {
+/// The box of a results row: its catcher reward's quartiles and mean, the success rate under
+/// the name.
+fn box_of(r: &Row) -> BoxStats {
+    let d = &r.reward;
     BoxStats {
-        name: name.into(),
+        name: r.arm.clone(),
         q1: d.q1,
         median: d.median,
         q3: d.q3,
         mean: d.mean,
         low: d.p5,
         high: d.p95,
+        note: Some(format!("{:.1} % success", 100.0 * r.success_rate)),
     }
 }
 
@@ -345,12 +349,13 @@ pub fn write(
         }
     }
     objects.sort();
-    let per_object = |arm: &str, id: i64| {
+    // The mean of `f` over an arm's episodes (seeds pooled) that threw object `id`; NaN if none.
+    let object_mean = |arm: &str, id: i64, f: fn(&EpisodeRecord) -> f64| {
         let v: Vec<f64> = records[&(arm.to_string(), 0)]
             .iter()
             .flatten()
             .filter(|r| r.object_id == id)
-            .map(|r| r.catch_reward)
+            .map(f)
             .collect();
         if v.is_empty() {
             f64::NAN
@@ -358,6 +363,8 @@ pub fn write(
             v.iter().sum::<f64>() / v.len() as f64
         }
     };
+    let per_object = |arm: &str, id: i64| object_mean(arm, id, |r| r.catch_reward);
+    let per_object_success = |arm: &str, id: i64| object_mean(arm, id, |r| r.success);
     let ns0 = c.noise_scales[0];
     let _ = writeln!(md, "## Per-object mean catcher reward at ns = {ns0:?}\n");
     let _ = writeln!(md, "| object | {} |", obj_arms.join(" | "));
@@ -370,6 +377,17 @@ pub fn write(
         let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
     }
     let _ = writeln!(md);
+    let _ = writeln!(md, "## Per-object success rate at ns = {ns0:?}\n");
+    let _ = writeln!(md, "| object | {} |", obj_arms.join(" | "));
+    let _ = writeln!(md, "|---|{}", "---|".repeat(obj_arms.len()));
+    for (id, name) in &objects {
+        let cells: Vec<String> = obj_arms
+            .iter()
+            .map(|a| format!("{:.3}", per_object_success(a, *id)))
+            .collect();
+        let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+    }
+    let _ = writeln!(md);
 
     // Figures.
     let y = "catcher reward per episode (sum of r_catch)".to_string();
@@ -377,10 +395,7 @@ pub fn write(
     fig5.extend(REFERENCES.iter().map(|s| (*s).to_string()));
     let boxes = |names: &[String], k: usize| BoxGroup {
         label: format!("ns {:?}", c.noise_scales[k]),
-        boxes: names
-            .iter()
-            .map(|a| box_of(a, &rows[a][k].reward))
-            .collect(),
+        boxes: names.iter().map(|a| box_of(&rows[a][k])).collect(),
     };
     let mut figs: Vec<(String, String)> = Vec::new();
     let single_group = |stem: &str, title: String, names: &[String]| {
@@ -404,7 +419,7 @@ pub fn write(
     figs.push((
         "fig5_sa_vs_ha".into(),
         "Catcher reward, box = 25th–75th percentile, line = median, number = mean, whiskers = \
-         5th–95th percentile (cf. the paper's Fig. 5)"
+         5th–95th percentile, under each name its success rate (cf. the paper's Fig. 5)"
             .into(),
     ));
     let sweep = or_all(&spec.figures.alpha_sweep, spec);
@@ -452,6 +467,30 @@ pub fn write(
     figs.push((
         "fig8_per_object".into(),
         "Per-object mean catcher reward (cf. Fig. 8)".into(),
+    ));
+    plot::bar_chart(
+        &figures.join("fig8_per_object_success"),
+        &BarChart {
+            title: format!("Success rate per object (ns {ns0:?})"),
+            y_label: "success rate (fraction of episodes)".into(),
+            categories: objects.iter().map(|(_, n)| n.clone()).collect(),
+            series: obj_arms
+                .iter()
+                .map(|a| {
+                    (
+                        a.clone(),
+                        objects
+                            .iter()
+                            .map(|(id, _)| per_object_success(a, *id))
+                            .collect(),
+                    )
+                })
+                .collect(),
+        },
+    )?;
+    figs.push((
+        "fig8_per_object_success".into(),
+        "Per-object success rate, the same episodes as Fig. 8's".into(),
     ));
     let mut curves = Vec::new();
     for arm in &spec.arms {
