@@ -13,6 +13,9 @@ use std::path::Path;
 use zoo_core::ZooError;
 use zoo_core::checkpoint::{read_json, write_atomic};
 
+/// A per-episode quantity read from an evaluation record (its catcher reward, its success).
+type EpisodeField = fn(&EpisodeRecord) -> f64;
+
 /// One row of the results tables: an arm at a noise scale, episodes pooled over its seeds.
 #[derive(Clone, Debug)]
 pub struct Row {
@@ -350,7 +353,7 @@ pub fn write(
     }
     objects.sort();
     // The mean of `f` over an arm's episodes (seeds pooled) that threw object `id`; NaN if none.
-    let object_mean = |arm: &str, id: i64, f: fn(&EpisodeRecord) -> f64| {
+    let object_mean = |arm: &str, id: i64, f: EpisodeField| {
         let v: Vec<f64> = records[&(arm.to_string(), 0)]
             .iter()
             .flatten()
@@ -366,28 +369,24 @@ pub fn write(
     let per_object = |arm: &str, id: i64| object_mean(arm, id, |r| r.catch_reward);
     let per_object_success = |arm: &str, id: i64| object_mean(arm, id, |r| r.success);
     let ns0 = c.noise_scales[0];
-    let _ = writeln!(md, "## Per-object mean catcher reward at ns = {ns0:?}\n");
-    let _ = writeln!(md, "| object | {} |", obj_arms.join(" | "));
-    let _ = writeln!(md, "|---|{}", "---|".repeat(obj_arms.len()));
-    for (id, name) in &objects {
-        let cells: Vec<String> = obj_arms
-            .iter()
-            .map(|a| format!("{:.2}", per_object(a, *id)))
-            .collect();
-        let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+    // One table per quantity: a row per object, a column per arm, `decimals` after the point.
+    let tables: [(&str, EpisodeField, usize); 2] = [
+        ("mean catcher reward", |r| r.catch_reward, 2),
+        ("success rate", |r| r.success, 3),
+    ];
+    for (what, field, decimals) in tables {
+        let _ = writeln!(md, "## Per-object {what} at ns = {ns0:?}\n");
+        let _ = writeln!(md, "| object | {} |", obj_arms.join(" | "));
+        let _ = writeln!(md, "|---|{}", "---|".repeat(obj_arms.len()));
+        for (id, name) in &objects {
+            let cells: Vec<String> = obj_arms
+                .iter()
+                .map(|a| format!("{:.decimals$}", object_mean(a, *id, field)))
+                .collect();
+            let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+        }
+        let _ = writeln!(md);
     }
-    let _ = writeln!(md);
-    let _ = writeln!(md, "## Per-object success rate at ns = {ns0:?}\n");
-    let _ = writeln!(md, "| object | {} |", obj_arms.join(" | "));
-    let _ = writeln!(md, "|---|{}", "---|".repeat(obj_arms.len()));
-    for (id, name) in &objects {
-        let cells: Vec<String> = obj_arms
-            .iter()
-            .map(|a| format!("{:.3}", per_object_success(a, *id)))
-            .collect();
-        let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
-    }
-    let _ = writeln!(md);
 
     // Figures.
     let y = "catcher reward per episode (sum of r_catch)".to_string();
