@@ -16,6 +16,11 @@ use zoo_core::checkpoint::{read_json, write_atomic};
 /// A per-episode quantity read from an evaluation record (its catcher reward, its success).
 type EpisodeField = fn(&EpisodeRecord) -> f64;
 
+/// An episode's catcher reward.
+const CATCH_REWARD: EpisodeField = |r| r.catch_reward;
+/// An episode's success (1 or 0).
+const SUCCESS: EpisodeField = |r| r.success;
+
 /// One row of the results tables: an arm at a noise scale, episodes pooled over its seeds.
 #[derive(Clone, Debug)]
 pub struct Row {
@@ -366,13 +371,13 @@ pub fn write(
             v.iter().sum::<f64>() / v.len() as f64
         }
     };
-    let per_object = |arm: &str, id: i64| object_mean(arm, id, |r| r.catch_reward);
-    let per_object_success = |arm: &str, id: i64| object_mean(arm, id, |r| r.success);
+    let per_object = |arm: &str, id: i64| object_mean(arm, id, CATCH_REWARD);
+    let per_object_success = |arm: &str, id: i64| object_mean(arm, id, SUCCESS);
     let ns0 = c.noise_scales[0];
     // One table per quantity: a row per object, a column per arm, `decimals` after the point.
     let tables: [(&str, EpisodeField, usize); 2] = [
-        ("mean catcher reward", |r| r.catch_reward, 2),
-        ("success rate", |r| r.success, 3),
+        ("mean catcher reward", CATCH_REWARD, 2),
+        ("success rate", SUCCESS, 3),
     ];
     for (what, field, decimals) in tables {
         let _ = writeln!(md, "## Per-object {what} at ns = {ns0:?}\n");
