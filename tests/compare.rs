@@ -351,6 +351,23 @@ fn bad_specs_and_noise_scales_on_other_envs_are_input_errors() {
     assert_eq!(code, 2, "{stderr}");
     assert!(stderr.contains("ppo.horizn"), "{stderr}");
 
+    // A progress interval that is no number of seconds.
+    std::fs::write(
+        &spec,
+        smoke.replace("baseline = \"SA\"", "baseline = \"SA\"\nprogress_s = -1.0"),
+    )
+    .unwrap();
+    let (code, _, stderr) = zoo(&[
+        "compare",
+        "--spec",
+        spec.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("compare.progress_s"), "{stderr}");
+    assert!(!out.exists(), "nothing is written for a bad spec");
+
     // Noise scales on an env without throws.
     let run = dir.path().join("cp");
     let (code, _, stderr) = zoo(&[
@@ -497,6 +514,7 @@ fn workers_train_runs_as_child_processes() {
 
 /// SIGTERM to `zoo compare` alone (as `kill PID` sends it) reaches its training children: each
 /// stops after a checkpoint, no child is left running, and compare exits 143 like `zoo train`.
+/// Before that, compare prints the children's progress (`progress_s = 1`).
 #[test]
 fn sigterm_to_compare_stops_its_children_after_a_checkpoint() {
     use std::time::{Duration, Instant};
@@ -504,7 +522,10 @@ fn sigterm_to_compare_stops_its_children_after_a_checkpoint() {
     let smoke = std::fs::read_to_string("assets/experiments/smoke.toml").unwrap();
     // Long runs (far more steps than the test waits for), both started at once.
     let spec_text = smoke
-        .replace("baseline = \"SA\"", "baseline = \"SA\"\nworkers = 2")
+        .replace(
+            "baseline = \"SA\"",
+            "baseline = \"SA\"\nworkers = 2\nprogress_s = 1.0",
+        )
         .replace("steps = 128", "steps = 100000000")
         .replace("set = [\n", "set = [\n  \"train.threads=1\",\n");
     let spec = dir.path().join("long.toml");
@@ -537,6 +558,24 @@ fn sigterm_to_compare_stops_its_children_after_a_checkpoint() {
             "no training in 120 s"
         );
         std::thread::sleep(Duration::from_millis(50));
+    }
+    // A progress line for each child: `TAG: N/100000000 env steps (0 %)`, with a rate from the
+    // second line on.
+    let progressed = |tag: &str| {
+        let err = std::fs::read_to_string(&err_path).unwrap();
+        err.lines().any(|l| {
+            l.split_once(&format!("{tag}: "))
+                .is_some_and(|(_, r)| r.contains("/100000000 env steps (") && r.contains("ETA "))
+        })
+    };
+    while !progressed("SA seed 1") || !progressed("HA-fixed-0.7 seed 1") {
+        assert!(compare.try_wait().unwrap().is_none(), "compare ended early");
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no progress lines in 120 s: {}",
+            std::fs::read_to_string(&err_path).unwrap()
+        );
+        std::thread::sleep(Duration::from_millis(100));
     }
     let ok = std::process::Command::new("kill")
         .args(["-TERM", &compare.id().to_string()])

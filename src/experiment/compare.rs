@@ -73,6 +73,14 @@ pub struct Settings {
     /// `train.threads` in `set` (e.g. 2 workers x `train.threads=1` on 2 cores).
     #[serde(default = "default_compare_workers")]
     pub workers: usize,
+    /// Seconds between the progress lines (env steps, rate, ETA) of the runs trained in child
+    /// processes (`workers` > 1).
+    #[serde(default = "default_progress_s")]
+    pub progress_s: f64,
+}
+
+fn default_progress_s() -> f64 {
+    300.0
 }
 
 fn default_compare_workers() -> usize {
@@ -176,6 +184,13 @@ impl Spec {
             return Err(invalid(
                 "compare",
                 "needs at least one noise scale and one episode".into(),
+            ));
+        }
+        let p = spec.compare.progress_s;
+        if !(p.is_finite() && p > 0.0 && p < 1e9) {
+            return Err(invalid(
+                "compare.progress_s",
+                format!("{p}: give a number of seconds, more than 0"),
             ));
         }
         let mut names: Vec<&str> = REFERENCES.to_vec();
@@ -355,6 +370,52 @@ struct ChildRun {
     args: Vec<String>,
     /// Where its output goes.
     log: PathBuf,
+    /// Its budget in env steps (`train.steps`), for the progress lines.
+    steps: u64,
+}
+
+/// The `env_steps` of the last complete row of `dir/metrics.csv`, read from the file's end; `None`
+/// before the first row (or when the file cannot be read).
+fn last_env_steps(dir: &Path) -> Option<u64> {
+    use std::io::{BufRead, Read, Seek, SeekFrom};
+    let mut f = std::fs::File::open(dir.join("metrics.csv")).ok()?;
+    let mut header = String::new();
+    std::io::BufReader::new(&f).read_line(&mut header).ok()?;
+    let col = header
+        .trim_end()
+        .split(',')
+        .position(|c| c == "env_steps")?;
+    let len = f.metadata().ok()?.len();
+    let from = len.saturating_sub(64 * 1024).max(header.len() as u64);
+    f.seek(SeekFrom::Start(from)).ok()?;
+    let mut tail = Vec::new();
+    f.read_to_end(&mut tail).ok()?;
+    let tail = String::from_utf8_lossy(&tail);
+    // A row being appended has no newline yet: only rows that end in one count.
+    let complete = &tail[..tail.rfind('\n')?];
+    let last = complete.rsplit('\n').next()?;
+    last.split(',').nth(col)?.parse().ok()
+}
+
+/// One progress line of a child run: `TAG: 1234567/4000000 env steps (31 %), 1,050 env steps/s,
+/// ETA 0 h 44 min`, the rate measured since the previous line (`since`: when, and at how many
+/// env steps).
+fn progress_line(tag: &str, steps: u64, total: u64, since: Option<(f64, u64)>) -> String {
+    let pct = 100.0 * steps as f64 / total.max(1) as f64;
+    let mut line = format!("{tag}: {steps}/{total} env steps ({pct:.0} %)");
+    if let Some((secs, before)) = since
+        && secs > 0.0
+        && steps > before
+    {
+        let rate = (steps - before) as f64 / secs;
+        let eta = (total.saturating_sub(steps) as f64 / rate / 60.0).round() as u64;
+        line.push_str(&format!(
+            ", {rate:.0} env steps/s, ETA {} h {:02} min",
+            eta / 60,
+            eta % 60
+        ));
+    }
+    line
 }
 
 /// The `zoo train` arguments of one run: a resume of its directory, or the equivalent command of
@@ -390,25 +451,47 @@ fn resume_args(dir: &Path) -> Vec<String> {
     ]
 }
 
+/// A child process of [`train_children`] and what it is training.
+struct Running {
+    /// Index into the runs.
+    run: usize,
+    /// How often this run was restarted.
+    restarts: u32,
+    /// The `zoo train` process.
+    child: std::process::Child,
+    /// When it started.
+    started: Instant,
+    /// The last progress sample: when, and the run's env steps then.
+    sample: (Instant, u64),
+}
+
 /// Trains `runs` as `zoo train` child processes, at most `workers` at a time. A child that dies
 /// (not exit code 2, bad input, nor 130/143, stopped by a signal) is restarted from its last
 /// checkpoint up to 3 times; returns an error naming the runs that failed or were stopped, after
 /// the others finished. A SIGTERM / SIGINT to this process (once [`crate::signals`] handles them)
 /// is passed on to the running children, which stop after a checkpoint; no new child starts.
-fn train_children(runs: &[ChildRun], workers: usize, say: &dyn Fn(String)) -> Result<(), ZooError> {
+/// Every `progress` it prints each running child's env steps, rate and ETA (the children
+/// themselves run `--quiet`: their logs hold only what goes wrong).
+fn train_children(
+    runs: &[ChildRun],
+    workers: usize,
+    progress: std::time::Duration,
+    say: &dyn Fn(String),
+) -> Result<(), ZooError> {
     if runs.is_empty() {
         return Ok(());
     }
     let exe = std::env::current_exe().map_err(|e| ZooError::io("current executable", e))?;
     let mut queue: std::collections::VecDeque<(usize, u32)> =
         (0..runs.len()).map(|i| (i, 0)).collect();
-    let mut running: Vec<(usize, u32, std::process::Child, Instant)> = Vec::new();
+    let mut running: Vec<Running> = Vec::new();
+    let mut last_progress = Instant::now();
     let mut failed: Vec<String> = Vec::new();
     let mut relay = crate::signals::StopRelay::default();
     loop {
         // SIGTERM / SIGINT to zoo compare: no new child, the running ones are asked to stop
         // (each after a checkpoint), and their runs resume on the next invocation.
-        let children = running.iter().map(|(i, _, child, _)| (*i, child.id()));
+        let children = running.iter().map(|c| (c.run, c.child.id()));
         if relay.check(children, |i, pid| {
             say(format!(
                 "{}: stop request passed on to its child process (pid {pid})",
@@ -455,19 +538,48 @@ fn train_children(runs: &[ChildRun], workers: usize, say: &dyn Fn(String)) -> Re
                 child.id(),
                 r.log.display()
             ));
-            running.push((i, restarts, child, Instant::now()));
+            let now = Instant::now();
+            let at = last_env_steps(&r.dir).unwrap_or(0);
+            running.push(Running {
+                run: i,
+                restarts,
+                child,
+                started: now,
+                sample: (now, at),
+            });
         }
         if running.is_empty() {
             break;
         }
         std::thread::sleep(std::time::Duration::from_millis(200));
+        if last_progress.elapsed() >= progress {
+            last_progress = Instant::now();
+            for c in &mut running {
+                let r = &runs[c.run];
+                let Some(steps) = last_env_steps(&r.dir) else {
+                    continue;
+                };
+                let since = (c.sample.0.elapsed().as_secs_f64(), c.sample.1);
+                say(progress_line(&r.tag, steps, r.steps, Some(since)));
+                c.sample = (Instant::now(), steps);
+            }
+        }
         let mut k = 0;
         while k < running.len() {
-            let Some(status) = running[k].2.try_wait().map_err(|e| ZooError::io(&exe, e))? else {
+            let Some(status) = running[k]
+                .child
+                .try_wait()
+                .map_err(|e| ZooError::io(&exe, e))?
+            else {
                 k += 1;
                 continue;
             };
-            let (i, restarts, _, t0) = running.swap_remove(k);
+            let Running {
+                run: i,
+                restarts,
+                started: t0,
+                ..
+            } = running.swap_remove(k);
             let r = &runs[i];
             let took = t0.elapsed().as_secs_f64();
             if status.success() {
@@ -604,6 +716,7 @@ pub fn compare(
                 log: out
                     .join("logs")
                     .join(format!("{}-seed{seed}.log", arm.name)),
+                steps: config.typed::<TrainSettings>("train")?.steps,
             });
             continue;
         }
@@ -624,7 +737,8 @@ pub fn compare(
             s.env_steps, s.wall_s
         ));
     }
-    train_children(&children, spec.compare.workers, &say)?;
+    let progress = std::time::Duration::from_secs_f64(spec.compare.progress_s);
+    train_children(&children, spec.compare.workers, progress, &say)?;
     let c = &spec.compare;
     let eval_bar = |label: &str, ns: f64, done: usize| {
         if !quiet && (done == c.episodes || done.is_multiple_of(100)) {
@@ -795,4 +909,58 @@ pub fn arm_summaries(spec: &Spec, out: &Path, arm: &Arm) -> Result<Vec<Summary>,
     dirs.iter()
         .map(|d| read_json(&d.join("summary.json")))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn last_env_steps_reads_the_last_complete_row() {
+        let dir = tempfile::tempdir().unwrap();
+        assert_eq!(last_env_steps(dir.path()), None, "no metrics.csv yet");
+        let csv = dir.path().join("metrics.csv");
+        std::fs::write(&csv, "iteration,env_steps,wall_s\n").unwrap();
+        assert_eq!(last_env_steps(dir.path()), None, "header only");
+        std::fs::write(&csv, "iteration,env_steps,wall_s\n1,2048,1.5\n2,4096,3.0\n").unwrap();
+        assert_eq!(last_env_steps(dir.path()), Some(4096));
+        // A row being written (no newline yet) is not read.
+        std::fs::write(&csv, "iteration,env_steps,wall_s\n1,2048,1.5\n2,40").unwrap();
+        assert_eq!(last_env_steps(dir.path()), Some(2048));
+        // Far more than the 64 KiB read from the end.
+        let mut text = String::from("iteration,env_steps,wall_s\n");
+        for it in 1..=10_000u64 {
+            text.push_str(&format!("{it},{},0.5\n", it * 2048));
+        }
+        std::fs::write(&csv, text).unwrap();
+        assert_eq!(last_env_steps(dir.path()), Some(10_000 * 2048));
+        std::fs::write(&csv, "iteration,wall_s\n1,1.5\n").unwrap();
+        assert_eq!(last_env_steps(dir.path()), None, "no env_steps column");
+    }
+
+    #[test]
+    fn progress_line_gives_share_rate_and_eta() {
+        assert_eq!(
+            progress_line("[1/2] SA seed 1", 1_000_000, 4_000_000, None),
+            "[1/2] SA seed 1: 1000000/4000000 env steps (25 %)"
+        );
+        // 300 s for 300k env steps: 1000/s, 3M left: 50 min.
+        assert_eq!(
+            progress_line(
+                "[1/2] SA seed 1",
+                1_000_000,
+                4_000_000,
+                Some((300.0, 700_000))
+            ),
+            "[1/2] SA seed 1: 1000000/4000000 env steps (25 %), 1000 env steps/s, ETA 0 h 50 min"
+        );
+        // No steps since the last line (a child starting up): no rate.
+        assert_eq!(
+            progress_line("t", 5, 10, Some((300.0, 5))),
+            "t: 5/10 env steps (50 %)"
+        );
+        assert!(
+            progress_line("t", 100, 100_000_000, Some((1.0, 99))).ends_with("ETA 27777 h 45 min")
+        );
+    }
 }
