@@ -309,36 +309,25 @@ fn corrupt_checkpoint_and_existing_run_are_refused_and_left_as_they_were() {
     );
 }
 
-#[test]
-fn resume_gives_the_same_weights_as_a_straight_run() {
+/// Trains `algo` on `env` for `steps` env steps straight, and for half of them then a resume to
+/// `steps`, with the same `sets`; the weights must be equal bit for bit.
+fn assert_resume_is_exact(algo: &str, env: &str, steps: u64, sets: &[&str]) {
     let dir = tmp();
     let (a, b) = (dir.path().join("straight"), dir.path().join("resumed"));
-    let common = [
-        "--algo",
-        "ppo",
-        "--env",
-        "pendulum",
-        "--seed",
-        "7",
-        "--quiet",
-        "--set",
-        "train.deterministic=true",
-        "--set",
-        "ppo.horizon=64",
-        "--set",
-        "train.checkpoint_every=1000",
-        "--set",
-        "ppo.lr_schedule=\"adaptive\"",
-    ];
+    let mut common = vec!["--algo", algo, "--env", env, "--seed", "7", "--quiet"];
+    for set in sets {
+        common.extend(["--set", set]);
+    }
     let run = |out: &Path, steps: &str| {
         let mut args = vec!["train", "--steps", steps, "--out", s(out)];
         args.extend_from_slice(&common);
         let (code, _, err) = zoo(&args);
         assert_eq!(code, 0, "{err}");
     };
-    run(&a, "4096");
-    run(&b, "2048");
-    let (code, _, err) = zoo(&["train", "--resume", s(&b), "--steps", "4096", "--quiet"]);
+    let (full, half) = (steps.to_string(), (steps / 2).to_string());
+    run(&a, &full);
+    run(&b, &half);
+    let (code, _, err) = zoo(&["train", "--resume", s(&b), "--steps", &full, "--quiet"]);
     assert_eq!(code, 0, "{err}");
     let (wa, wb) = (
         read_arrays(&latest_weights(&a)).unwrap(),
@@ -349,7 +338,8 @@ fn resume_gives_the_same_weights_as_a_straight_run() {
     for ((name, a), (_, b)) in wa.iter().zip(&wb) {
         assert!(
             a == b,
-            "array {name} differs: 2048 + resume + 2048 steps must equal 4096 straight, bit for bit"
+            "{algo} on {env}: array {name} differs: {half} + resume + {half} steps must equal \
+             {full} straight, bit for bit"
         );
     }
     let rows = |p: &Path| {
@@ -359,6 +349,45 @@ fn resume_gives_the_same_weights_as_a_straight_run() {
             .count()
     };
     assert_eq!(rows(&a), rows(&b));
+}
+
+#[test]
+fn resume_gives_the_same_weights_as_a_straight_run() {
+    assert_resume_is_exact(
+        "ppo",
+        "pendulum",
+        4096,
+        &[
+            "train.deterministic=true",
+            "ppo.horizon=64",
+            "train.checkpoint_every=1000",
+            "ppo.lr_schedule=\"adaptive\"",
+        ],
+    );
+}
+
+/// The catch with the CPU recipe's slot encoder (present pooling, whose normaliser statistics
+/// are many f64s that must come back from the checkpoint bit for bit).
+#[test]
+fn resume_of_the_catch_recipe_is_exact() {
+    assert_resume_is_exact(
+        "ppo",
+        "bimanual-catch-sa",
+        512,
+        &[
+            "train.deterministic=true",
+            "train.num_envs=4",
+            "train.threads=1",
+            "train.checkpoint_every=1000",
+            "train.eval_episodes=1",
+            "ppo.horizon=32",
+            "ppo.minibatch_size=64",
+            "ppo.hidden=[32, 16]",
+            "ppo.init=orthogonal",
+            "ppo.slot_encoder=[8, 4]",
+            "ppo.slot_pool=present",
+        ],
+    );
 }
 
 // ---- A fault-injection env, registered only in this test binary. ----

@@ -1816,16 +1816,11 @@ mod tests {
             "{msg}"
         );
         q.load(&dir).unwrap();
-        // Equal to a few ulps: serde_json without its `float_roundtrip` feature may read an f64
-        // back one ulp off (measured here on the slot statistics).
-        let close = |a: &[f64], b: &[f64]| {
-            a.iter()
-                .zip(b)
-                .all(|(x, y)| (x - y).abs() <= 1e-14 * x.abs().max(1.0))
-        };
-        assert!(close(&q.obs_norm.mean, &p.obs_norm.mean));
-        assert!(close(&q.obs_norm.var, &p.obs_norm.var));
-        assert_eq!(q.obs_norm.mean[2], p.obs_norm.mean[2], "the group's mean");
+        // Bit for bit (serde_json's `float_roundtrip`: without it, an f64 read back could be one
+        // ulp off, as these statistics were, and a resumed run drifted from a straight one).
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&q.obs_norm.mean), bits(&p.obs_norm.mean));
+        assert_eq!(bits(&q.obs_norm.var), bits(&p.obs_norm.var));
         std::fs::remove_dir_all(&dir).unwrap();
 
         let cfg = PpoConfig {
