@@ -112,6 +112,9 @@ pub enum Command {
         /// Parallel envs of the noise-scale evaluation.
         #[arg(long, default_value_t = 64)]
         num_envs: usize,
+        /// Worker threads stepping the envs (0 = every core). The numbers do not depend on it.
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
         /// With `--noise-scales`: sample the actions from the policy instead of taking its mean, and
         /// write `stochastic/eval.json` and `stochastic/eval/` instead. A diagnostic (how much of a
         /// policy's training return its mean action keeps); the paper's protocol is deterministic.
@@ -528,10 +531,11 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
             seed,
             noise_scales,
             num_envs,
+            threads,
             stochastic,
             reference,
         } if !noise_scales.is_empty() => {
-            set_threads(0);
+            set_threads(threads);
             eval_noise_scales(
                 &registry,
                 &cli.backend.device(),
@@ -550,9 +554,10 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
             run,
             episodes,
             seed,
+            threads,
             ..
         } => {
-            set_threads(0);
+            set_threads(threads);
             let report = evaluate_run(&registry, &cli.backend.device(), &run, episodes, seed)?;
             println!("{}", eval_table(&report));
             write_json(&run.join("eval.json"), &report)?;

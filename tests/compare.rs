@@ -469,7 +469,9 @@ fn shipped_specs_resolve() {
 }
 
 /// `[compare] workers = 2`: the runs train as `zoo train` child processes, two at a time, with a
-/// log each; the report is written, and a second invocation reuses the runs.
+/// log each, and each is evaluated as soon as it is trained, by a `zoo eval` child process; the
+/// report is written, and a second invocation reuses the runs and their evaluations. A trained run
+/// whose evaluation is missing is evaluated in a child process too.
 #[test]
 fn workers_train_runs_as_child_processes() {
     let dir = tempfile::tempdir().unwrap();
@@ -496,8 +498,21 @@ fn workers_train_runs_as_child_processes() {
             "{stderr}"
         );
         assert!(stderr.contains(&format!("{tag}: trained in")), "{stderr}");
+        assert!(
+            stderr.contains(&format!("{tag}: evaluating in a child process")),
+            "{stderr}"
+        );
+        assert!(stderr.contains(&format!("{tag}: evaluated in")), "{stderr}");
+        // Not again by compare itself.
+        assert!(
+            !stderr.contains(&format!("evaluating {arm} seed 1")),
+            "{stderr}"
+        );
         let log = out.join(format!("logs/{arm}-seed1.log"));
         assert!(log.exists(), "{}", log.display());
+        // The evaluation's table is in the run's log.
+        let text = std::fs::read_to_string(&log).unwrap();
+        assert!(text.contains("score: sum of r_catch per episode"), "{text}");
         assert!(out.join(format!("runs/{arm}/seed1/summary.json")).exists());
         assert!(
             out.join(format!("runs/{arm}/seed1/eval/ns1.0.csv"))
@@ -506,10 +521,34 @@ fn workers_train_runs_as_child_processes() {
     }
     assert!(out.join("report/report.md").exists());
     assert!(out.join("report/figures/success_curves.png").exists());
+    // The report less its wall-time line (which counts the evaluations' time).
+    let tables = || {
+        std::fs::read_to_string(out.join("report/report.md"))
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with("Wall time:"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    let report = tables();
     let (code, _, stderr) = zoo(&args);
     assert_eq!(code, 0, "{stderr}");
     assert!(stderr.contains("SA seed 1: trained\n"), "{stderr}");
     assert!(!stderr.contains("child process"), "{stderr}");
+    // SA seed 1's evaluation lost: only it is redone, in a child process, with the same numbers.
+    std::fs::remove_file(out.join("runs/SA/seed1/eval.json")).unwrap();
+    let (code, _, stderr) = zoo(&args);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stderr.contains("SA seed 1: evaluating in a child process"),
+        "{stderr}"
+    );
+    assert!(
+        !stderr.contains("HA-fixed-0.7 seed 1: evaluating"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("training in a child process"), "{stderr}");
+    assert_eq!(tables(), report);
 }
 
 /// SIGTERM to `zoo compare` alone (as `kill PID` sends it) reaches its training children: each

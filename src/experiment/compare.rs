@@ -69,8 +69,10 @@ pub struct Settings {
     pub baseline: String,
     /// Runs trained at the same time (1: one after the other in this process). With more, each
     /// run is a `zoo train` child process (log: `OUT/logs/<arm>-seed<S>.log`), restarted from its
-    /// last checkpoint up to 3 times if it dies; give each a share of the cores with
-    /// `train.threads` in `set` (e.g. 2 workers x `train.threads=1` on 2 cores).
+    /// last checkpoint up to 3 times if it dies, and is evaluated as soon as it is trained by a
+    /// `zoo eval` child process in the same worker slot, on the same threads; give each a share
+    /// of the cores with `train.threads` in `set` (e.g. 2 workers x `train.threads=1` on 2
+    /// cores).
     #[serde(default = "default_compare_workers")]
     pub workers: usize,
     /// Seconds between the progress lines (env steps, rate, ETA) of the runs trained in child
@@ -360,18 +362,49 @@ fn population_finished(ws: &Path, p: &PbtArm) -> bool {
     })
 }
 
-/// One run that `zoo compare` trains as a child process (`[compare] workers` > 1).
+/// One run that `zoo compare` trains and evaluates in child processes (`[compare] workers` > 1).
 struct ChildRun {
     /// `[k/n] ARM seed S`.
     tag: String,
     /// Its run directory.
     dir: PathBuf,
-    /// `zoo train` arguments.
-    args: Vec<String>,
+    /// `zoo train` arguments; `None`: trained already, only its evaluation is left.
+    args: Option<Vec<String>>,
+    /// `zoo eval` arguments: the spec's evaluation protocol, on the run's share of the cores.
+    eval_args: Vec<String>,
     /// Where its output goes.
     log: PathBuf,
     /// Its budget in env steps (`train.steps`), for the progress lines.
     steps: u64,
+}
+
+/// What a worker slot of [`train_children`] does for a run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Job {
+    /// Train it (after `restarts` restarts from its last checkpoint).
+    Train { restarts: u32 },
+    /// Evaluate it with the spec's protocol (`zoo eval --noise-scales`).
+    Eval,
+}
+
+/// `zoo eval` arguments of the spec's protocol for the run in `dir`, on `threads` threads.
+fn eval_args(c: &Settings, dir: &Path, threads: usize) -> Vec<String> {
+    let scales: Vec<String> = c.noise_scales.iter().map(|ns| format!("{ns:?}")).collect();
+    vec![
+        "eval".into(),
+        "--run".into(),
+        dir.display().to_string(),
+        "--episodes".into(),
+        c.episodes.to_string(),
+        "--noise-scales".into(),
+        scales.join(","),
+        "--seed".into(),
+        c.eval_seed.to_string(),
+        "--num-envs".into(),
+        c.eval_envs.to_string(),
+        "--threads".into(),
+        threads.to_string(),
+    ]
 }
 
 /// The `env_steps` of the last complete row of `dir/metrics.csv`, read from the file's end; `None`
@@ -451,13 +484,13 @@ fn resume_args(dir: &Path) -> Vec<String> {
     ]
 }
 
-/// A child process of [`train_children`] and what it is training.
+/// A child process of [`train_children`] and what it is doing.
 struct Running {
     /// Index into the runs.
     run: usize,
-    /// How often this run was restarted.
-    restarts: u32,
-    /// The `zoo train` process.
+    /// Training or evaluating.
+    job: Job,
+    /// The `zoo train` or `zoo eval` process.
     child: std::process::Child,
     /// When it started.
     started: Instant,
@@ -465,13 +498,15 @@ struct Running {
     sample: (Instant, u64),
 }
 
-/// Trains `runs` as `zoo train` child processes, at most `workers` at a time. A child that dies
+/// Trains `runs` as `zoo train` child processes and evaluates each as soon as it is trained, as a
+/// `zoo eval` child process, at most `workers` children at a time. A training child that dies
 /// (not exit code 2, bad input, nor 130/143, stopped by a signal) is restarted from its last
-/// checkpoint up to 3 times; returns an error naming the runs that failed or were stopped, after
-/// the others finished. A SIGTERM / SIGINT to this process (once [`crate::signals`] handles them)
-/// is passed on to the running children, which stop after a checkpoint; no new child starts.
-/// Every `progress` it prints each running child's env steps, rate and ETA (the children
-/// themselves run `--quiet`: their logs hold only what goes wrong).
+/// checkpoint up to 3 times; an evaluation that fails is left to the evaluation pass after this
+/// one. Returns an error naming the runs that failed or were stopped, after the others finished.
+/// A SIGTERM / SIGINT to this process (once [`crate::signals`] handles them) is passed on to the
+/// running children (training ones stop after a checkpoint); no new child starts. Every
+/// `progress` it prints each training child's env steps, rate and ETA (the children themselves run
+/// `--quiet`: their logs hold only what goes wrong, and the evaluations' tables).
 fn train_children(
     runs: &[ChildRun],
     workers: usize,
@@ -482,8 +517,17 @@ fn train_children(
         return Ok(());
     }
     let exe = std::env::current_exe().map_err(|e| ZooError::io("current executable", e))?;
-    let mut queue: std::collections::VecDeque<(usize, u32)> =
-        (0..runs.len()).map(|i| (i, 0)).collect();
+    let mut queue: std::collections::VecDeque<(usize, Job)> = runs
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let job = match r.args {
+                Some(_) => Job::Train { restarts: 0 },
+                None => Job::Eval,
+            };
+            (i, job)
+        })
+        .collect();
     let mut running: Vec<Running> = Vec::new();
     let mut last_progress = Instant::now();
     let mut failed: Vec<String> = Vec::new();
@@ -506,7 +550,7 @@ fn train_children(
             }
         }
         while running.len() < workers {
-            let Some((i, restarts)) = queue.pop_front() else {
+            let Some((i, job)) = queue.pop_front() else {
                 break;
             };
             let r = &runs[i];
@@ -519,11 +563,15 @@ fn train_children(
                 .open(&r.log)
                 .map_err(|e| ZooError::io(&r.log, e))?;
             let err = log.try_clone().map_err(|e| ZooError::io(&r.log, e))?;
-            // A restart resumes the checkpoint the dead child left.
-            let args = if restarts > 0 && CheckpointDir::of_run(&r.dir).latest().is_ok() {
-                resume_args(&r.dir)
-            } else {
-                r.args.clone()
+            let args = match (job, &r.args) {
+                // A restart resumes the checkpoint the dead child left.
+                (Job::Train { restarts }, _)
+                    if restarts > 0 && CheckpointDir::of_run(&r.dir).latest().is_ok() =>
+                {
+                    resume_args(&r.dir)
+                }
+                (Job::Train { .. }, Some(args)) => args.clone(),
+                _ => r.eval_args.clone(),
             };
             let child = std::process::Command::new(&exe)
                 .args(&args)
@@ -532,8 +580,12 @@ fn train_children(
                 .stderr(err)
                 .spawn()
                 .map_err(|e| ZooError::io(&exe, e))?;
+            let doing = match job {
+                Job::Train { .. } => "training",
+                Job::Eval => "evaluating",
+            };
             say(format!(
-                "{}: training in a child process (pid {}, log {})",
+                "{}: {doing} in a child process (pid {}, log {})",
                 r.tag,
                 child.id(),
                 r.log.display()
@@ -542,7 +594,7 @@ fn train_children(
             let at = last_env_steps(&r.dir).unwrap_or(0);
             running.push(Running {
                 run: i,
-                restarts,
+                job,
                 child,
                 started: now,
                 sample: (now, at),
@@ -554,7 +606,7 @@ fn train_children(
         std::thread::sleep(std::time::Duration::from_millis(200));
         if last_progress.elapsed() >= progress {
             last_progress = Instant::now();
-            for c in &mut running {
+            for c in running.iter_mut().filter(|c| c.job != Job::Eval) {
                 let r = &runs[c.run];
                 let Some(steps) = last_env_steps(&r.dir) else {
                     continue;
@@ -576,14 +628,32 @@ fn train_children(
             };
             let Running {
                 run: i,
-                restarts,
+                job,
                 started: t0,
                 ..
             } = running.swap_remove(k);
             let r = &runs[i];
             let took = t0.elapsed().as_secs_f64();
+            let Job::Train { restarts } = job else {
+                if status.success() {
+                    say(format!("{}: evaluated in {took:.0} s", r.tag));
+                } else if zoo_core::run::stop_requested() {
+                    say(format!("{}: evaluation stopped by a signal", r.tag));
+                    failed.push(format!("{} (evaluation stopped by a signal)", r.tag));
+                } else {
+                    say(format!(
+                        "{}: evaluation failed ({status}; see {}); it is evaluated again after \
+                         the training",
+                        r.tag,
+                        r.log.display()
+                    ));
+                }
+                continue;
+            };
             if status.success() {
                 say(format!("{}: trained in {took:.0} s", r.tag));
+                // Its evaluation next, before any other run's training: results as they come.
+                queue.push_front((i, Job::Eval));
             } else if matches!(status.code(), Some(130 | 143)) {
                 // Stopped by SIGINT / SIGTERM after a checkpoint: a person or a scheduler asked.
                 say(format!(
@@ -597,7 +667,12 @@ fn train_children(
                     r.tag,
                     restarts + 1
                 ));
-                queue.push_front((i, restarts + 1));
+                queue.push_front((
+                    i,
+                    Job::Train {
+                        restarts: restarts + 1,
+                    },
+                ));
             } else {
                 say(format!(
                     "{}: failed ({status}); see {}",
@@ -694,9 +769,23 @@ pub fn compare(
             })?;
             continue;
         }
+        let settings: TrainSettings = config.typed("train")?;
+        let child = |args: Option<Vec<String>>| ChildRun {
+            tag: tag.clone(),
+            dir: dir.clone(),
+            args,
+            eval_args: eval_args(&spec.compare, dir, settings.threads),
+            log: out
+                .join("logs")
+                .join(format!("{}-seed{seed}.log", arm.name)),
+            steps: settings.steps,
+        };
         if dir.join("summary.json").exists() {
             check_same_config(dir, config)?;
             say(format!("{tag}: trained"));
+            if spec.compare.workers > 1 && !evaluated(dir, &spec.compare)? {
+                children.push(child(None));
+            }
             continue;
         }
         let run_lock = DirLock::acquire(dir)?;
@@ -709,15 +798,7 @@ pub fn compare(
         }
         if spec.compare.workers > 1 {
             drop(run_lock);
-            children.push(ChildRun {
-                tag,
-                dir: dir.clone(),
-                args: child_args(&spec, arm, *seed, dir, resume),
-                log: out
-                    .join("logs")
-                    .join(format!("{}-seed{seed}.log", arm.name)),
-                steps: config.typed::<TrainSettings>("train")?.steps,
-            });
+            children.push(child(Some(child_args(&spec, arm, *seed, dir, resume))));
             continue;
         }
         if resume {
@@ -725,7 +806,6 @@ pub fn compare(
         } else {
             say(format!("{tag}: training into {}", dir.display()));
         }
-        let settings: TrainSettings = config.typed("train")?;
         let mut bar = ProgressReporter::new(settings.steps, quiet);
         let s = train(registry, device, config, dir, resume, &mut |p| {
             bar.update(p)
