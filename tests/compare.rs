@@ -313,60 +313,41 @@ fn bad_specs_and_noise_scales_on_other_envs_are_input_errors() {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/experiments/smoke.toml"),
     )
     .unwrap();
-    std::fs::write(
-        &spec,
-        smoke.replace(
-            "alpha_sweep = [\"HA-fixed-0.7\"]",
-            "alpha_sweep = [\"HA-0.3\"]",
-        ),
-    )
-    .unwrap();
     let out = dir.path().join("o");
-    let (code, _, stderr) = zoo(&[
-        "compare",
-        "--spec",
-        spec.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 2, "{stderr}");
-    assert!(
-        stderr.contains("figures.alpha_sweep") && stderr.contains("HA-0.3"),
-        "{stderr}"
-    );
-    assert!(!out.exists(), "nothing is written for a bad spec");
-
-    std::fs::write(
-        &spec,
-        smoke.replace("\"ppo.horizon=16\"", "\"ppo.horizn=16\""),
-    )
-    .unwrap();
-    let (code, _, stderr) = zoo(&[
-        "compare",
-        "--spec",
-        spec.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 2, "{stderr}");
-    assert!(stderr.contains("ppo.horizn"), "{stderr}");
-
-    // A progress interval that is no number of seconds.
-    std::fs::write(
-        &spec,
-        smoke.replace("baseline = \"SA\"", "baseline = \"SA\"\nprogress_s = -1.0"),
-    )
-    .unwrap();
-    let (code, _, stderr) = zoo(&[
-        "compare",
-        "--spec",
-        spec.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 2, "{stderr}");
-    assert!(stderr.contains("compare.progress_s"), "{stderr}");
-    assert!(!out.exists(), "nothing is written for a bad spec");
+    // (what the spec gets wrong, what the error must name)
+    let cases = [
+        (
+            (
+                "alpha_sweep = [\"HA-fixed-0.7\"]",
+                "alpha_sweep = [\"HA-0.3\"]",
+            ),
+            ["figures.alpha_sweep", "HA-0.3"],
+        ),
+        (
+            ("\"ppo.horizon=16\"", "\"ppo.horizn=16\""),
+            ["ppo.horizn", "ppo.horizn"],
+        ),
+        // A progress interval that is no number of seconds.
+        (
+            ("baseline = \"SA\"", "baseline = \"SA\"\nprogress_s = -1.0"),
+            ["compare.progress_s", "-1"],
+        ),
+    ];
+    for ((from, to), names) in cases {
+        let text = smoke.replace(from, to);
+        assert_ne!(text, smoke, "{from}");
+        std::fs::write(&spec, text).unwrap();
+        let (code, _, stderr) = zoo(&[
+            "compare",
+            "--spec",
+            spec.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 2, "{stderr}");
+        assert!(names.iter().all(|n| stderr.contains(n)), "{stderr}");
+        assert!(!out.exists(), "nothing is written for a bad spec");
+    }
 
     // Noise scales on an env without throws.
     let run = dir.path().join("cp");
