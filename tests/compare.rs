@@ -483,7 +483,11 @@ fn workers_train_runs_as_child_processes() {
             stderr.contains(&format!("{tag}: evaluating in a child process")),
             "{stderr}"
         );
-        assert!(stderr.contains(&format!("{tag}: evaluated in")), "{stderr}");
+        assert!(
+            stderr.contains(&format!("{tag}: evaluated in"))
+                && stderr.contains("s: catcher reward at ns 1.0 "),
+            "{stderr}"
+        );
         // Not again by compare itself.
         assert!(
             !stderr.contains(&format!("evaluating {arm} seed 1")),

@@ -378,6 +378,28 @@ struct ChildRun {
     steps: u64,
 }
 
+/// `: catcher reward at ns 1.0 25.45 ± 39.07, success 4.2 %; ns 1.2 ...`, read from the run's
+/// `eval.json` (empty if it cannot be read).
+fn eval_summary(dir: &Path) -> String {
+    let Ok(e) = read_json::<NoiseEval>(&dir.join("eval.json")) else {
+        return String::new();
+    };
+    let parts: Vec<String> = e
+        .noise_scales
+        .iter()
+        .map(|r| {
+            format!(
+                "ns {:?} {:.2} ± {:.2}, success {:.1} %",
+                r.noise_scale,
+                r.catch_reward.mean,
+                r.catch_reward.std,
+                100.0 * r.success_rate
+            )
+        })
+        .collect();
+    format!(": catcher reward at {}", parts.join("; "))
+}
+
 /// What a worker slot of [`train_children`] does for a run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Job {
@@ -636,7 +658,11 @@ fn train_children(
             let took = t0.elapsed().as_secs_f64();
             let Job::Train { restarts } = job else {
                 if status.success() {
-                    say(format!("{}: evaluated in {took:.0} s", r.tag));
+                    say(format!(
+                        "{}: evaluated in {took:.0} s{}",
+                        r.tag,
+                        eval_summary(&r.dir)
+                    ));
                 } else if zoo_core::run::stop_requested() {
                     say(format!("{}: evaluation stopped by a signal", r.tag));
                     failed.push(format!("{} (evaluation stopped by a signal)", r.tag));
