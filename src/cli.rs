@@ -158,6 +158,11 @@ pub enum Command {
         /// Only the report and errors.
         #[arg(long)]
         quiet: bool,
+        /// Print where the comparison stands (each run trained, training at N of M env steps, or
+        /// not started; its numbers once evaluated) and change nothing; safe beside a running
+        /// `zoo compare`.
+        #[arg(long, conflicts_with = "quiet")]
+        status: bool,
     },
 }
 
@@ -505,16 +510,25 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
             }
             Ok(())
         }
-        Command::Compare { spec, out, quiet } => {
-            set_threads(0);
-            // In-process runs stop after a checkpoint; child runs get the signal passed on.
-            crate::signals::stop_training_on_signals()?;
+        Command::Compare {
+            spec,
+            out,
+            quiet,
+            status,
+        } => {
             let out = out.unwrap_or_else(|| {
                 let stem = spec
                     .file_stem()
                     .map_or_else(|| "spec".into(), |s| s.to_string_lossy().to_string());
                 PathBuf::from("runs").join(format!("compare-{stem}"))
             });
+            if status {
+                println!("{}", crate::experiment::compare::status(&spec, &out)?);
+                return Ok(());
+            }
+            set_threads(0);
+            // In-process runs stop after a checkpoint; child runs get the signal passed on.
+            crate::signals::stop_training_on_signals()?;
             let dir = crate::experiment::compare::compare(
                 &registry,
                 &cli.backend.device(),

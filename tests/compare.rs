@@ -471,8 +471,33 @@ fn workers_train_runs_as_child_processes() {
         "--out",
         out.to_str().unwrap(),
     ];
+    let status = || {
+        let (code, stdout, stderr) = zoo(&[args.as_slice(), &["--status"]].concat());
+        assert_eq!(code, 0, "{stderr}");
+        stdout
+    };
+    let before = status();
+    assert!(before.contains("SA seed 1: not started\n"), "{before}");
+    assert!(
+        before.contains("0 of 2 runs trained, 0 evaluated; report: not written yet"),
+        "{before}"
+    );
+    assert!(!out.exists(), "--status writes nothing");
     let (code, stdout, stderr) = zoo(&args);
     assert_eq!(code, 0, "stdout:\n{stdout}\nstderr:\n{stderr}");
+    let after = status();
+    assert!(
+        after.contains("SA seed 1: trained; evaluated: catcher reward at ns 1.0 "),
+        "{after}"
+    );
+    assert!(
+        after.contains("reference `still`: evaluated: catcher reward at ns 1.0 "),
+        "{after}"
+    );
+    assert!(
+        after.contains("2 of 2 runs trained, 2 evaluated; report: "),
+        "{after}"
+    );
     for (arm, tag) in [("SA", "SA seed 1"), ("HA-fixed-0.7", "HA-fixed-0.7 seed 1")] {
         assert!(
             stderr.contains(&format!("{tag}: training in a child process")),
@@ -601,6 +626,24 @@ fn sigterm_to_compare_stops_its_children_after_a_checkpoint() {
         );
         std::thread::sleep(Duration::from_millis(100));
     }
+    // `--status` beside the running compare: both runs training, nothing trained.
+    let (code, stdout, stderr) = zoo(&[
+        "compare",
+        "--spec",
+        common::s(&spec),
+        "--out",
+        common::s(&out),
+        "--status",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    for tag in ["SA seed 1", "HA-fixed-0.7 seed 1"] {
+        assert!(
+            stdout.contains(&format!("{tag}: training: "))
+                && stdout.contains("/100000000 env steps"),
+            "{stdout}"
+        );
+    }
+    assert!(stdout.contains("0 of 2 runs trained"), "{stdout}");
     let ok = std::process::Command::new("kill")
         .args(["-TERM", &compare.id().to_string()])
         .status()

@@ -719,6 +719,74 @@ fn train_children(
     }
 }
 
+/// Where the comparison of `spec_path` in `out` stands, read from its files only (no lock is
+/// taken, so it can be asked while a `zoo compare` runs): a line per run (trained, training at N
+/// of M env steps and how long ago its last row was written, or not started; its protocol numbers
+/// once evaluated), the references, and whether the report is written.
+pub fn status(spec_path: &Path, out: &Path) -> Result<String, ZooError> {
+    let spec = Spec::load(spec_path)?;
+    let c = &spec.compare;
+    let mut lines = vec![format!("{} ({})", c.title, out.display())];
+    let (mut total, mut trained, mut evaluated_runs) = (0, 0, 0);
+    for arm in &spec.arms {
+        for &seed in spec.seeds(arm) {
+            total += 1;
+            let dir = run_dir(out, &arm.name, seed);
+            let steps = arm.steps.unwrap_or(c.steps);
+            let state = match &arm.pbt {
+                Some(p) if population_finished(&dir, p) => {
+                    trained += 1;
+                    format!("trained (population of {})", p.population)
+                }
+                Some(p) if dir.exists() => format!("population of {} in progress", p.population),
+                _ if arm.pbt.is_none() && dir.join("summary.json").exists() => {
+                    trained += 1;
+                    "trained".into()
+                }
+                _ => match (arm.pbt.is_none()).then(|| last_env_steps(&dir)).flatten() {
+                    Some(at) => {
+                        let ago = std::fs::metadata(dir.join("metrics.csv"))
+                            .and_then(|m| m.modified())
+                            .ok()
+                            .and_then(|t| t.elapsed().ok())
+                            .map_or(String::new(), |d| {
+                                format!(", last row {:.0} s ago", d.as_secs_f64())
+                            });
+                        format!("{}{ago}", progress_line("training", at, steps, None))
+                    }
+                    None => "not started".into(),
+                },
+            };
+            let eval = if evaluated(&dir, c)? {
+                evaluated_runs += 1;
+                format!("; evaluated{}", eval_summary(&dir))
+            } else {
+                String::new()
+            };
+            lines.push(format!("{} seed {seed}: {state}{eval}", arm.name));
+        }
+    }
+    for name in REFERENCES {
+        let dir = reference_dir(out, name);
+        let state = if evaluated(&dir, c)? {
+            format!("evaluated{}", eval_summary(&dir))
+        } else {
+            "not evaluated".into()
+        };
+        lines.push(format!("reference `{name}`: {state}"));
+    }
+    let report = out.join("report").join("report.md");
+    lines.push(format!(
+        "{trained} of {total} runs trained, {evaluated_runs} evaluated; report: {}",
+        if report.exists() {
+            report.display().to_string()
+        } else {
+            "not written yet".into()
+        }
+    ));
+    Ok(lines.join("\n"))
+}
+
 /// Runs the whole comparison: train what is missing, evaluate what is not evaluated, report.
 pub fn compare(
     registry: &Registry,
