@@ -418,6 +418,19 @@ name = "HA-fixed-0.7""#;
         );
     }
     assert_eq!(read_eval_csv(&ws.join("eval/ns1.5.csv")).len(), 12);
+    let (code, status, stderr) = zoo(&[
+        "compare",
+        "--spec",
+        spec.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--status",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        status.contains("SA-PBT seed 1: trained (population of 2); evaluated: catcher reward at"),
+        "{status}"
+    );
     let md = std::fs::read_to_string(out.join("report/report.md")).unwrap();
     assert!(
         md.contains("zoo pbt --algo ppo --env bimanual-catch-sa --population 2"),
