@@ -228,6 +228,20 @@ fn err<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }
 
+/// An axis tick: `0`, `250`, `500k`, `1.5M` (env steps read at a glance; at most three decimals,
+/// trailing zeros dropped).
+fn tick(v: f64) -> String {
+    let (x, unit) = match v.abs() {
+        a if a >= 1e6 => (v / 1e6, "M"),
+        a if a >= 1e3 => (v / 1e3, "k"),
+        _ => (v, ""),
+    };
+    let digits = format!("{x:.3}");
+    let digits = digits.trim_end_matches('0').trim_end_matches('.');
+    let digits = if digits == "-0" { "0" } else { digits };
+    format!("{digits}{unit}")
+}
+
 /// A padded `[lo, hi]` range over finite values (a unit range around a single value).
 fn padded(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
@@ -265,6 +279,7 @@ fn draw_lines<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &LineChart) 
         .configure_mesh()
         .x_desc(&c.x_label)
         .y_desc(&c.y_label)
+        .x_label_formatter(&|v| tick(*v))
         .label_style(("sans-serif", 15))
         .draw()
         .map_err(err)?;
@@ -475,6 +490,22 @@ fn draw_bars<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &BarChart) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ticks_read_as_env_steps() {
+        let got: Vec<String> = [
+            0.0, -0.0, 0.25, 250.0, 500_000.0, 1e6, 1.5e6, 4e6, 1.31e9, -2e3, 12_345.0,
+        ]
+        .iter()
+        .map(|v| tick(*v))
+        .collect();
+        assert_eq!(
+            got,
+            [
+                "0", "0", "0.25", "250", "500k", "1M", "1.5M", "4M", "1310M", "-2k", "12.345k"
+            ]
+        );
+    }
 
     #[test]
     fn writes_png_and_svg_of_each_kind() {
