@@ -572,6 +572,23 @@ fn workers_train_runs_as_child_processes() {
     );
     assert!(!stderr.contains("training in a child process"), "{stderr}");
     assert_eq!(tables(), report);
+    // A policy that cannot be loaded: its evaluation child fails, compare's own pass names the
+    // broken checkpoint, and the report already written is kept.
+    std::fs::remove_file(out.join("runs/SA/seed1/eval.json")).unwrap();
+    let ckpt = out.join("runs/SA/seed1/checkpoints");
+    let latest = std::fs::read_to_string(ckpt.join("latest")).unwrap();
+    std::fs::write(
+        ckpt.join(latest.trim()).join("algo/weights.bin"),
+        b"not weights",
+    )
+    .unwrap();
+    let (code, _, stderr) = zoo(&args);
+    assert_ne!(code, 0, "{stderr}");
+    assert!(
+        stderr.contains("SA seed 1: evaluation failed") && stderr.contains("weights.bin"),
+        "{stderr}"
+    );
+    assert_eq!(tables(), report, "the report written before is kept");
 }
 
 /// SIGTERM to `zoo compare` alone (as `kill PID` sends it) reaches its training children: each
