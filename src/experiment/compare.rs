@@ -733,30 +733,29 @@ pub fn status(spec_path: &Path, out: &Path) -> Result<String, ZooError> {
             total += 1;
             let dir = run_dir(out, &arm.name, seed);
             let steps = arm.steps.unwrap_or(c.steps);
-            let state = match &arm.pbt {
-                Some(p) if population_finished(&dir, p) => {
-                    trained += 1;
-                    format!("trained (population of {})", p.population)
-                }
-                Some(p) if dir.exists() => format!("population of {} in progress", p.population),
-                _ if arm.pbt.is_none() && dir.join("summary.json").exists() => {
-                    trained += 1;
-                    "trained".into()
-                }
-                _ => match (arm.pbt.is_none()).then(|| last_env_steps(&dir)).flatten() {
-                    Some(at) => {
-                        let ago = std::fs::metadata(dir.join("metrics.csv"))
-                            .and_then(|m| m.modified())
-                            .ok()
-                            .and_then(|t| t.elapsed().ok())
-                            .map_or(String::new(), |d| {
-                                format!(", last row {:.0} s ago", d.as_secs_f64())
-                            });
-                        format!("{}{ago}", progress_line("training", at, steps, None))
-                    }
-                    None => "not started".into(),
-                },
+            let done = match &arm.pbt {
+                Some(p) => population_finished(&dir, p),
+                None => dir.join("summary.json").exists(),
             };
+            let state = match (&arm.pbt, done) {
+                (Some(p), true) => format!("trained (population of {})", p.population),
+                (Some(p), false) if dir.exists() => {
+                    format!("population of {} in progress", p.population)
+                }
+                (None, true) => "trained".into(),
+                (None, false) if let Some(at) = last_env_steps(&dir) => {
+                    let ago = std::fs::metadata(dir.join("metrics.csv"))
+                        .and_then(|m| m.modified())
+                        .ok()
+                        .and_then(|t| t.elapsed().ok())
+                        .map_or(String::new(), |d| {
+                            format!(", last row {:.0} s ago", d.as_secs_f64())
+                        });
+                    format!("{}{ago}", progress_line("training", at, steps, None))
+                }
+                _ => "not started".into(),
+            };
+            trained += usize::from(done);
             let eval = if evaluated(&dir, c)? {
                 evaluated_runs += 1;
                 format!("; evaluated{}", eval_summary(&dir))

@@ -371,8 +371,6 @@ pub fn write(
             v.iter().sum::<f64>() / v.len() as f64
         }
     };
-    let per_object = |arm: &str, id: i64| object_mean(arm, id, CATCH_REWARD);
-    let per_object_success = |arm: &str, id: i64| object_mean(arm, id, SUCCESS);
     let ns0 = c.noise_scales[0];
     // One table per quantity: a row per object, a column per arm, `decimals` after the point.
     let tables: [(&str, EpisodeField, usize); 2] = [
@@ -451,51 +449,41 @@ pub fn write(
         "fig7_noise_scales".into(),
         "Every noise scale (cf. Fig. 7)".into(),
     ));
-    plot::bar_chart(
-        &figures.join("fig8_per_object"),
-        &BarChart {
-            title: format!("Mean catcher reward per object (ns {ns0:?})"),
-            y_label: y.clone(),
-            categories: objects.iter().map(|(_, n)| n.clone()).collect(),
-            series: obj_arms
-                .iter()
-                .map(|a| {
-                    (
-                        a.clone(),
-                        objects.iter().map(|(id, _)| per_object(a, *id)).collect(),
-                    )
-                })
-                .collect(),
-        },
-    )?;
-    figs.push((
-        "fig8_per_object".into(),
-        "Per-object mean catcher reward (cf. Fig. 8)".into(),
-    ));
-    plot::bar_chart(
-        &figures.join("fig8_per_object_success"),
-        &BarChart {
-            title: format!("Success rate per object (ns {ns0:?})"),
-            y_label: "success rate (fraction of episodes)".into(),
-            categories: objects.iter().map(|(_, n)| n.clone()).collect(),
-            series: obj_arms
-                .iter()
-                .map(|a| {
-                    (
-                        a.clone(),
-                        objects
-                            .iter()
-                            .map(|(id, _)| per_object_success(a, *id))
-                            .collect(),
-                    )
-                })
-                .collect(),
-        },
-    )?;
-    figs.push((
-        "fig8_per_object_success".into(),
-        "Per-object success rate, the same episodes as Fig. 8's".into(),
-    ));
+    // Fig. 8 and its success twin: a bar per arm and object.
+    let per_object_figs: [(&str, String, String, EpisodeField, &str); 2] = [
+        (
+            "fig8_per_object",
+            format!("Mean catcher reward per object (ns {ns0:?})"),
+            y.clone(),
+            CATCH_REWARD,
+            "Per-object mean catcher reward (cf. Fig. 8)",
+        ),
+        (
+            "fig8_per_object_success",
+            format!("Success rate per object (ns {ns0:?})"),
+            "success rate (fraction of episodes)".into(),
+            SUCCESS,
+            "Per-object success rate, the same episodes as Fig. 8's",
+        ),
+    ];
+    for (stem, title, y_label, field, caption) in per_object_figs {
+        plot::bar_chart(
+            &figures.join(stem),
+            &BarChart {
+                title,
+                y_label,
+                categories: objects.iter().map(|(_, n)| n.clone()).collect(),
+                series: obj_arms
+                    .iter()
+                    .map(|a| {
+                        let v = objects.iter().map(|(id, _)| object_mean(a, *id, field));
+                        (a.clone(), v.collect())
+                    })
+                    .collect(),
+            },
+        )?;
+        figs.push((stem.into(), caption.into()));
+    }
     let mut curves = Vec::new();
     for arm in &spec.arms {
         let per_seed: Vec<Vec<(f64, f64)>> = spec
