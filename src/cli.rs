@@ -273,6 +273,15 @@ pub struct PbtArgs {
     /// Supervisor messages only on errors.
     #[arg(long)]
     pub quiet: bool,
+    /// Seconds between the supervisor's progress lines (each running member's env steps, rate
+    /// and ETA, also in `pbt.log`); 0 turns them off.
+    #[arg(
+        long,
+        value_name = "SECONDS",
+        default_value_t = 300.0,
+        allow_negative_numbers = true
+    )]
+    pub progress_s: f64,
 }
 
 /// Runs the CLI on `args` and returns the exit code.
@@ -824,6 +833,7 @@ fn pbt_cmd(registry: &Registry, backend: Backend, args: PbtArgs) -> Result<(), Z
         max_restarts: args.max_restarts,
         exe: None,
         quiet: args.quiet,
+        progress: progress_every(args.progress_s)?,
     };
     // Check every member's command line here (bad keys exit with code 2 before anything starts).
     let device = backend.device();
@@ -854,6 +864,20 @@ fn pbt_cmd(registry: &Registry, backend: Backend, args: PbtArgs) -> Result<(), Z
         spec.workspace.display()
     );
     Ok(())
+}
+
+/// `zoo pbt --progress-s`: a period, or `None` for 0 (no progress lines).
+fn progress_every(secs: f64) -> Result<Option<std::time::Duration>, ZooError> {
+    if secs == 0.0 {
+        Ok(None)
+    } else if secs > 0.0 && secs < 1e9 {
+        Ok(Some(std::time::Duration::from_secs_f64(secs)))
+    } else {
+        Err(ZooError::Config(ConfigError::Invalid {
+            key: "--progress-s".into(),
+            reason: format!("{secs}: give a number of seconds, 0 (no progress lines) or more"),
+        }))
+    }
 }
 
 fn eval_table(r: &zoo_core::run::EvalReport) -> String {

@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 use zoo_core::checkpoint::{CheckpointDir, read_json, write_atomic};
 use zoo_core::pbt::{Record, all_records, member_dir, member_run_dir, members_in, read_history};
 use zoo_core::rng::derive_seed;
-use zoo_core::run::Summary;
+use zoo_core::run::{Summary, TrainSettings};
 use zoo_core::{ConfigError, ZooError};
 
 /// What to launch: the population's algorithm, env, size, budget and overrides.
@@ -48,6 +48,9 @@ pub struct PopulationSpec {
     pub exe: Option<PathBuf>,
     /// Print nothing but errors.
     pub quiet: bool,
+    /// How often the supervisor logs each running member's env steps, rate and ETA (`None`:
+    /// never).
+    pub progress: Option<Duration>,
 }
 
 /// How one member ended.
@@ -135,6 +138,43 @@ pub fn parse_member_set(arg: &str) -> Result<(usize, String), ZooError> {
     Ok((k, set.to_string()))
 }
 
+/// A member process the supervisor is waiting on.
+struct Member {
+    /// Member number.
+    k: usize,
+    /// Its `zoo train` process.
+    child: Child,
+    /// When it started.
+    started: Instant,
+    /// The last progress sample: when, and the member's env steps then.
+    sample: (Instant, u64),
+    /// Its env-step budget, once known (`--steps`, or its run's `config.toml`).
+    budget: Option<u64>,
+}
+
+impl Member {
+    /// The member's progress line since the last sample, or `None` before its first metrics row.
+    fn progress(&mut self, spec: &PopulationSpec) -> Option<String> {
+        let run = member_run_dir(&spec.workspace, self.k);
+        let steps = crate::run::last_env_steps(&run)?;
+        if self.budget.is_none() {
+            self.budget = spec.steps.or_else(|| {
+                let config = crate::run::read_run_config(&run).ok()?;
+                config.typed::<TrainSettings>("train").ok().map(|t| t.steps)
+            });
+        }
+        let since = (self.sample.0.elapsed().as_secs_f64(), self.sample.1);
+        self.sample = (Instant::now(), steps);
+        let tag = format!("member {}", self.k);
+        Some(crate::run::progress_line(
+            &tag,
+            steps,
+            self.budget?,
+            Some(since),
+        ))
+    }
+}
+
 struct Supervisor<'a> {
     spec: &'a PopulationSpec,
     log: std::fs::File,
@@ -192,7 +232,8 @@ impl Supervisor<'_> {
 /// Runs the population: every member to its budget, at most `workers` at a time, restarting a
 /// member that exits abnormally (crash, signal) up to `max_restarts` times from its last
 /// checkpoint. A member that exits with code 2 (bad input) is not restarted. Writes
-/// `DIR/pbt.log`; members' output goes to `DIR/K/member.log`. Returns every member's outcome, or
+/// `DIR/pbt.log`, with every running member's env steps, rate and ETA each `progress`; members'
+/// output goes to `DIR/K/member.log`. Returns every member's outcome, or
 /// an error naming the members that failed for good.
 pub fn run_population(spec: &PopulationSpec) -> Result<Vec<MemberOutcome>, ZooError> {
     if spec.population == 0 {
@@ -232,7 +273,8 @@ pub fn run_population(spec: &PopulationSpec) -> Result<Vec<MemberOutcome>, ZooEr
         spec.workspace.display()
     ));
     let mut queue: VecDeque<usize> = (0..spec.population).collect();
-    let mut running: Vec<(usize, Child, Instant)> = Vec::new();
+    let mut running: Vec<Member> = Vec::new();
+    let mut last_progress = Instant::now();
     let mut restarts = vec![0u32; spec.population];
     let mut finished = vec![false; spec.population];
     let mut failed: Vec<usize> = Vec::new();
@@ -241,7 +283,7 @@ pub fn run_population(spec: &PopulationSpec) -> Result<Vec<MemberOutcome>, ZooEr
     loop {
         // SIGTERM / SIGINT to the supervisor: no new member starts, the running ones are asked to
         // stop (each after a checkpoint, resumable by its own command line) and are not restarted.
-        let members = running.iter().map(|(k, child, _)| (*k, child.id()));
+        let members = running.iter().map(|m| (m.k, m.child.id()));
         if relay.check(members, |k, pid| {
             sup.log(&format!("member {k}: stop request passed on (pid {pid})"));
         }) {
@@ -250,21 +292,42 @@ pub fn run_population(spec: &PopulationSpec) -> Result<Vec<MemberOutcome>, ZooEr
         while running.len() < spec.workers.max(1) {
             let Some(k) = queue.pop_front() else { break };
             let child = sup.spawn(&exe, k)?;
-            running.push((k, child, Instant::now()));
+            let now = Instant::now();
+            let at = crate::run::last_env_steps(&member_run_dir(&spec.workspace, k)).unwrap_or(0);
+            running.push(Member {
+                k,
+                child,
+                started: now,
+                sample: (now, at),
+                budget: None,
+            });
         }
         if running.is_empty() {
             break;
         }
         std::thread::sleep(Duration::from_millis(200));
+        if let Some(every) = spec.progress
+            && last_progress.elapsed() >= every
+        {
+            last_progress = Instant::now();
+            for m in &mut running {
+                if let Some(line) = m.progress(spec) {
+                    sup.log(&line);
+                }
+            }
+        }
         let mut i = 0;
         while i < running.len() {
-            let status = running[i].1.try_wait().map_err(|e| ZooError::io(&exe, e))?;
+            let status = running[i]
+                .child
+                .try_wait()
+                .map_err(|e| ZooError::io(&exe, e))?;
             let Some(status) = status else {
                 i += 1;
                 continue;
             };
-            let (k, _, t0) = running.swap_remove(i);
-            let took = t0.elapsed().as_secs_f64();
+            let Member { k, started, .. } = running.swap_remove(i);
+            let took = started.elapsed().as_secs_f64();
             if status.success() {
                 finished[k] = true;
                 sup.log(&format!("member {k}: finished ({took:.1} s)"));

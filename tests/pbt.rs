@@ -360,8 +360,8 @@ fn supervisor_restarts_a_member_killed_mid_run() {
     check_all_files_parse(&ws);
 }
 
-/// Bad `[pbt]` keys, unknown mutable hyperparameters and bad objectives exit with code 2 naming
-/// the key, before anything runs.
+/// Bad `[pbt]` keys, unknown mutable hyperparameters, bad objectives and a bad `--progress-s` exit
+/// with code 2 naming the key, before anything runs.
 #[test]
 fn bad_pbt_input_exits_with_code_2() {
     let dir = tempfile::tempdir().unwrap();
@@ -393,6 +393,13 @@ fn bad_pbt_input_exits_with_code_2() {
     a.extend(["--member-set", "5:ppo.lr=0"]);
     let (code, _, err) = zoo(&a);
     assert_eq!(code, 2, "{err}");
+    for p in ["-1", "nan", "1e300"] {
+        let mut a = base.to_vec();
+        a.extend(["--progress-s", p]);
+        let (code, _, err) = zoo(&a);
+        assert_eq!(code, 2, "{p}: {err}");
+        assert!(err.contains("--progress-s"), "{p}: {err}");
+    }
     assert!(!ws.join("0").exists(), "nothing started");
     // `zoo train` without --pbt-workspace knows no [pbt] section.
     let (code, _, err) = zoo(&[

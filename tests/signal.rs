@@ -237,7 +237,8 @@ fn sigint_stops_a_pbt_member_and_its_command_line_resumes_it() {
 }
 
 /// SIGTERM to the `zoo pbt` supervisor alone reaches its members: each stops after a checkpoint
-/// and is not restarted, none is left running, and the supervisor exits 143.
+/// and is not restarted, none is left running, and the supervisor exits 143. Before that, it logs
+/// each member's progress (`--progress-s 1`).
 #[test]
 fn sigterm_to_the_pbt_supervisor_stops_its_members() {
     let dir = tempfile::tempdir().unwrap();
@@ -258,9 +259,36 @@ fn sigterm_to_the_pbt_supervisor_stops_its_members() {
         "train.threads=1",
         "--set",
         "pbt.interval_steps=2048",
+        "--progress-s",
+        "1",
     ]);
     for k in 0..2 {
         wait_for_rows(&mut sup, &member_run_dir(&ws, k), 2);
+    }
+    // Progress lines for both members in pbt.log: `member K: N/100000000 env steps (0 %), R env
+    // steps/s, ETA ...`.
+    let progressed = |k: usize| {
+        std::fs::read_to_string(ws.join("pbt.log")).is_ok_and(|log| {
+            log.lines().any(|l| {
+                l.split_once(&format!("member {k}: "))
+                    .is_some_and(|(_, r)| {
+                        r.contains("/100000000 env steps (") && r.contains("ETA ")
+                    })
+            })
+        })
+    };
+    let t0 = Instant::now();
+    while !progressed(0) || !progressed(1) {
+        assert!(
+            sup.try_wait().unwrap().is_none(),
+            "the supervisor ended early"
+        );
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no progress lines in 120 s: {:?}",
+            std::fs::read_to_string(ws.join("pbt.log"))
+        );
+        std::thread::sleep(Duration::from_millis(100));
     }
     send(&sup, "TERM");
     let t0 = Instant::now();

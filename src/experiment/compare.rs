@@ -14,7 +14,9 @@
 
 use super::eval::{self, Deterministic, EpisodeRecord, NoiseEval, Policy, Still, Uniform};
 use super::report;
-use crate::run::{ProgressReporter, read_run_config, resolve_train_config};
+use crate::run::{
+    ProgressReporter, last_env_steps, progress_line, read_run_config, resolve_train_config,
+};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -429,50 +431,6 @@ fn eval_args(c: &Settings, dir: &Path, threads: usize) -> Vec<String> {
     ]
 }
 
-/// The `env_steps` of the last complete row of `dir/metrics.csv`, read from the file's end; `None`
-/// before the first row (or when the file cannot be read).
-fn last_env_steps(dir: &Path) -> Option<u64> {
-    use std::io::{BufRead, Read, Seek, SeekFrom};
-    let mut f = std::fs::File::open(dir.join("metrics.csv")).ok()?;
-    let mut header = String::new();
-    std::io::BufReader::new(&f).read_line(&mut header).ok()?;
-    let col = header
-        .trim_end()
-        .split(',')
-        .position(|c| c == "env_steps")?;
-    let len = f.metadata().ok()?.len();
-    let from = len.saturating_sub(64 * 1024).max(header.len() as u64);
-    f.seek(SeekFrom::Start(from)).ok()?;
-    let mut tail = Vec::new();
-    f.read_to_end(&mut tail).ok()?;
-    let tail = String::from_utf8_lossy(&tail);
-    // A row being appended has no newline yet: only rows that end in one count.
-    let complete = &tail[..tail.rfind('\n')?];
-    let last = complete.rsplit('\n').next()?;
-    last.split(',').nth(col)?.parse().ok()
-}
-
-/// One progress line of a child run: `TAG: 1234567/4000000 env steps (31 %), 1,050 env steps/s,
-/// ETA 0 h 44 min`, the rate measured since the previous line (`since`: when, and at how many
-/// env steps).
-fn progress_line(tag: &str, steps: u64, total: u64, since: Option<(f64, u64)>) -> String {
-    let pct = 100.0 * steps as f64 / total.max(1) as f64;
-    let mut line = format!("{tag}: {steps}/{total} env steps ({pct:.0} %)");
-    if let Some((secs, before)) = since
-        && secs > 0.0
-        && steps > before
-    {
-        let rate = (steps - before) as f64 / secs;
-        let eta = (total.saturating_sub(steps) as f64 / rate / 60.0).round() as u64;
-        line.push_str(&format!(
-            ", {rate:.0} env steps/s, ETA {} h {:02} min",
-            eta / 60,
-            eta % 60
-        ));
-    }
-    line
-}
-
 /// The `zoo train` arguments of one run: a resume of its directory, or the equivalent command of
 /// [`train_command`] (the same sets, so the same config, which `check_same_config` checks again
 /// on the next invocation).
@@ -859,6 +817,7 @@ pub fn compare(
                 max_restarts: 3,
                 exe: None,
                 quiet,
+                progress: Some(std::time::Duration::from_secs_f64(spec.compare.progress_s)),
             })?;
             continue;
         }
@@ -1082,58 +1041,4 @@ pub fn arm_summaries(spec: &Spec, out: &Path, arm: &Arm) -> Result<Vec<Summary>,
     dirs.iter()
         .map(|d| read_json(&d.join("summary.json")))
         .collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn last_env_steps_reads_the_last_complete_row() {
-        let dir = tempfile::tempdir().unwrap();
-        assert_eq!(last_env_steps(dir.path()), None, "no metrics.csv yet");
-        let csv = dir.path().join("metrics.csv");
-        std::fs::write(&csv, "iteration,env_steps,wall_s\n").unwrap();
-        assert_eq!(last_env_steps(dir.path()), None, "header only");
-        std::fs::write(&csv, "iteration,env_steps,wall_s\n1,2048,1.5\n2,4096,3.0\n").unwrap();
-        assert_eq!(last_env_steps(dir.path()), Some(4096));
-        // A row being written (no newline yet) is not read.
-        std::fs::write(&csv, "iteration,env_steps,wall_s\n1,2048,1.5\n2,40").unwrap();
-        assert_eq!(last_env_steps(dir.path()), Some(2048));
-        // Far more than the 64 KiB read from the end.
-        let mut text = String::from("iteration,env_steps,wall_s\n");
-        for it in 1..=10_000u64 {
-            text.push_str(&format!("{it},{},0.5\n", it * 2048));
-        }
-        std::fs::write(&csv, text).unwrap();
-        assert_eq!(last_env_steps(dir.path()), Some(10_000 * 2048));
-        std::fs::write(&csv, "iteration,wall_s\n1,1.5\n").unwrap();
-        assert_eq!(last_env_steps(dir.path()), None, "no env_steps column");
-    }
-
-    #[test]
-    fn progress_line_gives_share_rate_and_eta() {
-        assert_eq!(
-            progress_line("[1/2] SA seed 1", 1_000_000, 4_000_000, None),
-            "[1/2] SA seed 1: 1000000/4000000 env steps (25 %)"
-        );
-        // 300 s for 300k env steps: 1000/s, 3M left: 50 min.
-        assert_eq!(
-            progress_line(
-                "[1/2] SA seed 1",
-                1_000_000,
-                4_000_000,
-                Some((300.0, 700_000))
-            ),
-            "[1/2] SA seed 1: 1000000/4000000 env steps (25 %), 1000 env steps/s, ETA 0 h 50 min"
-        );
-        // No steps since the last line (a child starting up): no rate.
-        assert_eq!(
-            progress_line("t", 5, 10, Some((300.0, 5))),
-            "t: 5/10 env steps (50 %)"
-        );
-        assert!(
-            progress_line("t", 100, 100_000_000, Some((1.0, 99))).ends_with("ETA 27777 h 45 min")
-        );
-    }
 }
