@@ -115,6 +115,8 @@ fn smoke_comparison_writes_every_file_and_its_tables_match_the_csvs() {
     }
     let md = std::fs::read_to_string(report.join("report.md")).unwrap();
     assert!(md.contains("zoo compare --spec assets/experiments/smoke.toml"));
+    // The smoke spec's one seed per arm, counted, not a fixed number.
+    assert!(md.contains("(with 1 seed per arm, non-overlap"), "{md}");
     let dirs = [
         ("SA", out.join("runs/SA/seed1")),
         ("HA-fixed-0.7", out.join("runs/HA-fixed-0.7/seed1")),

@@ -316,10 +316,21 @@ pub fn write(
     }
     let _ = writeln!(md);
     let _ = writeln!(md, "## Against the baseline `{base}`\n");
+    let counts: Vec<usize> = spec.arms.iter().map(|a| spec.seeds(a).len()).collect();
+    let (few, many) = (
+        counts.iter().copied().min().unwrap_or(0),
+        counts.iter().copied().max().unwrap_or(0),
+    );
+    let seeds = match (few, many) {
+        (1, 1) => "1 seed".to_string(),
+        (f, m) if f == m => format!("{f} seeds"),
+        (f, m) => format!("{f}-{m} seeds"),
+    };
     let _ = writeln!(
         md,
         "Difference of pooled means, their ratio, and whether the seeds' ranges of run means \
-         overlap (with 2 seeds per arm, non-overlap is weak evidence, overlap means no claim).\n"
+         overlap (with {seeds} per arm, non-overlap is weak evidence, overlap means no \
+         claim).\n"
     );
     let _ = writeln!(
         md,
