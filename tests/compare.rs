@@ -724,3 +724,97 @@ fn sigterm_to_compare_stops_its_children_after_a_checkpoint() {
         );
     }
 }
+
+/// SIGTERM to `zoo compare` while an evaluation child runs: the child is stopped (not left
+/// running), its run is trained but not marked evaluated (no `eval.json`, so the next invocation
+/// evaluates it again), and compare exits 143.
+#[test]
+fn sigterm_to_compare_stops_an_evaluation_child() {
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    let smoke = std::fs::read_to_string("assets/experiments/smoke.toml").unwrap();
+    // Far more evaluation episodes than the test waits for.
+    let spec_text = smoke
+        .replace("baseline = \"SA\"", "baseline = \"SA\"\nworkers = 2")
+        .replace("episodes = 12", "episodes = 1000000")
+        .replace("set = [\n", "set = [\n  \"train.threads=1\",\n");
+    let spec = dir.path().join("long-eval.toml");
+    std::fs::write(&spec, &spec_text).unwrap();
+    let out = dir.path().join("cmp");
+    let err_path = dir.path().join("compare.err");
+    let mut compare = std::process::Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .args([
+            "compare",
+            "--spec",
+            common::s(&spec),
+            "--out",
+            common::s(&out),
+        ])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::fs::File::create(&err_path).unwrap())
+        .spawn()
+        .unwrap();
+    let stderr = || std::fs::read_to_string(&err_path).unwrap();
+    let t0 = Instant::now();
+    let tag = "SA seed 1";
+    let started = format!("{tag}: evaluating in a child process (pid ");
+    while !stderr().contains(&started) {
+        assert!(compare.try_wait().unwrap().is_none(), "{}", stderr());
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no evaluation child in 120 s: {}",
+            stderr()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // Let it evaluate for a moment, then stop compare.
+    std::thread::sleep(Duration::from_millis(500));
+    let ok = std::process::Command::new("kill")
+        .args(["-TERM", &compare.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let status = loop {
+        if let Some(s) = compare.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(240),
+            "compare did not stop after SIGTERM: {}",
+            stderr()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let err = stderr();
+    assert_eq!(status.code(), Some(143), "{err}");
+    assert!(
+        err.contains(&format!("{tag}: evaluation stopped by a signal")),
+        "{err}"
+    );
+    let run = out.join("runs/SA/seed1");
+    assert!(run.join("summary.json").exists(), "trained");
+    assert!(!run.join("eval.json").exists(), "not marked evaluated");
+    let pid = err
+        .lines()
+        .find_map(|l| {
+            l.split_once(&started)
+                .and_then(|(_, r)| r.split(',').next())
+        })
+        .unwrap_or_else(|| panic!("{err}"));
+    assert!(
+        !Path::new(&format!("/proc/{pid}")).exists(),
+        "evaluation child {pid} still running"
+    );
+    // `--status` agrees: trained, not evaluated.
+    let (code, stdout, stderr) = zoo(&[
+        "compare",
+        "--spec",
+        common::s(&spec),
+        "--out",
+        common::s(&out),
+        "--status",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("SA seed 1: trained\n"), "{stdout}");
+}
