@@ -593,6 +593,59 @@ fn workers_train_runs_as_child_processes() {
     assert_eq!(tables(), report, "the report written before is kept");
 }
 
+/// The output of `zoo compare --spec SPEC --out OUT --status` (which must succeed).
+fn compare_status(spec: &Path, out: &Path) -> String {
+    let (code, stdout, stderr) = zoo(&[
+        "compare",
+        "--spec",
+        common::s(spec),
+        "--out",
+        common::s(out),
+        "--status",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    stdout
+}
+
+/// `zoo compare --spec SPEC --out OUT` in the background, its stderr to `err`.
+fn spawn_compare(spec: &Path, out: &Path, err: &Path) -> std::process::Child {
+    std::process::Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .args([
+            "compare",
+            "--spec",
+            common::s(spec),
+            "--out",
+            common::s(out),
+        ])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::fs::File::create(err).unwrap())
+        .spawn()
+        .unwrap()
+}
+
+/// Sends SIGTERM to `compare` (as `kill PID` does) and waits up to 240 s for it to exit.
+fn terminate(compare: &mut std::process::Child, err: &Path) -> std::process::ExitStatus {
+    use std::time::{Duration, Instant};
+    let ok = std::process::Command::new("kill")
+        .args(["-TERM", &compare.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let t0 = Instant::now();
+    loop {
+        if let Some(s) = compare.try_wait().unwrap() {
+            return s;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(240),
+            "compare did not stop after SIGTERM: {}",
+            std::fs::read_to_string(err).unwrap_or_default()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 /// SIGTERM to `zoo compare` alone (as `kill PID` sends it) reaches its training children: each
 /// stops after a checkpoint, no child is left running, and compare exits 143 like `zoo train`.
 /// Before that, compare prints the children's progress (`progress_s = 1`).
@@ -613,19 +666,7 @@ fn sigterm_to_compare_stops_its_children_after_a_checkpoint() {
     std::fs::write(&spec, &spec_text).unwrap();
     let out = dir.path().join("cmp");
     let err_path = dir.path().join("compare.err");
-    let mut compare = std::process::Command::new(env!("CARGO_BIN_EXE_zoo"))
-        .args([
-            "compare",
-            "--spec",
-            common::s(&spec),
-            "--out",
-            common::s(&out),
-        ])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stdout(std::process::Stdio::null())
-        .stderr(std::fs::File::create(&err_path).unwrap())
-        .spawn()
-        .unwrap();
+    let mut compare = spawn_compare(&spec, &out, &err_path);
     // Wait until both children have written a metrics row.
     let rows = |arm: &str| {
         std::fs::read_to_string(out.join(format!("runs/{arm}/seed1/metrics.csv")))
@@ -659,15 +700,7 @@ fn sigterm_to_compare_stops_its_children_after_a_checkpoint() {
         std::thread::sleep(Duration::from_millis(100));
     }
     // `--status` beside the running compare: both runs training, nothing trained.
-    let (code, stdout, stderr) = zoo(&[
-        "compare",
-        "--spec",
-        common::s(&spec),
-        "--out",
-        common::s(&out),
-        "--status",
-    ]);
-    assert_eq!(code, 0, "{stderr}");
+    let stdout = compare_status(&spec, &out);
     for tag in ["SA seed 1", "HA-fixed-0.7 seed 1"] {
         assert!(
             stdout.contains(&format!("{tag}: training: "))
@@ -676,21 +709,7 @@ fn sigterm_to_compare_stops_its_children_after_a_checkpoint() {
         );
     }
     assert!(stdout.contains("0 of 2 runs trained"), "{stdout}");
-    let ok = std::process::Command::new("kill")
-        .args(["-TERM", &compare.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(ok.success());
-    let status = loop {
-        if let Some(s) = compare.try_wait().unwrap() {
-            break s;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(240),
-            "compare did not stop after SIGTERM"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let status = terminate(&mut compare, &err_path);
     let stderr = std::fs::read_to_string(&err_path).unwrap();
     assert_eq!(status.code(), Some(143), "{stderr}");
     for (arm, tag) in [("SA", "SA seed 1"), ("HA-fixed-0.7", "HA-fixed-0.7 seed 1")] {
@@ -742,19 +761,7 @@ fn sigterm_to_compare_stops_an_evaluation_child() {
     std::fs::write(&spec, &spec_text).unwrap();
     let out = dir.path().join("cmp");
     let err_path = dir.path().join("compare.err");
-    let mut compare = std::process::Command::new(env!("CARGO_BIN_EXE_zoo"))
-        .args([
-            "compare",
-            "--spec",
-            common::s(&spec),
-            "--out",
-            common::s(&out),
-        ])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stdout(std::process::Stdio::null())
-        .stderr(std::fs::File::create(&err_path).unwrap())
-        .spawn()
-        .unwrap();
+    let mut compare = spawn_compare(&spec, &out, &err_path);
     let stderr = || std::fs::read_to_string(&err_path).unwrap();
     let t0 = Instant::now();
     let tag = "SA seed 1";
@@ -770,22 +777,7 @@ fn sigterm_to_compare_stops_an_evaluation_child() {
     }
     // Let it evaluate for a moment, then stop compare.
     std::thread::sleep(Duration::from_millis(500));
-    let ok = std::process::Command::new("kill")
-        .args(["-TERM", &compare.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(ok.success());
-    let status = loop {
-        if let Some(s) = compare.try_wait().unwrap() {
-            break s;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(240),
-            "compare did not stop after SIGTERM: {}",
-            stderr()
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let status = terminate(&mut compare, &err_path);
     let err = stderr();
     assert_eq!(status.code(), Some(143), "{err}");
     assert!(
@@ -807,14 +799,6 @@ fn sigterm_to_compare_stops_an_evaluation_child() {
         "evaluation child {pid} still running"
     );
     // `--status` agrees: trained, not evaluated.
-    let (code, stdout, stderr) = zoo(&[
-        "compare",
-        "--spec",
-        common::s(&spec),
-        "--out",
-        common::s(&out),
-        "--status",
-    ]);
-    assert_eq!(code, 0, "{stderr}");
+    let stdout = compare_status(&spec, &out);
     assert!(stdout.contains("SA seed 1: trained\n"), "{stdout}");
 }
