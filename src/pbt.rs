@@ -233,8 +233,8 @@ impl Supervisor<'_> {
 /// member that exits abnormally (crash, signal) up to `max_restarts` times from its last
 /// checkpoint. A member that exits with code 2 (bad input) is not restarted. Writes
 /// `DIR/pbt.log`, with every running member's env steps, rate and ETA each `progress`; members'
-/// output goes to `DIR/K/member.log`. Returns every member's outcome, or
-/// an error naming the members that failed for good.
+/// output goes to `DIR/K/member.log`. Returns every member's outcome, or an error naming the
+/// members that failed for good.
 pub fn run_population(spec: &PopulationSpec) -> Result<Vec<MemberOutcome>, ZooError> {
     if spec.population == 0 {
         return Err(ZooError::Config(ConfigError::Invalid {
