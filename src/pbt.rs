@@ -146,32 +146,24 @@ struct Member {
     child: Child,
     /// When it started.
     started: Instant,
-    /// The last progress sample: when, and the member's env steps then.
-    sample: (Instant, u64),
+    /// Its env steps and rate, read from its run's `metrics.csv`.
+    progress: crate::run::RunProgress,
     /// Its env-step budget, once known (`--steps`, or its run's `config.toml`).
     budget: Option<u64>,
 }
 
 impl Member {
-    /// The member's progress line since the last sample, or `None` before its first metrics row.
-    fn progress(&mut self, spec: &PopulationSpec) -> Option<String> {
-        let run = member_run_dir(&spec.workspace, self.k);
-        let steps = crate::run::last_env_steps(&run)?;
+    /// The member's progress line since the last one, or `None` before its first metrics row.
+    fn line(&mut self, spec: &PopulationSpec) -> Option<String> {
         if self.budget.is_none() {
             self.budget = spec.steps.or_else(|| {
+                let run = member_run_dir(&spec.workspace, self.k);
                 let config = crate::run::read_run_config(&run).ok()?;
                 config.typed::<TrainSettings>("train").ok().map(|t| t.steps)
             });
         }
-        let since = (self.sample.0.elapsed().as_secs_f64(), self.sample.1);
-        self.sample = (Instant::now(), steps);
-        let tag = format!("member {}", self.k);
-        Some(crate::run::progress_line(
-            &tag,
-            steps,
-            self.budget?,
-            Some(since),
-        ))
+        let budget = self.budget?;
+        self.progress.line(&format!("member {}", self.k), budget)
     }
 }
 
@@ -292,13 +284,11 @@ pub fn run_population(spec: &PopulationSpec) -> Result<Vec<MemberOutcome>, ZooEr
         while running.len() < spec.workers.max(1) {
             let Some(k) = queue.pop_front() else { break };
             let child = sup.spawn(&exe, k)?;
-            let now = Instant::now();
-            let at = crate::run::last_env_steps(&member_run_dir(&spec.workspace, k)).unwrap_or(0);
             running.push(Member {
                 k,
                 child,
-                started: now,
-                sample: (now, at),
+                started: Instant::now(),
+                progress: crate::run::RunProgress::new(&member_run_dir(&spec.workspace, k)),
                 budget: None,
             });
         }
@@ -311,7 +301,7 @@ pub fn run_population(spec: &PopulationSpec) -> Result<Vec<MemberOutcome>, ZooEr
         {
             last_progress = Instant::now();
             for m in &mut running {
-                if let Some(line) = m.progress(spec) {
+                if let Some(line) = m.line(spec) {
                     sup.log(&line);
                 }
             }

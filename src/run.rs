@@ -382,9 +382,9 @@ pub fn last_env_steps(dir: &Path) -> Option<u64> {
     last.split(',').nth(col)?.parse().ok()
 }
 
-/// One progress line of a run in another process: `TAG: 1234567/4000000 env steps (31 %), 1,050 env steps/s,
-/// ETA 0 h 44 min`, the rate measured since the previous line (`since`: when, and at how many
-/// env steps).
+/// One progress line of a run in another process: `TAG: 1234567/4000000 env steps (31 %), 1,050
+/// env steps/s, ETA 0 h 44 min`, the rate measured since the previous line (`since`: when, and at
+/// how many env steps).
 pub fn progress_line(tag: &str, steps: u64, total: u64, since: Option<(f64, u64)>) -> String {
     let pct = 100.0 * steps as f64 / total.max(1) as f64;
     let mut line = format!("{tag}: {steps}/{total} env steps ({pct:.0} %)");
@@ -401,6 +401,34 @@ pub fn progress_line(tag: &str, steps: u64, total: u64, since: Option<(f64, u64)
         ));
     }
     line
+}
+
+/// Follows a run that another process trains in `dir`: each [`line`](Self::line) gives its env
+/// steps and the rate since the previous line (or since [`new`](Self::new)).
+pub struct RunProgress {
+    dir: PathBuf,
+    /// When, and at how many env steps, the last sample was taken.
+    sample: (Instant, u64),
+}
+
+impl RunProgress {
+    /// Starts following `dir` (from the env steps it already holds, if it is resumed).
+    #[must_use]
+    pub fn new(dir: &Path) -> Self {
+        Self {
+            dir: dir.to_path_buf(),
+            sample: (Instant::now(), last_env_steps(dir).unwrap_or(0)),
+        }
+    }
+
+    /// The [`progress_line`] of the run now, out of `total` env steps; `None` before its first
+    /// metrics row.
+    pub fn line(&mut self, tag: &str, total: u64) -> Option<String> {
+        let steps = last_env_steps(&self.dir)?;
+        let since = (self.sample.0.elapsed().as_secs_f64(), self.sample.1);
+        self.sample = (Instant::now(), steps);
+        Some(progress_line(tag, steps, total, Some(since)))
+    }
 }
 
 #[cfg(test)]

@@ -486,11 +486,7 @@ fn workers_train_runs_as_child_processes() {
         "--out",
         out.to_str().unwrap(),
     ];
-    let status = || {
-        let (code, stdout, stderr) = zoo(&[args.as_slice(), &["--status"]].concat());
-        assert_eq!(code, 0, "{stderr}");
-        stdout
-    };
+    let status = || compare_status(&spec, &out);
     let before = status();
     assert!(before.contains("SA seed 1: not started\n"), "{before}");
     assert!(

@@ -15,7 +15,8 @@
 use super::eval::{self, Deterministic, EpisodeRecord, NoiseEval, Policy, Still, Uniform};
 use super::report;
 use crate::run::{
-    ProgressReporter, last_env_steps, progress_line, read_run_config, resolve_train_config,
+    ProgressReporter, RunProgress, last_env_steps, progress_line, read_run_config,
+    resolve_train_config,
 };
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -474,8 +475,8 @@ struct Running {
     child: std::process::Child,
     /// When it started.
     started: Instant,
-    /// The last progress sample: when, and the run's env steps then.
-    sample: (Instant, u64),
+    /// Its env steps and rate, read from its `metrics.csv`.
+    progress: RunProgress,
 }
 
 /// Trains `runs` as `zoo train` child processes and evaluates each as soon as it is trained, as a
@@ -570,14 +571,12 @@ fn train_children(
                 child.id(),
                 r.log.display()
             ));
-            let now = Instant::now();
-            let at = last_env_steps(&r.dir).unwrap_or(0);
             running.push(Running {
                 run: i,
                 job,
                 child,
-                started: now,
-                sample: (now, at),
+                started: Instant::now(),
+                progress: RunProgress::new(&r.dir),
             });
         }
         if running.is_empty() {
@@ -588,12 +587,9 @@ fn train_children(
             last_progress = Instant::now();
             for c in running.iter_mut().filter(|c| c.job != Job::Eval) {
                 let r = &runs[c.run];
-                let Some(steps) = last_env_steps(&r.dir) else {
-                    continue;
-                };
-                let since = (c.sample.0.elapsed().as_secs_f64(), c.sample.1);
-                say(progress_line(&r.tag, steps, r.steps, Some(since)));
-                c.sample = (Instant::now(), steps);
+                if let Some(line) = c.progress.line(&r.tag, r.steps) {
+                    say(line);
+                }
             }
         }
         let mut k = 0;
