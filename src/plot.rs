@@ -162,27 +162,52 @@ fn load_font() -> Result<(), String> {
 
 type DrawResult = Result<(), String>;
 
+/// The kind of backend a figure is drawn on: it decides how a thick line is drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Target {
+    /// The PNG: pixels, filled by plotters' own rasterizer.
+    Raster,
+    /// The SVG: a polyline, stroked by whatever displays it.
+    Vector,
+}
+
 /// A figure that can draw itself on any plotters backend.
 trait Figure {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult;
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, target: Target)
+    -> DrawResult;
 }
 
 impl Figure for LineChart {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult {
-        draw_lines(root, self)
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        target: Target,
+    ) -> DrawResult {
+        draw_lines(root, self, target)
     }
 }
 
 impl Figure for BoxChart {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, _: Target) -> DrawResult {
         draw_boxes(root, self)
     }
 }
 
 impl Figure for BarChart {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, _: Target) -> DrawResult {
         draw_bars(root, self)
     }
+}
+
+/// Draws `fig` into an RGB buffer of [`SIZE`] (the PNG's pixels).
+fn raster<F: Figure>(fig: &F) -> Result<Vec<u8>, String> {
+    let mut rgb = vec![0u8; SIZE.0 as usize * SIZE.1 as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
+        fig.draw(&root, Target::Raster)?;
+        root.present().map_err(err)?;
+    }
+    Ok(rgb)
 }
 
 fn write_both<F: Figure>(stem: &Path, fig: &F) -> Result<Vec<PathBuf>, ZooError> {
@@ -201,12 +226,7 @@ fn write_both<F: Figure>(stem: &Path, fig: &F) -> Result<Vec<PathBuf>, ZooError>
     let svg_tmp = stem.with_extension("svg.tmp.svg");
     // Drawn into memory and written with the `png` encoder zoo-envs' renderer uses (plotters'
     // own file output would add the `image` crate to the build).
-    let mut rgb = vec![0u8; SIZE.0 as usize * SIZE.1 as usize * 3];
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
-        fig.draw(&root).map_err(|r| fail(&png, r))?;
-        root.present().map_err(|e| fail(&png, e.to_string()))?;
-    }
+    let rgb = raster(fig).map_err(|r| fail(&png, r))?;
     let image = zoo_envs::render::Image {
         width: SIZE.0,
         height: SIZE.1,
@@ -215,7 +235,7 @@ fn write_both<F: Figure>(stem: &Path, fig: &F) -> Result<Vec<PathBuf>, ZooError>
     zoo_envs::render::write_png(&png_tmp, &image).map_err(|e| ZooError::io(&png_tmp, e))?;
     {
         let root = SVGBackend::new(&svg_tmp, SIZE).into_drawing_area();
-        fig.draw(&root).map_err(|r| fail(&svg, r))?;
+        fig.draw(&root, Target::Vector).map_err(|r| fail(&svg, r))?;
         root.present().map_err(|e| fail(&svg, e.to_string()))?;
     }
     for (tmp, dst) in [(&png_tmp, &png), (&svg_tmp, &svg)] {
@@ -256,7 +276,11 @@ fn padded(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-fn draw_lines<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &LineChart) -> DrawResult {
+fn draw_lines<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    c: &LineChart,
+    target: Target,
+) -> DrawResult {
     root.fill(&WHITE).map_err(err)?;
     let xs = c.series.iter().flat_map(|s| s.x.iter().copied());
     let ys = c.series.iter().flat_map(|s| {
@@ -307,8 +331,20 @@ fn draw_lines<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &LineChart) 
                 .draw_series(pts.iter().map(|p| Circle::new(*p, 4, col.filled())))
                 .map_err(err)?;
         }
-        chart
-            .draw_series(LineSeries::new(pts, col.stroke_width(2)))
+        let line = col.stroke_width(2);
+        let drawn = match target {
+            Target::Vector => chart.draw_series(LineSeries::new(pts, line)),
+            // plotters fills a thick polyline as one outline polygon. Where a noisy curve (a
+            // training curve: several points per pixel column) turns back within a pixel or two,
+            // that outline crosses itself and the fill leaves holes in the line
+            // (plotters-rs/plotters#549). A two-point path's outline is a plain quadrilateral,
+            // so each segment is drawn on its own.
+            Target::Raster => chart.draw_series(
+                pts.windows(2)
+                    .map(|w| PathElement::new(vec![w[0], w[1]], line)),
+            ),
+        };
+        drawn
             .map_err(err)?
             .label(s.name.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(3)));
@@ -504,6 +540,61 @@ mod tests {
             [
                 "0", "0", "0.25", "250", "500k", "1M", "1.5M", "4M", "1310M", "-2k", "12.345k"
             ]
+        );
+    }
+
+    /// A training curve has several points per pixel column and jumps up and down between them.
+    /// In the PNG every column the line crosses must be painted without a hole, from its top
+    /// row to its bottom one (plotters' fill of a thick polyline left holes there).
+    #[test]
+    fn a_noisy_line_has_no_holes_in_the_png() {
+        let n = 2000;
+        let mut state = 12345u64;
+        let mut noise = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let x: Vec<f64> = (0..n).map(f64::from).collect();
+        let y: Vec<f64> = (0..n)
+            .map(|i| f64::from(i) / f64::from(n) + 0.3 * noise())
+            .collect();
+        let chart = LineChart {
+            title: "t".into(),
+            x_label: "env steps".into(),
+            y_label: "success".into(),
+            series: vec![Series {
+                name: "a".into(),
+                x,
+                y,
+                band: None,
+            }],
+        };
+        load_font().unwrap();
+        let rgb = raster(&chart).unwrap();
+        let c = color(0);
+        let (w, h) = (SIZE.0 as usize, SIZE.1 as usize);
+        let is_line = |col: usize, row: usize| {
+            let i = (row * w + col) * 3;
+            rgb[i..i + 3] == [c.0, c.1, c.2]
+        };
+        let mut columns = 0;
+        // The left half only: the legend's sample line is in the lower right corner.
+        for col in 0..w / 2 {
+            let rows: Vec<usize> = (0..h).filter(|&r| is_line(col, r)).collect();
+            if let (Some(&first), Some(&last)) = (rows.first(), rows.last()) {
+                columns += 1;
+                assert_eq!(
+                    rows.len(),
+                    last - first + 1,
+                    "pixel column {col}: the line has holes between rows {first} and {last}"
+                );
+            }
+        }
+        assert!(
+            columns > 300,
+            "the line covers only {columns} pixel columns"
         );
     }
 
