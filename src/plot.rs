@@ -355,11 +355,65 @@ fn draw_lines<DB: DrawingBackend>(
             .label_font(("sans-serif", 15))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
-            .position(SeriesLabelPosition::LowerRight)
+            .position(legend_corner(c, (x0, x1), (y0, y1)).position())
             .draw()
             .map_err(err)?;
     }
     Ok(())
+}
+
+/// A corner of the plot area, where a line chart's legend goes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Corner {
+    UpperRight,
+    UpperLeft,
+    LowerLeft,
+    LowerRight,
+}
+
+impl Corner {
+    fn position(self) -> SeriesLabelPosition {
+        match self {
+            Corner::UpperRight => SeriesLabelPosition::UpperRight,
+            Corner::UpperLeft => SeriesLabelPosition::UpperLeft,
+            Corner::LowerLeft => SeriesLabelPosition::LowerLeft,
+            Corner::LowerRight => SeriesLabelPosition::LowerRight,
+        }
+    }
+}
+
+/// The corner whose legend-sized box covers the fewest of the chart's points (lines and band
+/// edges), ties going to the first of upper right, upper left, lower left, lower right (the order
+/// of matplotlib's `loc="best"`): a training curve that rises to the right gets its legend at the
+/// upper left, one that falls gets it at the upper right. The box is a quarter of the width and
+/// one twentieth of the height per series plus one (the legend's rows and border).
+fn legend_corner(c: &LineChart, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> Corner {
+    let w = 0.25 * (x1 - x0);
+    let h = ((c.series.len() + 1) as f64 / 20.0).min(0.5) * (y1 - y0);
+    let points = c.series.iter().flat_map(|s| {
+        let band = s
+            .band
+            .iter()
+            .flat_map(|(lo, hi)| s.x.iter().zip(lo).chain(s.x.iter().zip(hi)));
+        s.x.iter().zip(&s.y).chain(band).map(|(x, y)| (*x, *y))
+    });
+    let mut counts = [0usize; 4];
+    for (x, y) in points.filter(|(x, y)| x.is_finite() && y.is_finite()) {
+        let (left, right) = (x <= x0 + w, x >= x1 - w);
+        let (low, high) = (y <= y0 + h, y >= y1 - h);
+        counts[0] += usize::from(high && right);
+        counts[1] += usize::from(high && left);
+        counts[2] += usize::from(low && left);
+        counts[3] += usize::from(low && right);
+    }
+    let corners = [
+        Corner::UpperRight,
+        Corner::UpperLeft,
+        Corner::LowerLeft,
+        Corner::LowerRight,
+    ];
+    let best = (0..4).min_by_key(|&i| counts[i]).unwrap_or(0);
+    corners[best]
 }
 
 fn draw_boxes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &BoxChart) -> DrawResult {
@@ -596,6 +650,32 @@ mod tests {
             columns > 300,
             "the line covers only {columns} pixel columns"
         );
+    }
+
+    /// The legend goes where the lines are not: the upper left for a rising curve, the upper right
+    /// for a falling one, the lower right for one that hugs the top (its band counts too).
+    #[test]
+    fn the_legend_goes_to_the_emptiest_corner() {
+        let chart = |y: Vec<f64>, band: Option<(Vec<f64>, Vec<f64>)>| LineChart {
+            series: vec![Series {
+                name: "a".into(),
+                x: (0..y.len()).map(|i| i as f64).collect(),
+                y,
+                band,
+            }],
+            ..LineChart::default()
+        };
+        let rising: Vec<f64> = (0..100).map(f64::from).collect();
+        let falling: Vec<f64> = rising.iter().rev().copied().collect();
+        let range = ((0.0, 99.0), (0.0, 99.0));
+        let corner = |c: &LineChart| legend_corner(c, range.0, range.1);
+        assert_eq!(corner(&chart(rising.clone(), None)), Corner::UpperLeft);
+        assert_eq!(corner(&chart(falling, None)), Corner::UpperRight);
+        // A flat line at the top, its band reaching down to the bottom on the left half only.
+        let top = vec![99.0; 100];
+        let lo: Vec<f64> = (0..100).map(|i| if i < 50 { 0.0 } else { 99.0 }).collect();
+        let hugging = chart(top.clone(), Some((lo, top)));
+        assert_eq!(corner(&hugging), Corner::LowerRight);
     }
 
     #[test]
