@@ -3,7 +3,7 @@
 //! report file and recomputes the report's tables from the evaluation CSVs with its own code.
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 mod common;
 use common::zoo;
@@ -464,6 +464,25 @@ fn shipped_specs_resolve() {
     }
 }
 
+/// Writes `dir/name`: the smoke spec with `workers = 2` (and `compare_keys` after it in
+/// `[compare]`), one thread per run, and each `(from, to)` of `replace` applied.
+fn workers_spec(dir: &Path, name: &str, compare_keys: &str, replace: &[(&str, &str)]) -> PathBuf {
+    let smoke = std::fs::read_to_string("assets/experiments/smoke.toml").unwrap();
+    let mut text = smoke
+        .replace(
+            "baseline = \"SA\"",
+            &format!("baseline = \"SA\"\nworkers = 2{compare_keys}"),
+        )
+        .replace("set = [\n", "set = [\n  \"train.threads=1\",\n");
+    for (from, to) in replace {
+        text = text.replace(from, to);
+    }
+    assert_ne!(text, smoke);
+    let spec = dir.join(name);
+    std::fs::write(&spec, &text).unwrap();
+    spec
+}
+
 /// `[compare] workers = 2`: the runs train as `zoo train` child processes, two at a time, with a
 /// log each, and each is evaluated as soon as it is trained, by a `zoo eval` child process; the
 /// report is written, and a second invocation reuses the runs and their evaluations. A trained run
@@ -471,13 +490,7 @@ fn shipped_specs_resolve() {
 #[test]
 fn workers_train_runs_as_child_processes() {
     let dir = tempfile::tempdir().unwrap();
-    let smoke = std::fs::read_to_string("assets/experiments/smoke.toml").unwrap();
-    let spec_text = smoke
-        .replace("baseline = \"SA\"", "baseline = \"SA\"\nworkers = 2")
-        .replace("set = [\n", "set = [\n  \"train.threads=1\",\n");
-    assert_ne!(spec_text, smoke);
-    let spec = dir.path().join("workers.toml");
-    std::fs::write(&spec, &spec_text).unwrap();
+    let spec = workers_spec(dir.path(), "workers.toml", "", &[]);
     let out = dir.path().join("cmp");
     let args = [
         "compare",
@@ -649,17 +662,13 @@ fn terminate(compare: &mut std::process::Child, err: &Path) -> std::process::Exi
 fn sigterm_to_compare_stops_its_children_after_a_checkpoint() {
     use std::time::{Duration, Instant};
     let dir = tempfile::tempdir().unwrap();
-    let smoke = std::fs::read_to_string("assets/experiments/smoke.toml").unwrap();
     // Long runs (far more steps than the test waits for), both started at once.
-    let spec_text = smoke
-        .replace(
-            "baseline = \"SA\"",
-            "baseline = \"SA\"\nworkers = 2\nprogress_s = 1.0",
-        )
-        .replace("steps = 128", "steps = 100000000")
-        .replace("set = [\n", "set = [\n  \"train.threads=1\",\n");
-    let spec = dir.path().join("long.toml");
-    std::fs::write(&spec, &spec_text).unwrap();
+    let spec = workers_spec(
+        dir.path(),
+        "long.toml",
+        "\nprogress_s = 1.0",
+        &[("steps = 128", "steps = 100000000")],
+    );
     let out = dir.path().join("cmp");
     let err_path = dir.path().join("compare.err");
     let mut compare = spawn_compare(&spec, &out, &err_path);
@@ -747,14 +756,13 @@ fn sigterm_to_compare_stops_its_children_after_a_checkpoint() {
 fn sigterm_to_compare_stops_an_evaluation_child() {
     use std::time::{Duration, Instant};
     let dir = tempfile::tempdir().unwrap();
-    let smoke = std::fs::read_to_string("assets/experiments/smoke.toml").unwrap();
     // Far more evaluation episodes than the test waits for.
-    let spec_text = smoke
-        .replace("baseline = \"SA\"", "baseline = \"SA\"\nworkers = 2")
-        .replace("episodes = 12", "episodes = 1000000")
-        .replace("set = [\n", "set = [\n  \"train.threads=1\",\n");
-    let spec = dir.path().join("long-eval.toml");
-    std::fs::write(&spec, &spec_text).unwrap();
+    let spec = workers_spec(
+        dir.path(),
+        "long-eval.toml",
+        "",
+        &[("episodes = 12", "episodes = 1000000")],
+    );
     let out = dir.path().join("cmp");
     let err_path = dir.path().join("compare.err");
     let mut compare = spawn_compare(&spec, &out, &err_path);
