@@ -1,5 +1,5 @@
 # zoo: the two commands of the README, plus a few helpers.
-.PHONY: run test bench setup lint features
+.PHONY: run test bench setup lint features docs
 
 setup:
 	@scripts/setup.sh
@@ -9,7 +9,9 @@ run: setup
 	cargo run --release -- train --algo happo --env bimanual-catch --steps 4096
 
 # The test suite (release: tests simulate and train), then the Python package's (python/test.sh).
+# First, that no committed file quotes an absolute folder of the development machine (scripts/check_paths.py).
 test: setup
+	python3 scripts/check_paths.py
 	cargo test --release --workspace
 	python/test.sh
 
@@ -24,3 +26,12 @@ features:
 lint:
 	cargo fmt --all -- --check
 	cargo clippy --release --workspace --all-targets -- -D warnings
+
+# The guide (docs/, an mdBook): built into docs/book/, its Rust examples compiled and run against the
+# release build of zoo-envs (`mdbook test`; scripts/doctest_deps.py builds it, a no-op after
+# `make run` or `make test`), its internal links checked (scripts/check_links.py).
+# scripts/mdbook.sh installs mdBook with cargo when it is missing.
+docs: setup
+	scripts/mdbook.sh build docs
+	scripts/mdbook.sh test docs -L "$$(python3 scripts/doctest_deps.py)"
+	python3 scripts/check_links.py

@@ -11,10 +11,12 @@
 # venv with the `mujoco` package (target/mujoco-venv) when it is missing.
 #
 # With COMPONENTS=1 each round of the one-env loop also times zoo with the robots' Coriolis forces
-# integrated explicitly (`env.physics.semi_implicit_coriolis = false`), without continuous collision
-# detection (`env.physics.ccd = false`), and with both, each against the same round's MuJoCo rate.
-# Those are other physics (the episodes differ: see the episode counts), not zoo's defaults: the
-# rows say what the two robustness features of the default cost, not a rate zoo runs at.
+# integrated explicitly (`env.physics.semi_implicit_coriolis = false`, an option: it gains energy,
+# see physics_tests.rs), with rapier's full CCD on the thrown object instead of the default soft CCD
+# (`env.physics.ccd = true, soft_ccd = 0`, the default of runs made before issue 33), and with no
+# anti-tunnelling at all, each against the same round's MuJoCo rate. Those are other physics (the
+# episodes differ: see the episode counts), not zoo's defaults.
+# benches/physics_stages.py splits both engines' step into stages.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 MJ_DIR=${MUJOCO_BENCH_DIR:-../shared/bench/mujoco}
@@ -53,8 +55,8 @@ for r in $(seq 1 "$ROUNDS"); do
   echo "  round $r: zoo $z ($(echo "$z_out" | zoo_episodes) episodes)  MuJoCo $m  zoo/MuJoCo $(ratio "$z" "$m")x"
   if [ "${COMPONENTS:-0}" = 1 ]; then
     for variant in "explicit Coriolis|--set env.physics.semi_implicit_coriolis=false" \
-      "no CCD|--set env.physics.ccd=false" \
-      "both|--set env.physics.semi_implicit_coriolis=false --set env.physics.ccd=false"; do
+      "full CCD (before issue 33)|--set env.physics.ccd=true --set env.physics.soft_ccd=0" \
+      "no anti-tunnelling|--set env.physics.soft_ccd=0"; do
       name=${variant%%|*}
       # shellcheck disable=SC2086 # the overrides are separate words
       out=$(taskset -c 0 "$ZOO" bench --env bimanual-catch --steps "$STEPS" ${variant#*|} 2>&1)

@@ -3,8 +3,18 @@
 #   libopenblas-dev    the system BLAS the default tensor backend (burn-ndarray) and zoo's fused
 #                      network kernels link
 #   fonts-dejavu-core  DejaVu Sans, the font of the figures `zoo compare` / `zoo pbt --report` draw
-# Idempotent; run by `make run` / `make test`.
+# With `--mpi` (for the cargo feature `mpi`, one run over MPI: docs/src/distributed.md), also
+#   libopenmpi-dev, openmpi-bin   Debian's OpenMPI, which rsmpi links and `mpirun` launches
+#   libclang-dev                  libclang, which rsmpi's build (bindgen) reads mpi.h with
+# Idempotent; run by `make run` / `make test` (without `--mpi`: the default build needs no MPI).
 set -euo pipefail
+mpi=0
+for arg in "$@"; do
+  case "$arg" in
+    --mpi) mpi=1 ;;
+    *) echo "scripts/setup.sh: unknown option $arg (known: --mpi)" >&2; exit 2 ;;
+  esac
+done
 if ! command -v cargo >/dev/null 2>&1; then
   echo "zoo needs a Rust toolchain (1.95 or newer): see https://rustup.rs" >&2
   exit 1
@@ -15,6 +25,13 @@ if ! ldconfig -p 2>/dev/null | grep -q 'libopenblas\.so '; then
 fi
 if [ -z "${ZOO_FONT:-}" ] && [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ]; then
   missing+=(fonts-dejavu-core)
+fi
+if [ "$mpi" = 1 ]; then
+  command -v mpirun >/dev/null 2>&1 || missing+=(openmpi-bin)
+  [ -f /usr/lib/x86_64-linux-gnu/openmpi/include/mpi.h ] || [ -f /usr/include/mpi.h ] ||
+    dpkg -s libopenmpi-dev >/dev/null 2>&1 || missing+=(libopenmpi-dev)
+  ldconfig -p 2>/dev/null | grep -q 'libclang' || dpkg -s libclang-dev >/dev/null 2>&1 ||
+    missing+=(libclang-dev)
 fi
 if [ "${#missing[@]}" -gt 0 ]; then
   echo "installing ${missing[*]} ..." >&2

@@ -59,3 +59,39 @@ pub fn set_threads(threads: usize) {
     // SAFETY: plain setter of OpenBLAS's thread count, no pointers involved.
     unsafe { openblas_set_num_threads(1) };
 }
+
+/// Whether this process was started by an MPI launcher (`mpirun`, `srun --mpi=pmix`), and as
+/// how many processes if the launcher says: OpenMPI's `OMPI_COMM_WORLD_SIZE`, PMIx's `PMIX_RANK`,
+/// PMI's `PMI_SIZE`.
+#[must_use]
+pub fn mpi_launched() -> Option<Option<usize>> {
+    let size = |v: &str| std::env::var(v).ok().and_then(|s| s.parse::<usize>().ok());
+    if let Some(n) = size("OMPI_COMM_WORLD_SIZE").or_else(|| size("PMI_SIZE")) {
+        return Some(Some(n));
+    }
+    std::env::var_os("PMIX_RANK").map(|_| None)
+}
+
+/// The processes of this training run, chosen once here at the edge like the device: the MPI
+/// world when an MPI launcher started this process (cargo feature `mpi`, [`crate::mpi`]), else
+/// this process alone. A build without the feature started as several MPI processes refuses
+/// (each would train the same run on its own).
+pub fn ranks() -> Result<zoo_core::dist::Ranks, zoo_core::ZooError> {
+    #[cfg(feature = "mpi")]
+    if mpi_launched().is_some() {
+        return crate::mpi::world();
+    }
+    #[cfg(not(feature = "mpi"))]
+    if let Some(Some(n)) = mpi_launched()
+        && n > 1
+    {
+        return Err(zoo_core::ZooError::Config(zoo_core::ConfigError::Invalid {
+            key: "mpirun".into(),
+            reason: format!(
+                "started as {n} MPI processes, but this zoo was built without the cargo feature \
+                 `mpi` (cargo build --release --features mpi; docs/src/distributed.md)"
+            ),
+        }));
+    }
+    Ok(std::sync::Arc::new(zoo_core::dist::Alone))
+}

@@ -85,7 +85,8 @@ fn measure_in(
     req: &TrainRequest,
     out: &Path,
 ) -> Result<TrainThroughput, ZooError> {
-    let result = train(registry, device, req).and_then(|_| read_throughput(out));
+    let result =
+        train(registry, device, req, &crate::backend::ranks()?).and_then(|_| read_throughput(out));
     let _ = std::fs::remove_dir_all(out);
     result
 }

@@ -43,7 +43,8 @@ pub enum Command {
     /// Population-based training (DexPBT rule): launch and supervise N member processes sharing a
     /// workspace, or `--report DIR` on one.
     Pbt(PbtArgs),
-    /// Render one bimanual-catch episode (random actions, or a run's policy) as a GIF, or one frame as a PNG.
+    /// Replay bimanual-catch episodes (random actions, or a run's policy): a GIF or one PNG frame
+    /// from zoo's rasteriser, a self-contained 3D web page (.html), or glTF 2.0 binary (.glb).
     Replay {
         /// `bimanual-catch` or `bimanual-catch-sa` (without --run).
         #[arg(long, default_value = "bimanual-catch")]
@@ -51,15 +52,21 @@ pub enum Command {
         /// Run directory whose latest checkpoint acts (deterministic actions).
         #[arg(long)]
         run: Option<PathBuf>,
-        /// Output file (`.gif`, or `.png` with --frame).
+        /// Output file: `.gif`, `.png` (with --frame), `.html` or `.glb`.
         #[arg(long)]
         out: PathBuf,
         /// Write only frame K (0 = the reset state) as a PNG.
         #[arg(long)]
         frame: Option<usize>,
-        /// Episode seed.
+        /// Seed of the first episode (episode i uses seed + i).
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Episodes to record (one after another in a GIF; selectable in the page and the glb).
+        #[arg(long, default_value_t = 1)]
+        episodes: usize,
+        /// Throw noise scale (`env.noise_scale`) instead of the env's or the run's own.
+        #[arg(long)]
+        noise_scale: Option<f64>,
     },
     /// Measure an env's throughput (env steps per second, and per CPU second).
     Bench {
@@ -100,8 +107,8 @@ pub enum Command {
         /// Run directory.
         #[arg(long)]
         run: PathBuf,
-        /// Episodes (per noise scale).
-        #[arg(long, default_value_t = 20)]
+        /// Episodes (per noise scale), at least 1.
+        #[arg(long, default_value_t = 20, value_parser = at_least_one)]
         episodes: usize,
         /// Seed of the evaluation envs.
         #[arg(long, default_value_t = 12345)]
@@ -163,6 +170,18 @@ pub enum Command {
         /// `zoo compare`.
         #[arg(long, conflicts_with = "quiet")]
         status: bool,
+        /// Submit the unfinished runs, evaluations and the report as Slurm jobs and return
+        /// (as `[compare] launcher = "slurm"`); submitting again submits only what is neither
+        /// finished nor queued (docs: distributed.md).
+        #[arg(long, conflicts_with = "status")]
+        slurm: bool,
+        /// An `sbatch` option for every job, e.g. `--sbatch-arg=--partition=cpu` (repeatable;
+        /// after the spec's `[compare.slurm] sbatch_args`).
+        #[arg(long = "sbatch-arg", value_name = "OPTION", allow_hyphen_values = true)]
+        sbatch_args: Vec<String>,
+        /// One piece of a Slurm submission, as its job runs it: `train[:K]`, `eval:R`, `report`.
+        #[arg(long, hide = true, conflicts_with_all = ["status", "slurm"])]
+        job: Option<String>,
     },
 }
 
@@ -284,6 +303,16 @@ pub struct PbtArgs {
     pub progress_s: f64,
 }
 
+/// A count of at least 1 (`zoo eval --episodes`: 0 episodes have no statistics to report, and
+/// were written as means of -0.0).
+fn at_least_one(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(0) => Err("must be at least 1 (0 episodes have no return to average)".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
 /// Runs the CLI on `args` and returns the exit code.
 pub fn main_with<I, T>(args: I) -> ExitCode
 where
@@ -332,26 +361,21 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
             out,
             frame,
             seed,
+            episodes,
+            noise_scale,
         } => {
-            if frame.is_some() != crate::replay::is_png(&out) {
-                return Err(ZooError::Config(ConfigError::Invalid {
-                    key: "--out".into(),
-                    reason: "use a .png file with --frame K, and a .gif file for the whole episode"
-                        .into(),
-                }));
-            }
+            let args = crate::replay::ReplayArgs {
+                env,
+                run,
+                out,
+                frame,
+                seed,
+                episodes,
+                noise_scale,
+            };
+            crate::replay::check_args(&args)?;
             set_threads(0);
-            crate::replay::replay(
-                &registry,
-                &cli.backend.device(),
-                &crate::replay::ReplayArgs {
-                    env,
-                    run,
-                    out,
-                    frame,
-                    seed,
-                },
-            )
+            crate::replay::replay(&registry, &cli.backend.device(), &args)
         }
         Command::Bench {
             env,
@@ -524,6 +548,9 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
             out,
             quiet,
             status,
+            slurm,
+            sbatch_args,
+            job,
         } => {
             let out = out.unwrap_or_else(|| {
                 let stem = spec
@@ -535,17 +562,45 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
                 println!("{}", crate::experiment::compare::status(&spec, &out)?);
                 return Ok(());
             }
+            if !sbatch_args.is_empty() && job.is_some() {
+                return Err(ZooError::Config(ConfigError::Invalid {
+                    key: "--sbatch-arg".into(),
+                    reason: "is for submitting (`--slurm`), not for a job".into(),
+                }));
+            }
             set_threads(0);
             // In-process runs stop after a checkpoint; child runs get the signal passed on.
             crate::signals::stop_training_on_signals()?;
-            let dir = crate::experiment::compare::compare(
-                &registry,
-                &cli.backend.device(),
-                &spec,
-                &out,
+            let device = cli.backend.device();
+            if let Some(job) = job {
+                let job = crate::experiment::slurm::Job::parse(&job)?;
+                let report =
+                    crate::experiment::slurm::run_job(&registry, &device, &spec, &out, job, quiet)?;
+                if let Some(dir) = report {
+                    println!("wrote {}", dir.join("report.md").display());
+                }
+                return Ok(());
+            }
+            let opts = crate::experiment::compare::Options {
                 quiet,
-            )?;
-            println!("wrote {}", dir.join("report.md").display());
+                slurm,
+                sbatch_args,
+            };
+            match crate::experiment::compare::compare(&registry, &device, &spec, &out, &opts)? {
+                crate::experiment::compare::Outcome::Report(dir) => {
+                    println!("wrote {}", dir.join("report.md").display());
+                }
+                crate::experiment::compare::Outcome::Submitted(lines) => {
+                    println!("{lines}");
+                    println!(
+                        "submitted to Slurm; `zoo compare --spec {} --out {} --status` shows \
+                         the jobs; the report will be {}",
+                        spec.display(),
+                        out.display(),
+                        out.join("report").join("report.md").display()
+                    );
+                }
+            }
             Ok(())
         }
         Command::Eval {
@@ -740,19 +795,42 @@ fn info(registry: &Registry, env: &str) -> Result<(), ZooError> {
     println!("agents:");
     for a in &spec.agents {
         println!(
-            "  {:<10} obs {:>4} {:<28} act {:>3} {}",
+            "  {:<10} obs {:>4} {:<12} act {:>3} {}",
             a.name,
             a.observation.flat_dim(),
-            a.observation.describe(),
+            space_name(&a.observation),
             a.action.flat_dim(),
-            a.action.describe()
+            space_name(&a.action)
         );
+        println!("    obs bounds: {}", bounds(&a.observation));
+        println!("    act bounds: {}", bounds(&a.action));
     }
     println!(
-        "global state: {} ({})",
+        "global state: {} ({}), bounds: {}",
         spec.state.flat_dim(),
-        spec.state.describe()
+        space_name(&spec.state),
+        bounds(&spec.state)
     );
+    match plugin.reward_context {
+        Some(ctx) => {
+            let terms: Vec<&str> = registry
+                .reward_term_plugins()
+                .iter()
+                .filter(|p| p.env == plugin.name)
+                .map(|p| p.name)
+                .collect();
+            println!(
+                "reward terms: plugin terms are `RewardTerm<{}>`; registered: {}",
+                ctx(),
+                if terms.is_empty() {
+                    "none".to_string()
+                } else {
+                    terms.join(", ")
+                }
+            );
+        }
+        None => println!("reward terms: this env takes no plugin reward terms"),
+    }
     println!("episode limit: {} steps", spec.max_episode_steps);
     println!(
         "info scalars: {}",
@@ -767,6 +845,54 @@ fn info(registry: &Registry, env: &str) -> Result<(), ZooError> {
         toml::to_string_pretty(&defaults).unwrap_or_default()
     );
     Ok(())
+}
+
+/// A space's name and size: `Box(3)`, `Discrete(2)`.
+fn space_name(space: &zoo_core::Space) -> String {
+    match space {
+        zoo_core::Space::Box { low, .. } => format!("Box({})", low.len()),
+        zoo_core::Space::Discrete(n) => format!("Discrete({n})"),
+    }
+}
+
+/// A bound for people: `-1`, `0.41887903`, `3.4028235e38` (f32::MAX, Gymnasium's "unbounded"
+/// CartPole velocities), `inf`.
+fn number(v: f32) -> String {
+    if v.is_finite() && v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// A space's per-dimension bounds, runs of equal bounds grouped: `[0..2) in [-1, 1], [2] in
+/// [-8, 8]` for a box, `{0, ..., n-1}` for a discrete space.
+fn bounds(space: &zoo_core::Space) -> String {
+    let (low, high) = match space {
+        zoo_core::Space::Box { low, high } => (low, high),
+        zoo_core::Space::Discrete(n) => return format!("{{0, ..., {}}}", n.saturating_sub(1)),
+    };
+    if low.is_empty() {
+        return "none (0 dimensions)".into();
+    }
+    let mut runs = Vec::new();
+    let mut start = 0;
+    for i in 1..=low.len() {
+        if i == low.len() || (low[i], high[i]) != (low[start], high[start]) {
+            let dims = if i - start == 1 {
+                format!("[{start}]")
+            } else {
+                format!("[{start}..{i})")
+            };
+            runs.push(format!(
+                "{dims} in [{}, {}]",
+                number(low[start]),
+                number(high[start])
+            ));
+            start = i;
+        }
+    }
+    runs.join(", ")
 }
 
 /// The training lines of `zoo bench --train`: `label`'s rate with learning and its env share, then
@@ -788,7 +914,11 @@ fn print_train_rate(
 
 fn train_cmd(registry: &Registry, backend: Backend, args: TrainArgs) -> Result<(), ZooError> {
     crate::signals::stop_training_on_signals()?;
-    let (summary, out) = crate::run::train(registry, &backend.device(), &args.request())?;
+    let ranks = crate::backend::ranks()?;
+    let (summary, out) = crate::run::train(registry, &backend.device(), &args.request(), &ranks)?;
+    if ranks.rank() > 0 {
+        return Ok(());
+    }
     println!(
         "trained {} on {} (seed {}): {} env steps in {:.1} s; eval over {} episodes: return {:.2} ± {:.2}",
         summary.algo,
@@ -904,4 +1034,27 @@ fn eval_table(r: &zoo_core::run::EvalReport) -> String {
         s.push_str(&format!("{k:<22} {v:>12.3}\n"));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use zoo_core::Space;
+
+    #[test]
+    fn bounds_group_equal_runs_of_dimensions() {
+        let b = Space::Box {
+            low: vec![-1.0, -1.0, -8.0, 0.0, 0.0, 0.0],
+            high: vec![1.0, 1.0, 8.0, 1.5, 1.5, 2.0],
+        };
+        assert_eq!(
+            bounds(&b),
+            "[0..2) in [-1, 1], [2] in [-8, 8], [3..5) in [0, 1.5], [5] in [0, 2]"
+        );
+        assert_eq!(bounds(&Space::unbounded(4)), "[0..4) in [-inf, inf]");
+        let wide = Space::uniform_box(1, f32::MIN, f32::MAX);
+        assert_eq!(bounds(&wide), "[0] in [-3.4028235e38, 3.4028235e38]");
+        assert_eq!(bounds(&Space::Discrete(5)), "{0, ..., 4}");
+        assert_eq!(bounds(&Space::unbounded(0)), "none (0 dimensions)");
+    }
 }

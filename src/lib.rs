@@ -7,6 +7,8 @@ pub mod bench;
 pub mod cli;
 pub mod experiment;
 pub mod memory;
+#[cfg(feature = "mpi")]
+pub mod mpi;
 pub mod pbt;
 pub mod plot;
 pub mod presets;

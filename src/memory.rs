@@ -12,7 +12,11 @@
 //!   reward, advantage, return, done flags), plus the global state and 4 scalars of the
 //!   centralised critic; `horizon` is the algorithm's `horizon` key (1 if it has none);
 //! - `networks` is the memory the algorithm holds once built (weights, optimiser moments,
-//!   normalisers), measured the same way.
+//!   normalisers), measured the same way, and at least what the algorithm plugin counts from its
+//!   config before building anything ([`zoo_core::AlgoPlugin::network_memory`]: parameters x 4
+//!   copies for weights, gradients and Adam's moments, plus a minibatch pass's activations);
+//!   networks that alone exceed the memory are refused before they are allocated, naming the
+//!   algorithm's size keys (`ppo.hidden`, ...).
 //!
 //! What the machine has is `MemAvailable` of `/proc/meminfo`, or less when the process's cgroup
 //! (v2) allows less (`memory.max - memory.current`); where neither can be read, nothing is checked.
@@ -22,7 +26,7 @@ use std::alloc::{GlobalAlloc, Layout};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicI64, Ordering};
 use zoo_core::burn::tensor::Device;
-use zoo_core::run::{TrainSettings, build_algo, build_envs};
+use zoo_core::run::{TrainSettings, algo_context, build_algo, build_envs};
 use zoo_core::{Config, ConfigError, Registry, VecEnv, ZooError};
 
 static MEASURING: AtomicBool = AtomicBool::new(false);
@@ -231,6 +235,7 @@ pub fn estimate(
     let settings: TrainSettings = config.typed("train")?;
     let (envs, env_bytes, measured) =
         env_bytes(&|| build_envs(registry, config, 1, false), settings.seed)?;
+    let counted = networks_fit(registry, config, device, &envs, num_envs, available())?;
     let (algo, network_bytes) = measure(|| build_algo(registry, config, device, &envs));
     drop(algo?);
     let spec = envs.spec();
@@ -255,8 +260,43 @@ pub fn estimate(
         horizon: horizon.map_or(1, |h| h as usize),
         horizon_key: horizon.map(|_| format!("{algo_name}.horizon")),
         step_bytes,
-        network_bytes: network_bytes.unwrap_or(0),
+        network_bytes: network_bytes.unwrap_or(0).max(counted),
     })
+}
+
+/// The algorithm plugin's count of its networks' memory for `num_envs` envs like `envs`, bytes
+/// (0 where the plugin does not count it), refused when it alone exceeds `room` (what the
+/// machine has, and where that number comes from): before anything of the networks is built.
+fn networks_fit(
+    registry: &Registry,
+    config: &Config,
+    device: &Device,
+    envs: &VecEnv,
+    num_envs: usize,
+    room: Option<(u64, String)>,
+) -> Result<u64, ZooError> {
+    let (plugin, mut ctx) = algo_context(registry, config, device, envs)?;
+    let Some(count) = plugin.network_memory else {
+        return Ok(0);
+    };
+    ctx.num_envs = num_envs;
+    let need = count(&ctx)?;
+    match room {
+        Some((available, source)) if need.bytes() > available => {
+            Err(ZooError::Config(ConfigError::Invalid {
+                key: need.keys.clone(),
+                reason: format!(
+                    "the {} networks and optimiser state would need at least {} ({}), but this \
+                     machine has {} available ({source}); choose smaller layers",
+                    plugin.name,
+                    bytes(need.bytes()),
+                    need.describe(),
+                    bytes(available),
+                ),
+            }))
+        }
+        _ => Ok(need.bytes()),
+    }
 }
 
 /// What this process may still allocate, bytes, and where the number comes from; `None` where

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use zoo_core::burn::tensor::Device;
 use zoo_core::checkpoint::CheckpointDir;
 use zoo_core::lock::DirLock;
-use zoo_core::run::{Progress, Summary, TrainSettings, default_config, holds_run, train_with};
+use zoo_core::run::{Progress, Summary, TrainSettings, default_config, holds_run, train_across};
 use zoo_core::{Algorithm, Config, ConfigError, Registry, ZooError};
 
 /// Reads a run directory's resolved `config.toml`.
@@ -246,10 +246,14 @@ pub fn resolve_train(
 /// Runs `zoo train`: resolves the request, refuses a run that cannot fit in memory
 /// ([`crate::memory`]), locks the run directory ([`DirLock`]: a second writer is refused), trains (as a PBT member when asked) with a progress report, and returns the
 /// summary and the run directory.
+///
+/// Over several processes (`ranks`, DD-PPO: [`zoo_core::dist`]) every rank runs this; rank 0
+/// alone locks and writes the run directory and reports progress.
 pub fn train(
     registry: &Registry,
     device: &Device,
     req: &TrainRequest,
+    ranks: &zoo_core::dist::Ranks,
 ) -> Result<(Summary, PathBuf), ZooError> {
     let ResolvedTrain {
         config,
@@ -269,8 +273,13 @@ pub fn train(
     } else {
         settings.threads
     });
-    // One writer per run directory, for the life of this process (README, "Run directory").
-    let lock = DirLock::acquire(&out)?;
+    // One writer per run directory, for the life of this process (README, "Run directory"); in
+    // a run over several processes, rank 0.
+    let lock = if ranks.rank() == 0 {
+        Some(DirLock::acquire(&out)?)
+    } else {
+        None
+    };
     let mut member = match &req.pbt_member {
         Some((ws, k)) => {
             if !resume && holds_run(&out) {
@@ -281,14 +290,16 @@ pub fn train(
                         out.display()
                     );
                 }
-                lock.clear()?;
+                if let Some(l) = &lock {
+                    l.clear()?;
+                }
             }
             Some(zoo_core::pbt::PbtMember::new(&config, ws, *k, req.quiet)?)
         }
         None => None,
     };
-    let mut bar = ProgressReporter::new(settings.steps, req.quiet);
-    let summary = train_with(
+    let mut bar = ProgressReporter::new(settings.steps, req.quiet || ranks.rank() > 0);
+    let summary = train_across(
         registry,
         device,
         &config,
@@ -298,6 +309,7 @@ pub fn train(
         member
             .as_mut()
             .map(|m| m as &mut dyn zoo_core::run::TrainHook),
+        ranks,
     )?;
     bar.finish();
     drop(lock);
@@ -333,8 +345,10 @@ impl ProgressReporter {
     /// Shows `p`.
     pub fn update(&mut self, p: &Progress) {
         let msg = format!(
-            "{:.0} steps/s | return {:.2} | iter {}",
-            p.steps_per_s, p.return_mean, p.iteration
+            "{:.0} steps/s | {} | iter {}",
+            p.steps_per_s,
+            return_text(p.return_mean),
+            p.iteration
         );
         if let Some(b) = &self.bar {
             b.set_position(p.env_steps.min(p.total_steps));
@@ -355,6 +369,16 @@ impl ProgressReporter {
         if let Some(b) = &self.bar {
             b.finish_and_clear();
         }
+    }
+}
+
+/// The return part of a progress line: `return 12.34`, or, before the first episode has
+/// finished (the mean is NaN then), `return n/a (no episode finished)`.
+fn return_text(mean: f64) -> String {
+    if mean.is_nan() {
+        "return n/a (no episode finished)".into()
+    } else {
+        format!("return {mean:.2}")
     }
 }
 
@@ -456,6 +480,12 @@ mod tests {
         assert_eq!(last_env_steps(dir.path()), Some(10_000 * 2048));
         std::fs::write(&csv, "iteration,wall_s\n1,1.5\n").unwrap();
         assert_eq!(last_env_steps(dir.path()), None, "no env_steps column");
+    }
+
+    #[test]
+    fn the_return_before_the_first_episode_reads_n_a() {
+        assert_eq!(return_text(f64::NAN), "return n/a (no episode finished)");
+        assert_eq!(return_text(-12.5), "return -12.50");
     }
 
     #[test]

@@ -29,20 +29,44 @@ fn latest_weights(run: &Path) -> PathBuf {
         .join("algo/weights.bin")
 }
 
+/// The envs and algorithms this workspace ships (built-in and plugin crates). Every one must be
+/// registered; a user's own plugin may add more without breaking a test.
+const EXPECTED_ENVS: [&str; 6] = [
+    "bimanual-catch",
+    "bimanual-catch-sa",
+    "cartpole",
+    "mpe-spread",
+    "pendulum",
+    "point-goal",
+];
+const EXPECTED_ALGOS: [&str; 4] = ["happo", "ippo", "mappo", "ppo"];
+
+/// `names` hold every `expected` name, sorted and without duplicates; other names may be there.
+fn assert_superset_sorted_unique(what: &str, names: &[&str], expected: &[&str]) {
+    for e in expected {
+        assert!(
+            names.contains(e),
+            "{what}: `{e}` is not registered: {names:?}"
+        );
+    }
+    assert!(
+        names.windows(2).all(|w| w[0] < w[1]),
+        "{what}: sorted by name, no duplicates: {names:?}"
+    );
+}
+
 #[test]
 fn every_expected_plugin_is_registered() {
     let r = Registry::collect().unwrap();
     let envs: Vec<&str> = r.envs().iter().map(|p| p.name).collect();
     let algos: Vec<&str> = r.algos().iter().map(|p| p.name).collect();
-    for e in ["cartpole", "mpe-spread", "pendulum"] {
-        assert!(envs.contains(&e), "{envs:?}");
+    assert_superset_sorted_unique("envs", &envs, &EXPECTED_ENVS);
+    assert_superset_sorted_unique("algorithms", &algos, &EXPECTED_ALGOS);
+    // The checker itself: a missing, an unsorted and a repeated name are each caught.
+    for bad in [&["cartpole"][..], &["b", "a"][..], &["a", "a"][..]] {
+        let caught = std::panic::catch_unwind(|| assert_superset_sorted_unique("t", bad, &["a"]));
+        assert!(caught.is_err(), "{bad:?} passes");
     }
-    for a in ["happo", "ippo", "mappo", "ppo"] {
-        assert!(algos.contains(&a), "{algos:?}");
-    }
-    let mut sorted = envs.clone();
-    sorted.sort_unstable();
-    assert_eq!(envs, sorted, "registry is sorted by name");
 }
 
 #[test]
@@ -57,6 +81,25 @@ fn list_and_info() {
     assert_eq!(code, 0);
     assert!(
         out.contains("obs    4") && out.contains("Discrete(2)") && out.contains("500 steps"),
+        "{out}"
+    );
+    // Per-dimension bounds (cos, sin in [-1, 1], the angular velocity in [-8, 8]) and the
+    // type plugin reward terms are written over.
+    let (code, out, _) = zoo(&["info", "--env", "pendulum"]);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("obs bounds: [0..2) in [-1, 1], [2] in [-8, 8]")
+            && out.contains("act bounds: [0] in [-2, 2]"),
+        "{out}"
+    );
+    assert!(
+        out.contains("plugin terms are `RewardTerm<zoo_envs::classic::pendulum::PendulumCtx>`"),
+        "{out}"
+    );
+    let (code, out, _) = zoo(&["info", "--env", "bimanual-catch"]);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("RewardTerm<zoo_envs::bimanual_catch::reward::CatchCtx>`; registered: object_spin_penalty"),
         "{out}"
     );
     let (code, out, _) = zoo(&["info", "--env", "mpe-spread"]);
@@ -176,11 +219,16 @@ fn bad_input_exits_2_with_a_clear_message() {
     let run = dir.path().join("r");
     let (code, _, err) = zoo(&["train", "--algo", "ppo", "--env", "nope", "--out", s(&run)]);
     assert_eq!(code, 2);
-    assert!(
-        err.contains("unknown env `nope`")
-            && err.contains("cartpole, mpe-spread, pendulum, point-goal"),
-        "{err}"
-    );
+    assert!(err.contains("unknown env `nope`"), "{err}");
+    // Every registered env is listed (a user's plugin may add names between them).
+    let listed: Vec<&str> = err
+        .split("registered envs: ")
+        .nth(1)
+        .unwrap_or_default()
+        .trim()
+        .split(", ")
+        .collect();
+    assert_superset_sorted_unique("the error's list", &listed, &EXPECTED_ENVS);
     let (code, _, err) = zoo(&[
         "train",
         "--algo",
@@ -246,6 +294,27 @@ fn bad_input_exits_2_with_a_clear_message() {
     let (code, _, err) = zoo(&["train", "--resume", s(&dir.path().join("missing"))]);
     assert_eq!(code, 2);
     assert!(err.contains("config.toml"), "{err}");
+}
+
+/// Issue 37: `zoo eval --episodes 0` wrote an eval.json of -0.0 means; it is refused (exit 2,
+/// naming the option), with or without `--noise-scales`, and writes nothing.
+#[test]
+fn eval_of_zero_episodes_is_refused() {
+    let dir = tmp();
+    let run = dir.path().join("run");
+    train_cartpole(&run, &[]);
+    for extra in [&[][..], &["--noise-scales", "1.0"][..]] {
+        let mut args = vec!["eval", "--run", s(&run), "--episodes", "0"];
+        args.extend_from_slice(extra);
+        let (code, _, err) = zoo(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(
+            err.contains("--episodes") && err.contains("at least 1"),
+            "{args:?}: {err}"
+        );
+    }
+    assert!(!run.join("eval.json").exists(), "nothing written");
+    assert!(!run.join("eval").exists(), "nothing written");
 }
 
 #[test]
@@ -327,8 +396,42 @@ fn assert_resume_is_exact(algo: &str, env: &str, steps: u64, sets: &[&str]) {
     let (full, half) = (steps.to_string(), (steps / 2).to_string());
     run(&a, &full);
     run(&b, &half);
+    // Mark the checkpoint: its trainer state's wall clock moved to 10^6 s. Only a process that
+    // starts from it continues that clock; a rerun from step 0 (which would give the same
+    // weights, the run being deterministic) starts from 0 s.
+    let trainer = latest_weights(&b)
+        .parent()
+        .unwrap()
+        .parent()
+        .unwrap()
+        .join("trainer.json");
+    let mut state: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&trainer).unwrap()).unwrap();
+    let checkpoint_iteration = state["iteration"].as_u64().unwrap() as usize;
+    state["wall_s"] = serde_json::json!(1.0e6);
+    std::fs::write(&trainer, state.to_string()).unwrap();
     let (code, _, err) = zoo(&["train", "--resume", s(&b), "--steps", &full, "--quiet"]);
     assert_eq!(code, 0, "{err}");
+    // The first half's rows are the first process's (its own clock), the rest the resumed
+    // process's: it ran only the iterations after the checkpoint, from the checkpoint's state.
+    let text = std::fs::read_to_string(b.join("metrics.csv")).unwrap();
+    let mut lines = text.lines();
+    let wall = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == "wall_s")
+        .unwrap();
+    let walls: Vec<f64> = lines
+        .map(|l| l.split(',').nth(wall).unwrap().parse().unwrap())
+        .collect();
+    assert!(checkpoint_iteration > 0 && checkpoint_iteration < walls.len());
+    assert!(
+        walls[..checkpoint_iteration].iter().all(|w| *w < 1.0e6)
+            && walls[checkpoint_iteration..].iter().all(|w| *w >= 1.0e6),
+        "{algo} on {env}: rows up to iteration {checkpoint_iteration} from the first process, \
+         the rest from the resumed one's checkpoint clock: {walls:?}"
+    );
     let (wa, wb) = (
         read_arrays(&latest_weights(&a)).unwrap(),
         read_arrays(&latest_weights(&b)).unwrap(),
@@ -456,7 +559,7 @@ fn nan_build(t: &toml::Table, _: &Registry) -> zoo_core::error::Result<Box<dyn M
 }
 
 inventory::submit! {
-    EnvPlugin { name: "nan-probe", about: "test env: NaN after `after` steps", default_config: nan_defaults, build: nan_build }
+    EnvPlugin { name: "nan-probe", about: "test env: NaN after `after` steps", default_config: nan_defaults, build: nan_build, reward_context: None }
 }
 
 #[test]
@@ -663,6 +766,182 @@ fn a_run_that_cannot_fit_in_memory_is_refused_naming_the_key_and_the_sizes() {
         "--quiet",
     ]);
     assert_eq!(code, 0, "{err}");
+}
+
+/// Issue 37: a run whose metrics.csv was truncated (its header cut, later rows wider than it)
+/// resumed silently under the broken header. The resume now says so and repairs it from what it
+/// trusts (the columns in metrics_units.csv, the rows up to the checkpoint), keeping the file as
+/// it was beside it; with nothing to trust (no metrics_units.csv either) it refuses, exit 2, and
+/// leaves the file as it was.
+#[test]
+fn a_resume_repairs_a_truncated_metrics_csv_or_refuses_it() {
+    let dir = tmp();
+    let run = dir.path().join("run");
+    train_cartpole(&run, &[]);
+    let csv = run.join("metrics.csv");
+    let good = std::fs::read_to_string(&csv).unwrap();
+    let (header, rows) = good.split_once('\n').unwrap();
+    let width = header.split(',').count();
+    let broken = format!("{}\n{rows}", &header[..30]);
+    std::fs::write(&csv, &broken).unwrap();
+    let (code, _, err) = zoo(&["train", "--resume", s(&run), "--steps", "2048", "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    for part in [
+        "warning:",
+        "disagrees with the checkpoint of iteration 4",
+        "header has",
+        "repaired",
+    ] {
+        assert!(err.contains(part), "{part:?} missing: {err}");
+    }
+    let backup = run.join("metrics.csv.broken");
+    assert_eq!(
+        std::fs::read_to_string(&backup).unwrap(),
+        broken,
+        "the original is kept"
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some(header), "the run's own columns");
+    let iterations: Vec<u64> = lines
+        .map(|l| {
+            assert_eq!(l.split(',').count(), width, "{l}");
+            l.split(',').next().unwrap().parse().unwrap()
+        })
+        .collect();
+    assert_eq!(
+        iterations,
+        (1..=8).collect::<Vec<_>>(),
+        "the old rows, then the new"
+    );
+    assert!(
+        text.starts_with(&format!("{header}\n{rows}")),
+        "the old rows unchanged"
+    );
+
+    // Nothing to trust: the header cut and metrics_units.csv gone.
+    std::fs::remove_file(run.join("metrics_units.csv")).unwrap();
+    std::fs::write(&csv, &broken[..20]).unwrap();
+    let (code, _, err) = zoo(&["train", "--resume", s(&run), "--steps", "4096", "--quiet"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("metrics.csv") && err.contains("metrics_units.csv") && err.contains("aside"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&csv).unwrap(),
+        &broken[..20],
+        "left as it was"
+    );
+    assert!(!run.join("metrics.csv.broken.1").exists());
+}
+
+/// Issue 37: `--set 'ppo.hidden=[100000000, 100000000]'` was killed by the kernel (exit 137)
+/// while the networks were allocated; networks that cannot fit are refused first, for PPO and for
+/// HAPPO/MAPPO, naming the key, what they would take and what the machine has. The refusal
+/// comes at once: nothing of the size asked for is allocated (this test binary would be killed
+/// or abort if it were).
+#[test]
+fn networks_that_cannot_fit_in_memory_are_refused_before_they_are_built() {
+    if zoo::memory::available().is_none() {
+        eprintln!("skipped: this machine does not say how much memory it has");
+        return;
+    }
+    let dir = tmp();
+    let run = dir.path().join("run");
+    for (algo, env, set) in [
+        ("ppo", "cartpole", "ppo.hidden=[100000000, 100000000]"),
+        ("happo", "mpe-spread", "happo.hidden=[100000000, 100000000]"),
+        ("mappo", "mpe-spread", "mappo.hidden=[100000000, 100000000]"),
+        (
+            "ppo",
+            "bimanual-catch-sa",
+            "ppo.slot_encoder=[100000000, 100000000, 4]",
+        ),
+    ] {
+        let t0 = std::time::Instant::now();
+        let (code, _, err) = zoo(&[
+            "train",
+            "--algo",
+            algo,
+            "--env",
+            env,
+            "--set",
+            set,
+            "--out",
+            s(&run),
+        ]);
+        assert_eq!(code, 2, "{set}: {err}");
+        let key = set.split('=').next().unwrap();
+        for part in [
+            key,
+            "networks and optimiser state would need at least",
+            "PiB",
+            "available (",
+        ] {
+            assert!(err.contains(part), "{set}: {part:?} missing: {err}");
+        }
+        assert!(t0.elapsed().as_secs() < 30, "{set}: refused at once");
+        assert!(!run.exists(), "{set}: nothing written");
+    }
+}
+
+/// The networks' memory an algorithm plugin counts before building them is the parameter count
+/// of what it then builds (its checkpoint's `param*` arrays), exactly, for each network layout.
+#[test]
+fn the_counted_network_parameters_are_those_built() {
+    use zoo_core::run::{algo_context, build_algo, build_envs, default_config};
+    let registry = Registry::collect().unwrap();
+    let device = zoo_core::burn::tensor::Device::default().autodiff();
+    let dir = tmp();
+    for (algo, env, sets) in [
+        ("ppo", "cartpole", &["ppo.hidden=[7, 5]"][..]),
+        (
+            "ppo",
+            "pendulum",
+            &["ppo.hidden=[6]", "ppo.network=\"separate\""][..],
+        ),
+        (
+            "ppo",
+            "bimanual-catch-sa",
+            &["ppo.hidden=[8]", "ppo.slot_encoder=[5, 3]"][..],
+        ),
+        (
+            "happo",
+            "mpe-spread",
+            &["happo.hidden=[9, 4]", "happo.d2rl=true"][..],
+        ),
+        (
+            "mappo",
+            "mpe-spread",
+            &["mappo.hidden=[9]", "mappo.share_params=true"][..],
+        ),
+        (
+            "happo",
+            "bimanual-catch",
+            &["happo.hidden=[6]", "happo.slot_encoder=[4, 2]"][..],
+        ),
+    ] {
+        let mut config = default_config(&registry, algo, env).unwrap();
+        config.set("train.num_envs=2").unwrap();
+        for set in sets {
+            config.set(set).unwrap();
+        }
+        let envs = build_envs(&registry, &config, 2, false).unwrap();
+        let (plugin, ctx) = algo_context(&registry, &config, &device, &envs).unwrap();
+        let counted = (plugin.network_memory.expect("counted"))(&ctx).unwrap();
+        let built = build_algo(&registry, &config, &device, &envs).unwrap();
+        let out = dir.path().join(format!("{algo}-{env}"));
+        built.save(&out).unwrap();
+        let held: usize = read_arrays(&out.join("weights.bin"))
+            .unwrap()
+            .iter()
+            .filter(|(name, _)| name.rsplit('/').next().unwrap().starts_with("param"))
+            .map(|(_, a)| a.len())
+            .sum();
+        assert_eq!(counted.params, held as u64, "{algo} on {env} {sets:?}");
+        assert!(counted.activations > 0 && counted.bytes() > 16 * counted.params);
+    }
 }
 
 /// `zoo bench --train`: the env-only rate, the training rate with its env share, and their ratio;
@@ -951,4 +1230,56 @@ fn a_hyperparameter_set_on_resume_applies() {
     assert_eq!(epochs_of_latest(&run), 2.0, "the resume's --set applies");
     let config = std::fs::read_to_string(run.join("config.toml")).expect("config");
     assert!(config.contains("epochs = 2"), "{config}");
+}
+
+/// `train.snapshots`: at the first iteration reaching each budget the run keeps its checkpoint as
+/// a run directory of its own under `snapshots/BUDGET/`, which `zoo eval --run` evaluates; a
+/// budget past `train.steps` is refused before anything is written.
+#[test]
+fn snapshots_keep_the_checkpoint_at_each_budget() {
+    let dir = tmp();
+    let run = dir.path().join("run");
+    train_cartpole(&run, &["train.snapshots=[300, 700]"]);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    let per_iteration =
+        summary["env_steps"].as_u64().unwrap() / summary["iterations"].as_u64().unwrap();
+    for budget in [300u64, 700] {
+        let snap = run.join("snapshots").join(budget.to_string());
+        let info: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(snap.join("snapshot.json")).unwrap())
+                .unwrap();
+        let steps = info["env_steps"].as_u64().unwrap();
+        assert!(
+            steps >= budget && steps < budget + per_iteration,
+            "snapshot {budget}: taken at {steps} env steps ({per_iteration} per iteration)"
+        );
+        assert!(snap.join("config.toml").is_file());
+        let latest = std::fs::read_to_string(snap.join("checkpoints/latest")).unwrap();
+        assert_eq!(
+            latest.trim(),
+            format!("iter-{:08}", info["iteration"].as_u64().unwrap())
+        );
+        let (code, _, err) = zoo(&["eval", "--run", s(&snap), "--episodes", "2"]);
+        assert_eq!(code, 0, "eval of snapshot {budget}: {err}");
+        assert!(snap.join("eval.json").is_file());
+    }
+    let bad = dir.path().join("bad");
+    let (code, _, err) = zoo(&[
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "cartpole",
+        "--steps",
+        "1024",
+        "--quiet",
+        "--out",
+        s(&bad),
+        "--set",
+        "train.snapshots=[5000]",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("train.snapshots"), "{err}");
+    assert!(!bad.exists(), "nothing written for a refused config");
 }

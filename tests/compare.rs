@@ -445,10 +445,10 @@ name = "HA-fixed-0.7""#;
 #[test]
 fn shipped_specs_resolve() {
     let registry = zoo_core::Registry::collect().unwrap();
-    for name in ["paper", "cpu", "smoke"] {
+    for name in ["paper", "cpu", "cpu-12m", "smoke"] {
         let path =
             Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("assets/experiments/{name}.toml"));
-        let spec = zoo::experiment::compare::Spec::load(&path).unwrap();
+        let spec = zoo::experiment::spec::Spec::load(&path).unwrap();
         assert!(spec.arms.len() >= 2, "{name}");
         for arm in &spec.arms {
             for &seed in spec.seeds(arm) {

@@ -3,6 +3,7 @@
 //! `scripts/pbt/slurm.sbatch` submitted as a 4-member job array (2 at a time), one member requeued
 //! with `scontrol requeue`, one stopped by Slurm's time-limit warning (it requeues itself), and
 //! everything stopped by pid afterwards. See README, "Population-based training on a cluster".
+//! Then `zoo compare --slurm` on the smoke spec (see [`compare_on_slurm_gives_the_local_report`]).
 //!
 //! Needs root (it starts daemons and may `apt-get install`): without it the test is skipped with
 //! a message, except under `CI=true`, where it fails. The whole test is bounded by [`DEADLINE`].
@@ -380,6 +381,9 @@ fn contains(hay: &[u8], needle: &[u8]) -> bool {
     hay.windows(needle.len()).any(|w| w == needle)
 }
 
+/// The tests of this file start a cluster each: one at a time (the machine has 2 cores).
+static ONE_CLUSTER: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn cluster_or_skip() -> Option<Cluster> {
     let ci = std::env::var("CI").is_ok_and(|v| v == "true");
     match Cluster::start() {
@@ -483,6 +487,7 @@ fn stop_iteration(log: &str) -> Option<u64> {
 
 #[test]
 fn pbt_population_runs_as_a_slurm_job_array() {
+    let _one = ONE_CLUSTER.lock().unwrap_or_else(|e| e.into_inner());
     let t0 = Instant::now();
     let Some(mut c) = cluster_or_skip() else {
         return;
@@ -750,4 +755,440 @@ fn pbt_population_runs_as_a_slurm_job_array() {
         (ran_for - started).as_secs_f64(),
         t0.elapsed().as_secs_f64()
     );
+}
+
+/// `zoo compare ARGS` with this cluster's `SLURM_CONF`: (exit code, stdout, stderr).
+fn zoo_compare(c: &Cluster, args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .env("SLURM_CONF", &c.conf)
+        .arg("compare")
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// `OUT/slurm/jobs.json`: piece -> job id.
+fn compare_jobs(out: &Path) -> BTreeMap<String, String> {
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("slurm/jobs.json")).unwrap()).unwrap();
+    v["jobs"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .map(|(k, v)| (k.clone(), v.as_str().unwrap().to_string()))
+        .collect()
+}
+
+/// Every job's state (`123_4` or `125` -> `RUNNING`), finished ones included.
+fn job_states(c: &Cluster) -> BTreeMap<String, String> {
+    let out = c.run("squeue", &["-h", "-r", "-t", "all", "-o", "%i %T"]);
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|l| {
+            let (id, state) = l.split_once(' ')?;
+            Some((id.to_string(), state.trim().to_string()))
+        })
+        .collect()
+}
+
+/// Every file under `dir`, relative, sorted.
+fn files_under(dir: &Path) -> Vec<PathBuf> {
+    let mut v = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                v.push(p.strip_prefix(dir).unwrap().to_path_buf());
+            }
+        }
+    }
+    v.sort();
+    v
+}
+
+/// The report's lines that hold numbers of the results (its tables), less those that depend on
+/// the machine: wall times, rates, paths and command lines.
+fn result_lines(md: &str) -> Vec<String> {
+    md.lines()
+        .filter(|l| l.starts_with('|'))
+        .filter(|l| !l.contains(" s |") && !l.contains("/s") && !l.contains("zoo "))
+        .map(str::to_string)
+        .collect()
+}
+
+/// `zoo compare --slurm` on the smoke spec (deterministic, long enough to be interrupted): every
+/// run is an array task, each evaluation waits for its run, the report for every evaluation.
+/// Submitting again while the jobs wait submits nothing; one run is requeued (`scontrol requeue`)
+/// and resumes its checkpoint in the same job; another is cancelled (`scancel`), which ends its
+/// evaluation and the report too, and a third submission submits just those three again. The
+/// report equals a local `zoo compare` of the same spec: the same evaluation CSVs byte for byte,
+/// the same summary.csv and the same tables.
+#[test]
+fn compare_on_slurm_gives_the_local_report() {
+    let _one = ONE_CLUSTER.lock().unwrap_or_else(|e| e.into_inner());
+    let deadline = Duration::from_secs(240);
+    let t0 = Instant::now();
+    let Some(mut c) = cluster_or_skip() else {
+        return;
+    };
+    let smoke = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/experiments/smoke.toml"
+    ))
+    .unwrap();
+    // 80 iterations per run (a checkpoint each) instead of 2, in the deterministic mode.
+    let text = smoke.replace("steps = 128", "steps = 5120").replace(
+        "set = [\n",
+        "set = [\n  \"train.deterministic=true\",\n  \"train.threads=1\",\n",
+    );
+    assert_ne!(text, smoke);
+    let spec = c.path("smoke-det.toml");
+    std::fs::write(&spec, text).unwrap();
+    let (local, remote) = (c.path("local"), c.path("slurm"));
+
+    // The same spec, locally.
+    let (code, _, err) = zoo_compare(&c, &["--spec", s(&spec), "--out", s(&local), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    eprintln!("local compare done at {:.1} s", t0.elapsed().as_secs_f64());
+
+    let submit = |extra: &[&str]| {
+        let mut args = vec![
+            "--spec",
+            s(&spec),
+            "--out",
+            s(&remote),
+            "--slurm",
+            "--sbatch-arg=--mem=500M",
+            "--sbatch-arg=--time=10",
+        ];
+        args.extend_from_slice(extra);
+        let (code, out, err) = zoo_compare(&c, &args);
+        assert_eq!(code, 0, "{out}\n{err}");
+        out
+    };
+    let first = submit(&[]);
+    eprintln!("first submission:\n{first}");
+    let jobs = compare_jobs(&remote);
+    let keys: Vec<&str> = jobs.keys().map(String::as_str).collect();
+    assert_eq!(
+        keys,
+        [
+            "eval HA-fixed-0.7 seed 1",
+            "eval SA seed 1",
+            "report",
+            "train HA-fixed-0.7 seed 1",
+            "train SA seed 1"
+        ],
+        "{first}"
+    );
+    let (sa, ha) = (
+        jobs["train SA seed 1"].clone(),
+        jobs["train HA-fixed-0.7 seed 1"].clone(),
+    );
+    let array = sa.split('_').next().unwrap().to_string();
+    assert_eq!(
+        (sa.as_str(), ha.as_str()),
+        (&*format!("{array}_0"), &*format!("{array}_1"))
+    );
+    assert!(
+        first.contains(&format!(
+            "eval SA seed 1: submitted as job {} after {sa}",
+            jobs["eval SA seed 1"]
+        )),
+        "{first}"
+    );
+
+    // Submitting again while they wait or run submits nothing.
+    let again = submit(&[]);
+    assert_eq!(compare_jobs(&remote), jobs, "{again}");
+    assert_eq!(again.matches(" kept (").count(), 5, "{again}");
+    assert!(!again.contains("submitted as"), "{again}");
+
+    // Requeue SA and cancel HA, each once it runs and has a checkpoint.
+    let ckpt = |run: &str| {
+        std::fs::read_dir(remote.join("runs").join(run).join("seed1/checkpoints"))
+            .is_ok_and(|mut d| d.next().is_some())
+    };
+    let (mut requeued, mut cancelled) = (false, false);
+    while !(requeued && cancelled) {
+        assert!(t0.elapsed() < deadline, "{:?}", job_states(&c));
+        let st = job_states(&c);
+        let running = |id: &str| st.get(id).is_some_and(|s| s == "RUNNING");
+        if !requeued && running(&sa) && ckpt("SA") {
+            let out = c.run("scontrol", &["requeue", &sa]);
+            assert!(out.status.success(), "{out:?}");
+            requeued = true;
+        }
+        if !cancelled && running(&ha) && ckpt("HA-fixed-0.7") {
+            let out = c.run("scancel", &[&ha]);
+            assert!(out.status.success(), "{out:?}");
+            cancelled = true;
+        }
+        assert!(
+            requeued || st.get(&sa).is_none_or(|s| s != "COMPLETED"),
+            "SA finished before it could be requeued: make the runs longer"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // The cancelled training ends its evaluation and the report (their dependency can never be
+    // satisfied); then a third submission submits those again and keeps SA's.
+    let ended = |id: &str| {
+        job_states(&c)
+            .get(id)
+            .is_some_and(|s| s == "CANCELLED" || s == "FAILED")
+    };
+    while !(ended(&ha) && ended(&jobs["eval HA-fixed-0.7 seed 1"]) && ended(&jobs["report"])) {
+        assert!(t0.elapsed() < deadline, "{:?}", job_states(&c));
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let third = submit(&[]);
+    eprintln!("third submission:\n{third}");
+    let jobs3 = compare_jobs(&remote);
+    for key in [
+        "train HA-fixed-0.7 seed 1",
+        "eval HA-fixed-0.7 seed 1",
+        "report",
+    ] {
+        assert_ne!(jobs3[key], jobs[key], "{key}: {third}");
+        assert!(
+            third.contains(&format!("{key}: submitted as job")),
+            "{third}"
+        );
+    }
+    assert!(
+        jobs3["train HA-fixed-0.7 seed 1"].ends_with("_1"),
+        "{third}"
+    );
+    let status = {
+        let (code, out, err) =
+            zoo_compare(&c, &["--spec", s(&spec), "--out", s(&remote), "--status"]);
+        assert_eq!(code, 0, "{err}");
+        out
+    };
+    eprintln!("{status}");
+    assert!(status.contains("Slurm jobs:"), "{status}");
+    assert!(
+        status.contains(&format!(
+            "train HA-fixed-0.7 seed 1: job {}",
+            jobs3["train HA-fixed-0.7 seed 1"]
+        )),
+        "{status}"
+    );
+
+    // Wait for the report.
+    loop {
+        assert!(
+            t0.elapsed() < deadline,
+            "{:?}\n{:?}",
+            job_states(&c),
+            files_under(&remote.join("slurm/logs"))
+        );
+        match job_states(&c).get(&jobs3["report"]).map(String::as_str) {
+            Some("COMPLETED") => break,
+            Some("FAILED" | "CANCELLED" | "TIMEOUT") => panic!(
+                "report job: {:?}\n{}",
+                job_states(&c),
+                files_under(&remote.join("slurm/logs"))
+                    .iter()
+                    .map(|f| std::fs::read_to_string(remote.join("slurm/logs").join(f)).unwrap())
+                    .collect::<Vec<_>>()
+                    .join("\n----\n")
+            ),
+            _ => std::thread::sleep(Duration::from_millis(250)),
+        }
+    }
+    let log = |name: &str| {
+        std::fs::read_to_string(remote.join("slurm/logs").join(name)).unwrap_or_default()
+    };
+    let sa_log = log(&format!("train-{array}_0.out"));
+    eprintln!("SA's training log:\n{sa_log}");
+    let pbt_out = pbt_arm_on_slurm(&c, &smoke, t0 + deadline);
+    let forced = c.stop();
+    assert!(forced.is_empty(), "killed by force: {forced:?}");
+
+    // SA: one job, started twice (the requeue), stopped after a checkpoint, resumed.
+    assert_eq!(count(&sa_log, "zoo-compare: job"), 2, "{sa_log}");
+    assert!(sa_log.contains("zoo exited with 143"), "{sa_log}");
+    assert!(sa_log.contains("SA seed 1: resuming"), "{sa_log}");
+    let ha_array = jobs3["train HA-fixed-0.7 seed 1"]
+        .split('_')
+        .next()
+        .unwrap()
+        .to_string();
+    let ha_log = log(&format!("train-{ha_array}_1.out"));
+    assert!(ha_log.contains("HA-fixed-0.7 seed 1: resuming"), "{ha_log}");
+
+    // The same numbers as the local comparison.
+    let evals: Vec<PathBuf> = files_under(&local)
+        .into_iter()
+        .filter(|f| {
+            f.extension().is_some_and(|e| e == "csv") && f.to_string_lossy().contains("eval/")
+        })
+        .collect();
+    assert_eq!(evals.len(), 2 * 4, "{evals:?}");
+    for f in &evals {
+        assert_eq!(
+            std::fs::read(local.join(f)).unwrap(),
+            std::fs::read(remote.join(f)).unwrap_or_default(),
+            "{}",
+            f.display()
+        );
+    }
+    let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    assert_eq!(
+        read(&local, "report/summary.csv"),
+        read(&remote, "report/summary.csv")
+    );
+    let (lmd, rmd) = (
+        read(&local, "report/report.md"),
+        read(&remote, "report/report.md"),
+    );
+    assert!(result_lines(&lmd).len() > 10, "{lmd}");
+    assert_eq!(result_lines(&lmd), result_lines(&rmd));
+    eprintln!(
+        "compare on Slurm: whole test {:.1} s",
+        t0.elapsed().as_secs_f64()
+    );
+    drop(pbt_out);
+}
+
+/// A PBT arm on Slurm: the smoke spec with a 2-member population instead of its second arm. The
+/// members are the tasks of one array of their own, 2 at a time; the arm's evaluation waits for
+/// both, and the report comes last. Returns the comparison's folder once its report is written.
+fn pbt_arm_on_slurm(c: &Cluster, smoke: &str, deadline: Instant) -> PathBuf {
+    let pbt_arm = r#"[[arm]]
+name = "SA-PBT"
+algo = "ppo"
+env = "bimanual-catch-sa"
+pbt = { population = 2, workers = 2 }
+set = ["ppo.horizon=16", "ppo.minibatch_size=64", "ppo.hidden=[32, 32]", "pbt.interval_steps=64", "train.threads=1"]
+
+[[arm]]
+name = "HA-fixed-0.7""#;
+    let text = smoke.replace("[[arm]]\nname = \"HA-fixed-0.7\"", pbt_arm);
+    assert_ne!(text, smoke);
+    let spec = c.path("pbt.toml");
+    std::fs::write(&spec, text).unwrap();
+    let out = c.path("pbt");
+    let (code, submitted, err) = zoo_compare(
+        c,
+        &[
+            "--spec",
+            s(&spec),
+            "--out",
+            s(&out),
+            "--slurm",
+            "--sbatch-arg=--mem=500M",
+        ],
+    );
+    assert_eq!(code, 0, "{submitted}\n{err}");
+    eprintln!("PBT arm:\n{submitted}");
+    let jobs = compare_jobs(&out);
+    let (m0, m1) = (
+        &jobs["train SA-PBT seed 1 member 0"],
+        &jobs["train SA-PBT seed 1 member 1"],
+    );
+    let pbt_array = m0.split('_').next().unwrap();
+    assert_eq!(m1.split('_').next().unwrap(), pbt_array, "{jobs:?}");
+    assert_ne!(
+        jobs["train SA seed 1"].split('_').next().unwrap(),
+        pbt_array,
+        "{jobs:?}"
+    );
+    assert!(
+        submitted.contains(&format!(
+            "eval SA-PBT seed 1: submitted as job {} after {m0}, {m1}",
+            jobs["eval SA-PBT seed 1"]
+        )),
+        "{submitted}"
+    );
+    loop {
+        assert!(Instant::now() < deadline, "{:?}", job_states(c));
+        match job_states(c).get(&jobs["report"]).map(String::as_str) {
+            Some("COMPLETED") => break,
+            Some("FAILED" | "CANCELLED" | "TIMEOUT") => panic!(
+                "{:?}\n{}",
+                job_states(c),
+                files_under(&out.join("slurm/logs"))
+                    .iter()
+                    .map(|f| std::fs::read_to_string(out.join("slurm/logs").join(f)).unwrap())
+                    .collect::<Vec<_>>()
+                    .join("\n----\n")
+            ),
+            _ => std::thread::sleep(Duration::from_millis(250)),
+        }
+    }
+    for k in 0..2 {
+        assert!(
+            member_run_dir(&out.join("runs/SA-PBT/seed1"), k)
+                .join("summary.json")
+                .exists()
+        );
+    }
+    let md = std::fs::read_to_string(out.join("report/report.md")).unwrap();
+    assert!(md.contains("| SA-PBT | 1 | 12 |"), "{md}");
+    out
+}
+
+/// One training run over MPI as Slurm runs it (cargo feature `mpi`): `srun --mpi=pmix -n 2 zoo
+/// train ...` on the one-node cluster; both ranks end with the same parameters and rank 0 wrote
+/// the run.
+#[cfg(feature = "mpi")]
+#[test]
+fn an_mpi_run_under_srun_with_pmix() {
+    let _one = ONE_CLUSTER.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(mut c) = cluster_or_skip() else {
+        return;
+    };
+    let run = c.path("ddppo");
+    let out = c
+        .cmd("srun")
+        .args([
+            "--mpi=pmix",
+            "-n",
+            "2",
+            "--mem=1G",
+            "--time=5",
+            env!("CARGO_BIN_EXE_zoo"),
+            "train",
+            "--algo",
+            "ppo",
+            "--env",
+            "cartpole",
+            "--steps",
+            "2048",
+            "--set",
+            "train.deterministic=true",
+            "--quiet",
+            "--out",
+            s(&run),
+        ])
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let forced = c.stop();
+    eprintln!("srun --mpi=pmix -n 2 zoo train: {}\n{text}", out.status);
+    assert!(out.status.success(), "{text}");
+    let prints: Vec<&str> = text
+        .lines()
+        .filter_map(|l| l.split_once(": parameters fnv1a64 ").map(|p| p.1))
+        .collect();
+    assert_eq!(prints.len(), 2, "{text}");
+    assert_eq!(prints[0], prints[1], "{text}");
+    assert!(text.contains("rank 1 of 2"), "{text}");
+    assert!(run.join("summary.json").exists());
+    assert!(forced.is_empty(), "killed by force: {forced:?}");
 }

@@ -6,6 +6,7 @@
 //!   value loss, bounds loss, KL-adaptive learning rate).
 
 pub mod ma;
+mod memory;
 pub mod ppo;
 
 /// The shared PPO pieces live in `zoo_core::losses` so that plugin algorithms can use them too.

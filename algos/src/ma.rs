@@ -30,6 +30,7 @@ use zoo_core::algo::{
 use zoo_core::buffer::{all_finite, gae, normalize_in_place};
 use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{ConfigError, from_table};
+use zoo_core::dist::{Collective, GradSync, Ranks, mean_f64};
 use zoo_core::nn::fused::{FusedMlp, FusedNet};
 use zoo_core::nn::{
     Activation, ActorConfig, Adam, AdamState, CriticConfig, FlatParams, Init, MlpConfig,
@@ -257,11 +258,12 @@ impl Net {
         }
     }
 
-    /// Updates the input statistics with the raw inputs `raw` and recomputes `norm`.
-    fn update_stats(&mut self, raw: &[f32]) {
-        self.input_rms.update(raw);
+    /// Updates the input statistics with the raw inputs `raw` (every rank's, in a distributed
+    /// run) and recomputes `norm`.
+    fn update_stats(&mut self, raw: &[f32], ranks: &dyn Collective) {
+        self.input_rms.update_across(raw, ranks);
         if let (Some(rms), Some(enc)) = (&mut self.slot_rms, &self.f.encoder) {
-            rms.update(&enc.present_rows(raw));
+            rms.update_across(&enc.present_rows(raw), ranks);
         }
         self.refresh_norm();
     }
@@ -363,6 +365,8 @@ pub struct MultiAgentPpo {
     rng: Rng,
     env_steps: u64,
     total_steps: u64,
+    /// The processes of the run ([`Algorithm::distribute`]; one by default).
+    ranks: Ranks,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -585,6 +589,7 @@ impl MultiAgentPpo {
             rng: rng_for(ctx.seed, "policy", 0),
             env_steps: 0,
             total_steps: ctx.total_steps,
+            ranks: std::sync::Arc::new(zoo_core::dist::Alone),
             spec: ctx.spec,
             cfg,
         })
@@ -701,7 +706,8 @@ impl MultiAgentPpo {
                 let a = &mut self.actors[net];
                 a.lr = adaptive_lr(
                     a.lr,
-                    kl_e / nb.max(1) as f64,
+                    // The ranks' mean KL: the same rate on every rank.
+                    mean_f64(self.ranks.as_ref(), kl_e / nb.max(1) as f64),
                     cfg.kl_threshold,
                     cfg.lr_min,
                     cfg.lr_max,
@@ -927,7 +933,7 @@ impl Algorithm for MultiAgentPpo {
         );
         let explained_var = explained_variance(&val, &ret);
         if cfg.normalize_value {
-            self.value_rms.update(&ret);
+            self.value_rms.update_across(&ret, self.ranks.as_ref());
             ret.iter_mut()
                 .for_each(|r| *r = self.value_rms.normalize_scalar(*r));
         }
@@ -946,9 +952,9 @@ impl Algorithm for MultiAgentPpo {
         if cfg.normalize_obs {
             for (a, buf) in bufs.iter().enumerate() {
                 let net = self.actor_of[a];
-                self.actors[net].update_stats(&buf.raw_obs);
+                self.actors[net].update_stats(&buf.raw_obs, self.ranks.as_ref());
             }
-            self.critic.update_stats(&raw_state);
+            self.critic.update_stats(&raw_state, self.ranks.as_ref());
         }
 
         // ---- Actors. ----
@@ -1022,7 +1028,7 @@ impl Algorithm for MultiAgentPpo {
                 count += 1;
             }
         }
-        self.env_steps += batch as u64;
+        self.env_steps += (batch * self.ranks.size()) as u64;
         if cfg.lr_schedule == LrSchedule::Linear {
             let frac = 1.0 - (self.env_steps as f64 / self.total_steps.max(1) as f64).min(1.0);
             self.actors.iter_mut().for_each(|a| a.lr = cfg.lr * frac);
@@ -1276,6 +1282,29 @@ impl Algorithm for MultiAgentPpo {
         .collect()
     }
 
+    /// Every rank keeps the same RNG stream (unlike PPO): HAPPO's agent order and the minibatch
+    /// order must agree across the ranks, whose gradients are averaged net by net.
+    fn distribute(&mut self, ranks: Ranks) -> zoo_core::error::Result<()> {
+        for net in self
+            .actors
+            .iter_mut()
+            .chain(std::iter::once(&mut self.critic))
+        {
+            let f = &mut net.f;
+            for p in f
+                .params
+                .iter_mut()
+                .chain(&mut f.adam.m)
+                .chain(&mut f.adam.v)
+            {
+                ranks.broadcast_f32(p);
+            }
+        }
+        self.adam.sync = GradSync::over(ranks.clone());
+        self.ranks = ranks;
+        Ok(())
+    }
+
     fn set_hyperparam(&mut self, name: &str, value: f64) -> zoo_core::error::Result<()> {
         let algo = match self.variant {
             Variant::Happo => "happo",
@@ -1338,11 +1367,11 @@ fn build_mappo(ctx: AlgoContext) -> zoo_core::error::Result<Box<dyn Algorithm>> 
 }
 
 inventory::submit! {
-    zoo_core::AlgoPlugin { name: "happo", about: "HAPPO (HARL semantics): sequential per-agent PPO updates weighted by the factor M, centralised critic", default_config, build: build_happo }
+    zoo_core::AlgoPlugin { name: "happo", about: "HAPPO (HARL semantics): sequential per-agent PPO updates weighted by the factor M, centralised critic", default_config, build: build_happo, network_memory: Some(crate::memory::happo) }
 }
 
 inventory::submit! {
-    zoo_core::AlgoPlugin { name: "mappo", about: "MAPPO: simultaneous per-agent PPO updates, centralised critic, optional parameter sharing", default_config, build: build_mappo }
+    zoo_core::AlgoPlugin { name: "mappo", about: "MAPPO: simultaneous per-agent PPO updates, centralised critic, optional parameter sharing", default_config, build: build_mappo, network_memory: Some(crate::memory::mappo) }
 }
 
 #[cfg(test)]

@@ -25,6 +25,7 @@ use zoo_core::algo::{
 use zoo_core::buffer::{all_finite, gae, normalize_in_place};
 use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{from_table, table_of};
+use zoo_core::dist::{Alone, GradSync, Ranks, mean_f64};
 use zoo_core::nn::fused::{FusedMlp, Workspace};
 use zoo_core::nn::{
     ActionDist, Activation, Actor, ActorConfig, ActorCritic, Adam, AdamState, Critic, CriticConfig,
@@ -457,6 +458,8 @@ pub struct Ppo {
     obs_dim: usize,
     act_dim: usize,
     discrete: bool,
+    /// The processes of the run ([`Algorithm::distribute`]; one by default).
+    ranks: Ranks,
 }
 
 fn non_finite(quantity: &str, iteration: u64) -> ZooError {
@@ -608,6 +611,7 @@ impl Ppo {
             model,
             adam,
             adam_state: AdamState::default(),
+            ranks: std::sync::Arc::new(Alone),
             lr: cfg.lr,
             rng: rng_for(ctx.seed, "policy", 0),
             obs_rms: RunningMeanStd::new(obs_dim),
@@ -639,9 +643,9 @@ impl Ppo {
     /// Updates the observation statistics with the raw observations `raw` and recomputes the
     /// normalising ones.
     fn update_obs_stats(&mut self, raw: &[f32]) {
-        self.obs_rms.update(raw);
+        self.obs_rms.update_across(raw, self.ranks.as_ref());
         if let (Some(rms), Some(enc)) = (&mut self.slot_rms, &self.fused.encoder) {
-            rms.update(&enc.present_rows(raw));
+            rms.update_across(&enc.present_rows(raw), self.ranks.as_ref());
         }
         self.refresh_obs_norm();
     }
@@ -1170,7 +1174,7 @@ impl Algorithm for Ppo {
         );
         let explained_var = explained_variance(&val_buf, &ret);
         if cfg.normalize_value {
-            self.value_rms.update(&ret);
+            self.value_rms.update_across(&ret, self.ranks.as_ref());
             ret.iter_mut()
                 .for_each(|r| *r = self.value_rms.normalize_scalar(*r));
         }
@@ -1234,12 +1238,14 @@ impl Algorithm for Ppo {
                 gn_sum += st.grad_norm;
                 updates += 1;
             }
-            kl_epoch = kl_e / nb.max(1) as f64;
+            // Every rank adapts its learning rate to the ranks' mean KL: the same rate on each.
+            kl_epoch = mean_f64(self.ranks.as_ref(), kl_e / nb.max(1) as f64);
             if cfg.lr_schedule == LrSchedule::Adaptive {
                 self.lr = adaptive_lr(self.lr, kl_epoch, cfg.kl_threshold, cfg.lr_min, cfg.lr_max);
             }
         }
-        self.env_steps += batch as u64;
+        // Every rank's steps (the schedule's budget is the whole run's).
+        self.env_steps += (batch * self.ranks.size()) as u64;
         if cfg.lr_schedule == LrSchedule::Linear {
             let frac = 1.0 - (self.env_steps as f64 / self.total_steps.max(1) as f64).min(1.0);
             self.lr = cfg.lr * frac;
@@ -1453,6 +1459,31 @@ impl Algorithm for Ppo {
         .collect()
     }
 
+    fn distribute(&mut self, ranks: Ranks) -> zoo_core::error::Result<()> {
+        // Rank 0's parameters and optimiser state on every rank (a resume loaded the same ones
+        // everywhere already; a fresh start may have drawn them from another seed).
+        for p in self.params.iter_mut() {
+            ranks.broadcast_f32(p);
+        }
+        for m in self
+            .adam_state
+            .m
+            .iter_mut()
+            .chain(self.adam_state.v.iter_mut())
+        {
+            ranks.broadcast_f32(m);
+        }
+        if ranks.rank() > 0 {
+            // Its own action-sampling stream (the minibatch order may match: it shuffles its own
+            // data).
+            let seed = rand::Rng::random::<u64>(&mut self.rng);
+            self.rng = rng_for(seed, "rank", ranks.rank() as u64);
+        }
+        self.adam.sync = GradSync::over(ranks.clone());
+        self.ranks = ranks;
+        self.sync_model()
+    }
+
     fn set_hyperparam(&mut self, name: &str, value: f64) -> zoo_core::error::Result<()> {
         check_hyperparam("ppo", name, value)?;
         let c = &mut self.cfg;
@@ -1485,7 +1516,7 @@ fn build(ctx: AlgoContext) -> zoo_core::error::Result<Box<dyn Algorithm>> {
 }
 
 inventory::submit! {
-    AlgoPlugin { name: "ppo", about: "PPO (rl_games-style: value clip, KL-adaptive lr, bounds loss, normalisers) for single-agent envs", default_config, build }
+    AlgoPlugin { name: "ppo", about: "PPO (rl_games-style: value clip, KL-adaptive lr, bounds loss, normalisers) for single-agent envs", default_config, build, network_memory: Some(crate::memory::ppo) }
 }
 
 #[cfg(test)]

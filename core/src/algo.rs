@@ -99,6 +99,19 @@ pub trait Algorithm: Send {
             reason: "this algorithm exposes no mutable hyperparameters (it does not implement `Algorithm::hyperparams` / `set_hyperparam`)".into(),
         }))
     }
+
+    /// Makes this algorithm one rank of a run over several processes ([`crate::dist`], DD-PPO):
+    /// from now on it averages its gradients over `ranks` before each optimiser step, merges its
+    /// normaliser statistics and averages what its learning-rate schedule reads (the KL), takes
+    /// rank 0's parameters, and samples its actions from a stream of its rank's own. Called once,
+    /// after a resume's [`Algorithm::load`], on every rank. The default refuses: an algorithm
+    /// runs over several processes only once it does all that.
+    fn distribute(&mut self, ranks: crate::dist::Ranks) -> Result<()> {
+        let _ = ranks;
+        Err(crate::ZooError::Incompatible(
+            "this algorithm does not run over several processes (MPI) yet".into(),
+        ))
+    }
 }
 
 /// The error for a hyperparameter name an algorithm does not have, listing the ones it has.

@@ -17,6 +17,7 @@ pub mod algo;
 pub mod buffer;
 pub mod checkpoint;
 pub mod config;
+pub mod dist;
 pub mod env;
 pub mod error;
 pub mod lock;

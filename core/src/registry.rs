@@ -7,6 +7,7 @@
 use crate::algo::{AlgoContext, Algorithm};
 use crate::env::MultiAgentEnv;
 use crate::error::{Result, ZooError};
+use crate::nn::fused::NetworkMemory;
 use std::any::Any;
 use toml::Table;
 
@@ -20,6 +21,10 @@ pub struct EnvPlugin {
     pub default_config: fn(&Registry) -> Table,
     /// Builds one env instance from its resolved `[env]` section.
     pub build: fn(&Table, &Registry) -> Result<Box<dyn MultiAgentEnv>>,
+    /// The type of the per-step context its reward terms read, for an env that takes plugin
+    /// reward terms ([`RewardTermPlugin`], built through [`Registry::reward_terms`] over that
+    /// type): `Some(std::any::type_name::<MyCtx>)`. `None`: the env takes no plugin terms.
+    pub reward_context: Option<fn() -> &'static str>,
 }
 
 /// An algorithm plugin.
@@ -32,6 +37,10 @@ pub struct AlgoPlugin {
     pub default_config: fn() -> Table,
     /// Builds the algorithm for an env.
     pub build: fn(AlgoContext) -> Result<Box<dyn Algorithm>>,
+    /// A lower bound on the memory `build` allocates for the networks and optimiser state of
+    /// this context, counted without allocating them: the memory check refuses a run whose
+    /// networks cannot fit before `build` runs (`None`: they are only measured once built).
+    pub network_memory: Option<fn(&AlgoContext) -> Result<NetworkMemory>>,
 }
 
 /// A reward-term plugin for an existing env.
@@ -167,11 +176,24 @@ impl Registry {
 
     /// The plugin reward terms registered for env `env`, as terms over context `C`.
     ///
-    /// A plugin whose term is not over `C` is an error naming it.
+    /// A plugin whose term is not over `C` is an error naming it, and so is a registered env
+    /// whose [`EnvPlugin::reward_context`] is not `C` (what `zoo info` shows must be what the env
+    /// builds its terms over).
     pub fn reward_terms<C: ?Sized + 'static>(
         &self,
         env: &str,
     ) -> Result<Vec<Box<dyn crate::reward::RewardTerm<C>>>> {
+        let asked = std::any::type_name::<C>();
+        if let Some(p) = self.envs.iter().find(|p| p.name == env) {
+            let declared = p.reward_context.map(|f| f());
+            if declared != Some(asked) {
+                return Err(ZooError::Env(format!(
+                    "env `{env}` builds its reward terms over `{asked}` but its plugin declares {}: set `reward_context: Some(std::any::type_name::<{}>)` in its EnvPlugin",
+                    declared.map_or_else(|| "no reward context".to_string(), |d| format!("`{d}`")),
+                    asked.rsplit("::").next().unwrap_or(asked)
+                )));
+            }
+        }
         self.reward_terms
             .iter()
             .filter(|p| p.env == env)
@@ -204,19 +226,46 @@ mod tests {
         about: "",
         default_config: cfg,
         build,
+        reward_context: None,
     };
     static A: EnvPlugin = EnvPlugin {
         name: "a",
         about: "",
         default_config: cfg,
         build,
+        reward_context: None,
     };
     static A2: EnvPlugin = EnvPlugin {
         name: "a",
         about: "",
         default_config: cfg,
         build,
+        reward_context: None,
     };
+
+    struct Ctx;
+    static WITH_CTX: EnvPlugin = EnvPlugin {
+        name: "with-ctx",
+        about: "",
+        default_config: cfg,
+        build,
+        reward_context: Some(std::any::type_name::<Ctx>),
+    };
+
+    /// Terms are built over the context the env declares; asking over another type, or for an
+    /// env that declares none, is an error naming both.
+    #[test]
+    fn reward_terms_are_over_the_declared_context() {
+        let r = Registry::from_parts(vec![&WITH_CTX, &A], vec![], vec![]).unwrap();
+        assert!(r.reward_terms::<Ctx>("with-ctx").unwrap().is_empty());
+        let e = r.reward_terms::<u8>("with-ctx").err().unwrap().to_string();
+        assert!(
+            e.contains("`u8`") && e.contains("registry::tests::Ctx`"),
+            "{e}"
+        );
+        let e = r.reward_terms::<Ctx>("a").err().unwrap().to_string();
+        assert!(e.contains("declares no reward context"), "{e}");
+    }
 
     #[test]
     fn sorted_and_duplicates_are_an_error() {

@@ -7,9 +7,10 @@
 use crate::algo::{AlgoContext, Algorithm, Scalar};
 use crate::checkpoint::{CheckpointDir, read_json, write_atomic, write_json};
 use crate::config::{Config, table_of};
+use crate::dist::{Alone, Collective, Ranks};
 use crate::error::{Result, ZooError};
 use crate::metrics::MetricsWriter;
-use crate::registry::Registry;
+use crate::registry::{AlgoPlugin, Registry};
 use crate::rng::derive_seed;
 use crate::vec_env::{EpisodeStats, VecEnv};
 use burn::tensor::Device;
@@ -60,6 +61,12 @@ pub struct TrainSettings {
     pub keep_checkpoints: usize,
     /// Episodes of the final deterministic evaluation written to `summary.json`.
     pub eval_episodes: usize,
+    /// Env-step budgets at which the run also keeps a snapshot: at the first iteration that
+    /// reaches each, its checkpoint is copied to `snapshots/STEPS/`, a run directory of its own
+    /// (`config.toml`, that checkpoint, `snapshot.json`) that `zoo eval --run` reads, so that one
+    /// run is evaluated at several budgets. Empty by default (and in runs made before the key).
+    #[serde(default)]
+    pub snapshots: Vec<u64>,
 }
 
 impl TrainSettings {
@@ -77,8 +84,60 @@ impl TrainSettings {
             checkpoint_every: 10,
             keep_checkpoints: 3,
             eval_episodes: 20,
+            snapshots: Vec::new(),
         }
     }
+}
+
+/// What a snapshot holds beside its checkpoint (`snapshots/STEPS/snapshot.json`).
+#[derive(Debug, Serialize, Deserialize)]
+struct SnapshotInfo {
+    /// The budget asked for (`train.snapshots`), env steps.
+    budget: u64,
+    /// The env steps of the checkpoint (the first iteration boundary at or past the budget).
+    env_steps: u64,
+    /// Its iteration.
+    iteration: u64,
+}
+
+/// Copies checkpoint `checkpoint` of the run in `run_dir` to `run_dir/snapshots/BUDGET/` as a run
+/// directory of its own (its `config.toml`, the checkpoint as its latest, a `snapshot.json`),
+/// written under a temporary name and renamed, so a snapshot is whole or absent.
+fn write_snapshot(
+    run_dir: &Path,
+    checkpoint: &Path,
+    budget: u64,
+    state: &TrainerState,
+) -> Result<()> {
+    let root = run_dir.join("snapshots");
+    let target = root.join(budget.to_string());
+    let tmp = root.join(format!(".tmp-{budget}-{}", std::process::id()));
+    let io = |p: &Path, e: std::io::Error| ZooError::io(p, e);
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(|e| io(&tmp, e))?;
+    }
+    let name = checkpoint
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    // The snapshot's own checkpoints folder, written as every checkpoint is (folder + `latest`).
+    CheckpointDir::of_run(&tmp).commit(&name, 1, |dir| {
+        crate::checkpoint::copy_dir(checkpoint, dir).map_err(|e| io(checkpoint, e))
+    })?;
+    std::fs::copy(run_dir.join("config.toml"), tmp.join("config.toml"))
+        .map_err(|e| io(&run_dir.join("config.toml"), e))?;
+    write_json(
+        &tmp.join("snapshot.json"),
+        &SnapshotInfo {
+            budget,
+            env_steps: state.env_steps,
+            iteration: state.iteration,
+        },
+    )?;
+    if target.exists() {
+        std::fs::remove_dir_all(&target).map_err(|e| io(&target, e))?;
+    }
+    std::fs::rename(&tmp, &target).map_err(|e| io(&target, e))
 }
 
 /// The default document for `algo` on `env`: `[train]`, `[env]` and `[<algo>]`.
@@ -122,6 +181,13 @@ struct TrainerState {
     env_steps: u64,
     wall_s: f64,
     recent_returns: Vec<f32>,
+    /// Processes of the run that wrote it ([`crate::dist`]); a resume needs as many.
+    #[serde(default = "one_rank")]
+    world_size: usize,
+}
+
+fn one_rank() -> usize {
+    1
 }
 
 /// Builds `n` envs of the configured env plugin.
@@ -147,16 +213,28 @@ pub fn build_algo(
     device: &Device,
     envs: &VecEnv,
 ) -> Result<Box<dyn Algorithm>> {
+    let (plugin, ctx) = algo_context(registry, config, device, envs)?;
+    (plugin.build)(ctx)
+}
+
+/// The configured algorithm's plugin and the context it is built in for `envs`.
+pub fn algo_context(
+    registry: &Registry,
+    config: &Config,
+    device: &Device,
+    envs: &VecEnv,
+) -> Result<(&'static AlgoPlugin, AlgoContext)> {
     let settings: TrainSettings = config.typed("train")?;
     let plugin = registry.algo(&settings.algo)?;
-    (plugin.build)(AlgoContext {
+    let ctx = AlgoContext {
         spec: envs.spec().clone(),
         config: config.section(plugin.name)?.clone(),
         device: device.clone(),
         seed: settings.seed,
         num_envs: envs.len(),
         total_steps: settings.steps,
-    })
+    };
+    Ok((plugin, ctx))
 }
 
 /// Checks that `config` is coherent (names registered, sizes positive) before anything is written.
@@ -177,6 +255,15 @@ pub fn validate(registry: &Registry, config: &Config) -> Result<TrainSettings> {
     positive("num_envs", s.num_envs as u64)?;
     positive("checkpoint_every", s.checkpoint_every)?;
     positive("keep_checkpoints", s.keep_checkpoints as u64)?;
+    if let Some(&b) = s.snapshots.iter().find(|&&b| b == 0 || b > s.steps) {
+        return Err(ZooError::Config(crate::ConfigError::Invalid {
+            key: "train.snapshots".into(),
+            reason: format!(
+                "{b} env steps: each snapshot must lie in 1..=train.steps ({})",
+                s.steps
+            ),
+        }));
+    }
     Ok(s)
 }
 
@@ -282,16 +369,139 @@ pub fn train_with(
     run_dir: &Path,
     resume: bool,
     progress: &mut dyn FnMut(&Progress),
-    mut hook: Option<&mut dyn TrainHook>,
+    hook: Option<&mut dyn TrainHook>,
 ) -> Result<Summary> {
+    let ranks: Ranks = std::sync::Arc::new(Alone);
+    train_across(
+        registry, device, config, run_dir, resume, progress, hook, &ranks,
+    )
+}
+
+/// The checkpoint file of rank `rank`'s env state (rank 0: `envs.bin`, as in one process).
+fn env_state_file(rank: usize) -> String {
+    if rank == 0 {
+        "envs.bin".into()
+    } else {
+        format!("envs-rank{rank}.bin")
+    }
+}
+
+/// The mean of every scalar over the ranks, NaNs (nothing measured on a rank) left out; the
+/// ranks log the same scalars in the same order.
+fn mean_scalars(ranks: &dyn Collective, scalars: &mut [Scalar]) {
+    if ranks.size() == 1 {
+        return;
+    }
+    let mut packed: Vec<f64> = Vec::with_capacity(2 * scalars.len());
+    for s in scalars.iter() {
+        let ok = s.value.is_finite();
+        packed.push(if ok { s.value } else { 0.0 });
+        packed.push(f64::from(u8::from(ok)));
+    }
+    ranks.sum_f64(&mut packed);
+    for (s, p) in scalars.iter_mut().zip(packed.chunks_exact(2)) {
+        s.value = if p[1] > 0.0 { p[0] / p[1] } else { f64::NAN };
+    }
+}
+
+/// FNV-1a (64 bits) of `bytes`: a fingerprint of the parameters, compared across the ranks.
+fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+/// Checks at the end of a distributed run that every rank holds the same parameters, optimiser
+/// state and normaliser statistics (the algorithm's checkpoint files but its RNG state, which
+/// differs by rank), and says so on stderr; an error names the ranks that differ.
+fn check_same_parameters(algo: &dyn Algorithm, ranks: &dyn Collective) -> Result<()> {
+    let dir = std::env::temp_dir().join(format!(
+        "zoo-rank{}-{}-params",
+        ranks.rank(),
+        std::process::id()
+    ));
+    algo.save(&dir)?;
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .map_err(|e| ZooError::io(&dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.file_name().is_some_and(|n| n != "state.json"))
+        .collect();
+    files.sort();
+    let mut bytes = Vec::new();
+    for f in &files {
+        bytes.extend(std::fs::read(f).map_err(|e| ZooError::io(f, e))?);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let h = fnv1a64(&bytes);
+    // Two exact halves: an f64 holds any u32.
+    let all = ranks.all_gather_f64(&[(h >> 32) as f64, (h & 0xffff_ffff) as f64]);
+    let hashes: Vec<u64> = all
+        .chunks_exact(2)
+        .map(|p| ((p[0] as u64) << 32) | p[1] as u64)
+        .collect();
+    // One write(2) per line, so the ranks' lines do not interleave on a shared pipe.
+    let line = format!(
+        "rank {} of {}: parameters fnv1a64 {h:016x}\n",
+        ranks.rank(),
+        ranks.size()
+    );
+    let _ = std::io::Write::write_all(&mut std::io::stderr().lock(), line.as_bytes());
+    if hashes.iter().any(|x| *x != h) {
+        return Err(ZooError::Other(format!(
+            "the ranks' parameters differ after training: {hashes:016x?}"
+        )));
+    }
+    Ok(())
+}
+
+/// [`train_with`] over the processes `ranks` (DD-PPO, see [`crate::dist`]): every rank steps its
+/// own envs (rank `r > 0` seeded from `derive_seed(seed, "rank", r)`), the algorithm averages its
+/// gradients and merges its normaliser statistics over the ranks, the env steps are counted over
+/// every rank (`train.steps` is the run's whole budget), the logged scalars are the ranks' means,
+/// and rank 0 alone writes the run directory (config, metrics, checkpoints holding every rank's
+/// env state, summary). A stop request to any rank stops them all after the same checkpoint. A
+/// checkpoint resumes only with the world size that wrote it.
+#[allow(
+    clippy::too_many_arguments,
+    reason = "train_with's arguments and the ranks"
+)]
+pub fn train_across(
+    registry: &Registry,
+    device: &Device,
+    config: &Config,
+    run_dir: &Path,
+    resume: bool,
+    progress: &mut dyn FnMut(&Progress),
+    mut hook: Option<&mut dyn TrainHook>,
+    ranks: &Ranks,
+) -> Result<Summary> {
+    let (rank, world) = (ranks.rank(), ranks.size());
+    if world > 1 && hook.is_some() {
+        return Err(ZooError::Incompatible(
+            "a PBT member cannot run over several processes yet".into(),
+        ));
+    }
     let settings = validate(registry, config)?;
     let ckpts = CheckpointDir::of_run(run_dir);
     let resume_from = if resume {
         let dir = ckpts.latest()?;
         let state: TrainerState = read_json(&dir.join("trainer.json"))?;
+        if state.world_size != world {
+            return Err(ZooError::Config(crate::config::ConfigError::Invalid {
+                key: "world size".into(),
+                reason: format!(
+                    "{} was written by a run over {} process(es); resume it with as many \
+                     (e.g. mpirun -np {}), not {world}",
+                    dir.display(),
+                    state.world_size,
+                    state.world_size
+                ),
+            }));
+        }
         Some((dir, state))
     } else {
-        if holds_run(run_dir) {
+        // Rank 0 checks (and then writes) the run directory.
+        if rank == 0 && holds_run(run_dir) {
             return Err(ZooError::Checkpoint {
                 path: run_dir.into(),
                 reason:
@@ -303,11 +513,19 @@ pub fn train_with(
     };
     let mut envs = build_envs(registry, config, settings.num_envs, !settings.deterministic)?;
     let mut algo = build_algo(registry, config, device, &envs)?;
+    // Rank r > 0 steps envs of its own seeds (rank 0 those of a run in one process).
+    let env_seed = |seed: u64| {
+        if rank == 0 {
+            seed
+        } else {
+            derive_seed(seed, "rank", rank as u64)
+        }
+    };
     let (mut iteration, mut env_steps, wall_before, mut recent) = match &resume_from {
         Some((dir, st)) => {
             algo.load(&dir.join("algo"))?;
             apply_changed_hyperparams(algo.as_mut(), &settings.algo, config, run_dir)?;
-            let env_file = dir.join("envs.bin");
+            let env_file = dir.join(env_state_file(rank));
             if env_file.exists() {
                 let bytes = std::fs::read(&env_file).map_err(|e| ZooError::Checkpoint {
                     path: env_file.clone(),
@@ -319,7 +537,7 @@ pub fn train_with(
                         reason,
                     })?;
             } else {
-                envs.reset(derive_seed(settings.seed, "resume", st.iteration));
+                envs.reset(env_seed(derive_seed(settings.seed, "resume", st.iteration)));
             }
             (
                 st.iteration,
@@ -329,16 +547,29 @@ pub fn train_with(
             )
         }
         None => {
-            envs.reset(settings.seed);
+            envs.reset(env_seed(settings.seed));
             (0, 0, 0.0, VecDeque::new())
         }
     };
-    std::fs::create_dir_all(run_dir).map_err(|e| ZooError::io(run_dir, e))?;
-    write_atomic(
-        &run_dir.join("config.toml"),
-        config.to_toml_string().as_bytes(),
-    )?;
-    let mut metrics = MetricsWriter::open(run_dir, resume_from.as_ref().map(|(_, s)| s.iteration))?;
+    if world > 1 {
+        // After the load: the ranks start from rank 0's parameters, and each samples its own
+        // actions.
+        algo.distribute(ranks.clone())?;
+    }
+    let mut metrics = if rank == 0 {
+        std::fs::create_dir_all(run_dir).map_err(|e| ZooError::io(run_dir, e))?;
+        write_atomic(
+            &run_dir.join("config.toml"),
+            config.to_toml_string().as_bytes(),
+        )?;
+        let m = MetricsWriter::open(run_dir, resume_from.as_ref().map(|(_, s)| s.iteration))?;
+        if let Some(note) = m.repaired() {
+            eprintln!("warning: {note}");
+        }
+        Some(m)
+    } else {
+        None
+    };
     if let Some(h) = hook.as_deref_mut() {
         let spec = envs.spec().clone();
         h.start(
@@ -353,9 +584,15 @@ pub fn train_with(
     while env_steps < settings.steps {
         envs.set_training_iteration(iteration);
         let env_s_before = envs.step_seconds();
-        let stats = algo.iterate(&mut envs, iteration + 1)?;
+        let steps_before = env_steps;
+        let mut stats = algo.iterate(&mut envs, iteration + 1)?;
         let env_s = envs.step_seconds() - env_s_before;
         iteration += 1;
+        if world > 1 {
+            let mut n = [stats.env_steps as f64];
+            ranks.sum_f64(&mut n);
+            stats.env_steps = n[0] as u64;
+        }
         env_steps += stats.env_steps;
         let dt = last.elapsed().as_secs_f64();
         last = Instant::now();
@@ -385,7 +622,11 @@ pub fn train_with(
         scalars.push(Scalar::new("time/env_s", "s", env_s));
         scalars.push(Scalar::new("time/other_s", "s", (dt - env_s).max(0.0)));
         scalars.extend(stats.scalars);
-        metrics.write(iteration, env_steps, &scalars)?;
+        // The ranks' means (the env steps, and so `charts/SPS`, count every rank's already).
+        mean_scalars(ranks.as_ref(), &mut scalars[2..]);
+        if let Some(m) = metrics.as_mut() {
+            m.write(iteration, env_steps, &scalars)?;
+        }
         let return_mean = if recent.is_empty() {
             f64::NAN
         } else {
@@ -412,10 +653,21 @@ pub fn train_with(
             }
             None => false,
         };
-        // A stop request ends the run here, checkpointed, unless its budget is already reached.
-        let stop = stop_requested() && env_steps < settings.steps;
+        // A stop request ends the run here, checkpointed, unless its budget is already reached;
+        // a request to any rank stops them all.
+        let mut asked = [f64::from(u8::from(stop_requested()))];
+        ranks.sum_f64(&mut asked);
+        let stop = asked[0] > 0.0 && env_steps < settings.steps;
+        // The snapshot budgets this iteration reached.
+        let snapshots: Vec<u64> = settings
+            .snapshots
+            .iter()
+            .copied()
+            .filter(|&b| steps_before < b && b <= env_steps)
+            .collect();
         if stop
             || forced
+            || !snapshots.is_empty()
             || iteration % settings.checkpoint_every == 0
             || env_steps >= settings.steps
         {
@@ -425,22 +677,41 @@ pub fn train_with(
                 env_steps,
                 wall_s: wall,
                 recent_returns: recent.iter().copied().collect(),
+                world_size: world,
             };
             let env_state = envs.save_state();
-            let dir = ckpts.commit(
-                &format!("iter-{iteration:08}"),
-                settings.keep_checkpoints,
-                |dir| {
+            // Every rank's env state, at rank 0 (`None` where the envs keep none).
+            let env_states: Vec<Option<Vec<u8>>> = if world > 1 {
+                let mut all = ranks.gather_bytes(env_state.as_deref().unwrap_or_default());
+                let others = all.split_off(all.len().min(1));
+                std::iter::once(env_state)
+                    .chain(others.into_iter().map(|b| (!b.is_empty()).then_some(b)))
+                    .collect()
+            } else {
+                vec![env_state]
+            };
+            let name = format!("iter-{iteration:08}");
+            let dir = if rank == 0 {
+                ckpts.commit(&name, settings.keep_checkpoints, |dir| {
                     algo.save(&dir.join("algo"))?;
-                    if let Some(bytes) = &env_state {
-                        write_atomic(&dir.join("envs.bin"), bytes)?;
+                    for (r, bytes) in env_states.iter().enumerate() {
+                        if let Some(bytes) = bytes {
+                            write_atomic(&dir.join(env_state_file(r)), bytes)?;
+                        }
                     }
                     if let Some(h) = hook.as_deref() {
                         h.save(dir)?;
                     }
                     write_json(&dir.join("trainer.json"), &state)
-                },
-            )?;
+                })?
+            } else {
+                run_dir.join("checkpoints").join(&name)
+            };
+            if rank == 0 {
+                for &budget in &snapshots {
+                    write_snapshot(run_dir, &dir, budget, &state)?;
+                }
+            }
             if stop {
                 return Err(ZooError::Stopped {
                     iteration,
@@ -452,6 +723,23 @@ pub fn train_with(
         }
     }
     let wall_s = wall_before + start.elapsed().as_secs_f64();
+    if world > 1 {
+        check_same_parameters(algo.as_ref(), ranks.as_ref())?;
+        if rank > 0 {
+            return Ok(Summary {
+                algo: settings.algo.clone(),
+                env: settings.env.clone(),
+                seed: settings.seed,
+                iterations: iteration,
+                env_steps,
+                wall_s,
+                eval_return_mean: f64::NAN,
+                eval_return_std: f64::NAN,
+                eval_episodes: 0,
+                eval: EvalReport::default(),
+            });
+        }
+    }
     let report = evaluate(
         registry,
         config,
@@ -516,7 +804,7 @@ fn episode_scalars(episodes: &[EpisodeStats], n_agents: usize, info: &[String]) 
 }
 
 /// The final (or a standalone) deterministic evaluation.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct EvalReport {
     /// Episodes run.
     pub episodes: usize,

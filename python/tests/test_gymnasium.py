@@ -84,3 +84,37 @@ def test_bad_actions_raise():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="outside"):
         env.step(2)
+
+
+def test_importing_zoo_registers_its_one_agent_envs_with_gymnasium():
+    ids = zoo.gym_ids()
+    assert ids["cartpole"] == "zoo/CartPole-v1" and ids["pendulum"] == "zoo/Pendulum-v1"
+    assert ids["bimanual-catch-sa"] == "zoo/BimanualCatch-v0"
+    assert ids["point-goal"] == "zoo/PointGoal-v0"
+    # The multi-agent envs are PettingZoo's (zoo.parallel_env, zoo.env).
+    assert "mpe-spread" not in ids and "bimanual-catch" not in ids
+    assert len(set(ids.values())) == len(ids), "one id per env"
+    for name, gym_id in ids.items():
+        env = gymnasium.make(gym_id)
+        assert env.unwrapped.name == name and env.spec.id == gym_id
+        direct = zoo.make(name)
+        got, _ = env.reset(seed=3)
+        want, _ = direct.reset(seed=3)
+        np.testing.assert_array_equal(got, want)
+        direct.action_space.seed(5)
+        for _ in range(5):
+            action = direct.action_space.sample()
+            a, b = env.step(action), direct.step(action)
+            np.testing.assert_array_equal(a[0], b[0])
+            assert a[1:4] == b[1:4], name
+
+
+def test_gymnasium_make_passes_env_keys_and_refuses_bad_ones():
+    env = gymnasium.make("zoo/BimanualCatch-v0", noise_scale=2.0)
+    assert env.spec.kwargs == {"name": "bimanual-catch-sa", "noise_scale": 2.0}
+    again = gymnasium.make(env.spec)
+    assert again.spec.kwargs["noise_scale"] == 2.0
+    with pytest.raises(ValueError, match="nope"):
+        gymnasium.make("zoo/CartPole-v1", nope=1)
+    with pytest.raises(gymnasium.error.NameNotFound):
+        gymnasium.make("zoo/Nope-v0")

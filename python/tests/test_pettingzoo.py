@@ -53,3 +53,29 @@ def test_agents_empty_after_the_episode():
         _, _, terms, truncs, _ = env.step({a: env.action_space(a).sample() for a in env.agents})
         steps += 1
     assert steps == env.max_episode_steps and all(truncs.values()) and not any(terms.values())
+
+
+def test_pettingzoo_style_entry_points():
+    from pettingzoo import AECEnv
+    from pettingzoo.test import api_test
+
+    par = zoo.parallel_env("mpe-spread", local_ratio=0.25)
+    assert isinstance(par, ParallelEnv)
+    assert par.possible_agents == ["agent_0", "agent_1", "agent_2"]
+    parallel_api_test(par, num_cycles=50)
+    aec = zoo.env("mpe-spread")
+    assert isinstance(aec, AECEnv)
+    api_test(aec, num_cycles=50)
+    # The AEC form plays the parallel env: after a full round of the same actions, the same
+    # observations.
+    ref = zoo.parallel_env("mpe-spread")
+    obs, _ = ref.reset(seed=8)
+    aec.reset(seed=8)
+    np.testing.assert_array_equal(aec.observe("agent_1"), obs["agent_1"])
+    actions = {a: 1 for a in ref.agents}
+    obs, *_ = ref.step(actions)
+    for agent in aec.agent_iter(len(actions)):
+        aec.step(actions[agent])
+    np.testing.assert_array_equal(aec.observe("agent_1"), obs["agent_1"])
+    with pytest.raises(ValueError, match="unknown env"):
+        zoo.parallel_env("nope")

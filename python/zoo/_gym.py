@@ -72,10 +72,10 @@ class ZooEnv(gymnasium.Env):
         self.metadata = {"render_modes": modes, "render_fps": RENDER_FPS}
         check_render_mode(modes, render_mode, self.name)
         self.render_mode = render_mode
-        # Not registered with Gymnasium (nothing happens on import), but `gymnasium.make(env.spec)`
-        # and `env.spec.make(render_mode=...)` rebuild this env.
+        # Its registered id (importing `zoo` registers it); `gymnasium.make(env.spec)` and
+        # `env.spec.make(render_mode=...)` rebuild this env with its overrides.
         self.spec = EnvSpec(
-            id=f"zoo/{self.name}",
+            id=f"zoo/{gym_id(self.name)}",
             entry_point=make_gym,
             kwargs={"name": self.name, **(overrides or {})},
             disable_env_checker=True,
@@ -114,6 +114,22 @@ class ZooEnv(gymnasium.Env):
     def close(self):
         self._raw = None
         super().close()
+
+
+# zoo envs that follow a Gymnasium env and keep its id and version.
+_GYMNASIUM_IDS = {"cartpole": "CartPole-v1", "pendulum": "Pendulum-v1"}
+
+
+def gym_id(name: str) -> str:
+    """The Gymnasium id (without the ``zoo/`` namespace) of zoo env ``name``: Gymnasium's own id
+    for the envs that follow one (``cartpole``: ``CartPole-v1``, ``pendulum``: ``Pendulum-v1``),
+    else the name in CamelCase at version 0, a trailing ``-sa`` (zoo's single-agent variant,
+    which is what Gymnasium's envs all are) dropped: ``bimanual-catch-sa``: ``BimanualCatch-v0``,
+    ``point-goal``: ``PointGoal-v0``."""
+    if name in _GYMNASIUM_IDS:
+        return _GYMNASIUM_IDS[name]
+    base = name[: -len("-sa")] if name.endswith("-sa") else name
+    return "".join(part[:1].upper() + part[1:] for part in base.replace("_", "-").split("-")) + "-v0"
 
 
 def make_gym(name: str, render_mode: str | None = None, **overrides: Any) -> ZooEnv:

@@ -10,360 +10,29 @@
 //! OUT/report/report.md                  tables (recomputable from the CSVs) and figure links
 //! OUT/report/summary.csv                one row per arm and noise scale
 //! OUT/report/figures/*.png|svg          box plots, alpha sweep, noise scales, objects, curves
+//! OUT/slurm/                            with the Slurm launcher: job.sh, jobs.json, logs/
 //! ```
+//!
+//! The spec's tables and where each run lives are in [`super::spec`]; submitting the runs as Slurm
+//! jobs instead of training them here is [`super::slurm`].
 
-use super::eval::{self, Deterministic, EpisodeRecord, NoiseEval, Policy, Still, Uniform};
+use super::eval::{self, Deterministic, NoiseEval, Policy, Still, Uniform};
 use super::report;
+use super::spec::{
+    Arm, Launcher, REFERENCES, Settings, Spec, evaluated, member_sets, policy_run,
+    population_finished, read_spec, reference_dir, run_dir,
+};
 use crate::run::{
     ProgressReporter, RunProgress, last_env_steps, progress_line, read_run_config,
     resolve_train_config,
 };
-use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use zoo_core::checkpoint::{CheckpointDir, read_json, write_atomic};
 use zoo_core::config::table_of;
 use zoo_core::lock::DirLock;
-use zoo_core::run::{Summary, TrainSettings, holds_run, train};
-use zoo_core::{Config, ConfigError, Registry, ZooError};
-
-/// A comparison spec (`assets/experiments/*.toml`).
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Spec {
-    /// Settings shared by every arm.
-    pub compare: Settings,
-    /// Which arms each figure shows.
-    #[serde(default)]
-    pub figures: Figures,
-    /// The trained arms (`[[arm]]` tables), in report order.
-    #[serde(rename = "arm")]
-    pub arms: Vec<Arm>,
-}
-
-/// The `[compare]` table.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Settings {
-    /// Report title.
-    pub title: String,
-    /// Free text printed under the title (e.g. how the preset was scaled and why).
-    #[serde(default)]
-    pub description: String,
-    /// Training seeds of every arm (an arm may override).
-    pub seeds: Vec<u64>,
-    /// Env-step budget of every run (an arm may override).
-    pub steps: u64,
-    /// Evaluation episodes per run and noise scale (MISSION §12: 1000).
-    pub episodes: usize,
-    /// Noise scales of the uniform evaluation throws (MISSION §12: 1.0, 1.2, 1.5).
-    pub noise_scales: Vec<f64>,
-    /// Seed of the evaluation envs: every policy meets the same throws.
-    #[serde(default = "default_eval_seed")]
-    pub eval_seed: u64,
-    /// Parallel envs of the evaluation.
-    #[serde(default = "default_eval_envs")]
-    pub eval_envs: usize,
-    /// `KEY=VALUE` overrides applied to every arm before its own (as `zoo train --set`).
-    #[serde(default)]
-    pub set: Vec<String>,
-    /// The arm the others are compared with; `still` and `random` run in its env and config.
-    #[serde(default = "default_baseline")]
-    pub baseline: String,
-    /// Runs trained at the same time (1: one after the other in this process). With more, each
-    /// run is a `zoo train` child process (log: `OUT/logs/<arm>-seed<S>.log`), restarted from its
-    /// last checkpoint up to 3 times if it dies, and is evaluated as soon as it is trained by a
-    /// `zoo eval` child process in the same worker slot, on the same threads; give each a share
-    /// of the cores with `train.threads` in `set` (e.g. 2 workers x `train.threads=1` on 2
-    /// cores).
-    #[serde(default = "default_compare_workers")]
-    pub workers: usize,
-    /// Seconds between the progress lines (env steps, rate, ETA) of the runs trained in child
-    /// processes (`workers` > 1).
-    #[serde(default = "default_progress_s")]
-    pub progress_s: f64,
-}
-
-fn default_progress_s() -> f64 {
-    300.0
-}
-
-fn default_compare_workers() -> usize {
-    1
-}
-
-fn default_eval_seed() -> u64 {
-    12_345
-}
-fn default_eval_envs() -> usize {
-    64
-}
-fn default_baseline() -> String {
-    "SA".into()
-}
-
-/// The `[figures]` table: arm names per figure (empty = every trained arm).
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Figures {
-    /// Fig. 5: catcher-reward box plots of single-agent vs adversarial-cooperative arms (the
-    /// `still` and `random` references are added).
-    #[serde(default)]
-    pub sa_vs_ha: Vec<String>,
-    /// Fig. 6: the alpha sweep.
-    #[serde(default)]
-    pub alpha_sweep: Vec<String>,
-    /// Fig. 7: arms compared at every noise scale.
-    #[serde(default)]
-    pub noise: Vec<String>,
-    /// Fig. 8: per-object mean catcher reward.
-    #[serde(default)]
-    pub objects: Vec<String>,
-}
-
-/// One `[[arm]]`.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Arm {
-    /// Name in tables and figures (also its folder name: letters, digits, `-`, `_`, `.`).
-    pub name: String,
-    /// Algorithm plugin.
-    pub algo: String,
-    /// Env plugin.
-    pub env: String,
-    /// `KEY=VALUE` overrides of this arm (after the shared ones).
-    #[serde(default)]
-    pub set: Vec<String>,
-    /// Seeds (default: `[compare] seeds`).
-    #[serde(default)]
-    pub seeds: Option<Vec<u64>>,
-    /// Budget in env steps (default: `[compare] steps`); per member for a PBT arm.
-    #[serde(default)]
-    pub steps: Option<u64>,
-    /// Train each seed as a PBT population (`zoo pbt`) instead of one run; the member with the
-    /// best objective is evaluated. `pbt.*` keys go in `set`.
-    #[serde(default)]
-    pub pbt: Option<PbtArm>,
-}
-
-/// `pbt = { population = N, workers = W }` of an arm.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PbtArm {
-    /// Members of each seed's population.
-    pub population: usize,
-    /// Members training at the same time.
-    #[serde(default = "default_workers")]
-    pub workers: usize,
-}
-
-fn default_workers() -> usize {
-    2
-}
-
-/// The two untrained reference policies, always evaluated.
-pub const REFERENCES: [&str; 2] = ["still", "random"];
-
-impl Spec {
-    /// Reads and checks a spec file.
-    pub fn load(path: &Path) -> Result<Self, ZooError> {
-        Self::parse(&read_spec(path)?, &path.display().to_string())
-    }
-
-    /// Parses and checks a spec; `source` names it in errors.
-    pub fn parse(text: &str, source: &str) -> Result<Self, ZooError> {
-        let spec: Spec = toml::from_str(text).map_err(|e| ConfigError::File {
-            path: source.into(),
-            message: e.to_string(),
-        })?;
-        let invalid = |key: &str, reason: String| {
-            ZooError::Config(ConfigError::Invalid {
-                key: format!("{source}: {key}"),
-                reason,
-            })
-        };
-        if spec.arms.is_empty() {
-            return Err(invalid("arm", "declare at least one [[arm]]".into()));
-        }
-        if spec.compare.noise_scales.is_empty() || spec.compare.episodes == 0 {
-            return Err(invalid(
-                "compare",
-                "needs at least one noise scale and one episode".into(),
-            ));
-        }
-        let p = spec.compare.progress_s;
-        if !(p.is_finite() && p > 0.0 && p < 1e9) {
-            return Err(invalid(
-                "compare.progress_s",
-                format!("{p}: give a number of seconds, more than 0"),
-            ));
-        }
-        let mut names: Vec<&str> = REFERENCES.to_vec();
-        for arm in &spec.arms {
-            if arm.name.is_empty()
-                || !arm
-                    .name
-                    .chars()
-                    .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
-            {
-                return Err(invalid(
-                    "arm.name",
-                    format!("`{}`: use letters, digits, `-`, `_` and `.` only", arm.name),
-                ));
-            }
-            if names.contains(&arm.name.as_str()) {
-                return Err(invalid(
-                    "arm.name",
-                    format!("`{}` is used twice (or is a reference arm)", arm.name),
-                ));
-            }
-            names.push(&arm.name);
-            if spec.compare.workers == 0 {
-                return Err(invalid("compare.workers", "must be at least 1".into()));
-            }
-            if arm
-                .pbt
-                .as_ref()
-                .is_some_and(|p| p.population < 2 || p.workers == 0)
-            {
-                return Err(invalid(
-                    &format!("arm `{}` pbt", arm.name),
-                    "a population needs at least 2 members and 1 worker".into(),
-                ));
-            }
-            if arm.seeds.as_ref().unwrap_or(&spec.compare.seeds).is_empty() {
-                return Err(invalid(
-                    &format!("arm `{}` seeds", arm.name),
-                    "needs at least one seed".into(),
-                ));
-            }
-        }
-        let f = &spec.figures;
-        for (fig, list) in [
-            ("sa_vs_ha", &f.sa_vs_ha),
-            ("alpha_sweep", &f.alpha_sweep),
-            ("noise", &f.noise),
-            ("objects", &f.objects),
-        ] {
-            for n in list {
-                if !names.contains(&n.as_str()) {
-                    return Err(invalid(
-                        &format!("figures.{fig}"),
-                        format!("no arm named `{n}`; arms: {}", names.join(", ")),
-                    ));
-                }
-            }
-        }
-        Ok(spec)
-    }
-
-    /// The baseline arm (the named one, else the first).
-    #[must_use]
-    pub fn baseline(&self) -> &Arm {
-        self.arms
-            .iter()
-            .find(|a| a.name == self.compare.baseline)
-            .unwrap_or(&self.arms[0])
-    }
-
-    /// The seeds of `arm`.
-    #[must_use]
-    pub fn seeds<'a>(&'a self, arm: &'a Arm) -> &'a [u64] {
-        arm.seeds.as_deref().unwrap_or(&self.compare.seeds)
-    }
-
-    /// The `KEY=VALUE` overrides of one run of `arm` (shared, the arm's, seed and budget).
-    #[must_use]
-    pub fn run_sets(&self, arm: &Arm, seed: u64) -> Vec<String> {
-        let mut sets = self.compare.set.clone();
-        sets.extend(arm.set.iter().cloned());
-        sets.push(format!("train.seed={seed}"));
-        sets.push(format!(
-            "train.steps={}",
-            arm.steps.unwrap_or(self.compare.steps)
-        ));
-        sets
-    }
-}
-
-/// The text of a spec file; a missing, unreadable or non-UTF-8 file is bad input (exit code 2).
-fn read_spec(path: &Path) -> Result<String, ZooError> {
-    std::fs::read_to_string(path).map_err(|e| {
-        ZooError::Config(ConfigError::File {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })
-    })
-}
-
-/// Where one run of an arm lives.
-#[must_use]
-pub fn run_dir(out: &Path, arm: &str, seed: u64) -> PathBuf {
-    out.join("runs").join(arm).join(format!("seed{seed}"))
-}
-
-/// Where a reference policy's evaluation lives.
-#[must_use]
-pub fn reference_dir(out: &Path, name: &str) -> PathBuf {
-    out.join("reference").join(name)
-}
-
-/// The `zoo train` (or, for a PBT arm, `zoo pbt`) command line equivalent to one run.
-#[must_use]
-pub fn train_command(spec: &Spec, arm: &Arm, seed: u64, dir: &Path) -> String {
-    let (mut s, sets) = match &arm.pbt {
-        None => (
-            format!("zoo train --algo {} --env {}", arm.algo, arm.env),
-            spec.run_sets(arm, seed),
-        ),
-        Some(p) => (
-            format!(
-                "zoo pbt --algo {} --env {} --population {} --workers {} --seed {seed} --steps {}",
-                arm.algo,
-                arm.env,
-                p.population,
-                p.workers,
-                arm.steps.unwrap_or(spec.compare.steps)
-            ),
-            member_sets(spec, arm),
-        ),
-    };
-    for set in sets {
-        s.push_str(&format!(" --set '{set}'"));
-    }
-    match &arm.pbt {
-        None => s.push_str(&format!(" --out {}", dir.display())),
-        Some(_) => s.push_str(&format!(" --workspace {}", dir.display())),
-    }
-    s
-}
-
-/// The `KEY=VALUE` overrides of a PBT arm's members (shared and the arm's; `zoo pbt` adds each
-/// member's seed and the budget).
-fn member_sets(spec: &Spec, arm: &Arm) -> Vec<String> {
-    let mut sets = spec.compare.set.clone();
-    sets.extend(arm.set.iter().cloned());
-    sets
-}
-
-/// The run directory whose policy represents one seed of `arm`: the run itself, or the best
-/// member of a PBT population.
-pub fn policy_run(out: &Path, arm: &Arm, seed: u64) -> Result<PathBuf, ZooError> {
-    let dir = run_dir(out, &arm.name, seed);
-    match arm.pbt {
-        None => Ok(dir),
-        Some(_) => crate::pbt::best_member(&dir).map(|(_, run)| run),
-    }
-}
-
-/// Whether every member of the population in `ws` finished its budget.
-fn population_finished(ws: &Path, p: &PbtArm) -> bool {
-    (0..p.population).all(|k| {
-        zoo_core::pbt::member_run_dir(ws, k)
-            .join("summary.json")
-            .exists()
-    })
-}
+use zoo_core::run::{TrainSettings, holds_run, train};
+use zoo_core::{Config, Registry, ZooError};
 
 /// One run that `zoo compare` trains and evaluates in child processes (`[compare] workers` > 1).
 struct ChildRun {
@@ -676,7 +345,8 @@ fn train_children(
 /// Where the comparison of `spec_path` in `out` stands, read from its files only (no lock is
 /// taken, so it can be asked while a `zoo compare` runs): a line per run (trained, training at N
 /// of M env steps and how long ago its last row was written, or not started; its protocol numbers
-/// once evaluated), the references, and whether the report is written.
+/// once evaluated), the references, whether the report is written, and, after a Slurm
+/// submission, each job with its state.
 pub fn status(spec_path: &Path, out: &Path) -> Result<String, ZooError> {
     let spec = Spec::load(spec_path)?;
     let c = &spec.compare;
@@ -737,22 +407,52 @@ pub fn status(spec_path: &Path, out: &Path) -> Result<String, ZooError> {
             "not written yet".into()
         }
     ));
+    lines.extend(super::slurm::status_lines(out)?);
     Ok(lines.join("\n"))
 }
 
-/// Runs the whole comparison: train what is missing, evaluate what is not evaluated, report.
-pub fn compare(
+/// One (arm, seed) run of a spec, its config resolved.
+#[derive(Clone, Debug)]
+pub struct PlannedRun {
+    /// Index of its arm in the spec.
+    pub arm: usize,
+    /// Its training seed.
+    pub seed: u64,
+    /// Its resolved config (a PBT arm: the population's, without its `pbt.*` keys).
+    pub config: Config,
+    /// Its run directory (a PBT arm: the population's workspace).
+    pub dir: PathBuf,
+}
+
+/// How `zoo compare` is asked to run (the command line's part).
+#[derive(Clone, Debug, Default)]
+pub struct Options {
+    /// Only the report and errors.
+    pub quiet: bool,
+    /// Submit to Slurm whatever the spec's `launcher` says (`--slurm`).
+    pub slurm: bool,
+    /// More `sbatch` options, after the spec's `[compare.slurm] sbatch_args` (`--sbatch-arg`).
+    pub sbatch_args: Vec<String>,
+}
+
+/// What an invocation of [`compare`] did.
+#[derive(Clone, Debug)]
+pub enum Outcome {
+    /// Everything ran here: the report folder.
+    Report(PathBuf),
+    /// The unfinished work was submitted to Slurm: what was submitted and kept, one line each.
+    Submitted(String),
+}
+
+/// Resolves every run's config before training anything, so a bad key fails at once, and refuses
+/// what cannot fit in memory now rather than hours later.
+pub fn plan(
     registry: &Registry,
     device: &burn::tensor::Device,
-    spec_path: &Path,
+    spec: &Spec,
     out: &Path,
-    quiet: bool,
-) -> Result<PathBuf, ZooError> {
-    let started = Instant::now();
-    let text = read_spec(spec_path)?;
-    let spec = Spec::parse(&text, &spec_path.display().to_string())?;
-    // Resolve every run's config before training anything, so a bad key fails at once.
-    let mut runs: Vec<(usize, u64, Config, PathBuf)> = Vec::new();
+) -> Result<Vec<PlannedRun>, ZooError> {
+    let mut runs = Vec::new();
     for (i, arm) in spec.arms.iter().enumerate() {
         for &seed in spec.seeds(arm) {
             let mut sets = spec.run_sets(arm, seed);
@@ -760,8 +460,7 @@ pub fn compare(
             sets.retain(|s| arm.pbt.is_none() || !s.trim_start().starts_with("pbt."));
             let config = resolve_train_config(registry, &arm.algo, &arm.env, None, &sets, true)?;
             let settings = zoo_core::run::validate(registry, &config)?;
-            // Refuse what cannot fit in memory now, not hours later (a PBT arm's members check
-            // their own runs).
+            // A PBT arm's members check their own runs.
             if arm.pbt.is_none()
                 && let Some((available, source)) = crate::memory::available()
             {
@@ -771,21 +470,79 @@ pub fn compare(
                 (e.num_envs, e.horizon) = (spec.compare.eval_envs, 0);
                 e.check("compare.eval_envs", available, &source)?;
             }
-            runs.push((i, seed, config, run_dir(out, &arm.name, seed)));
+            runs.push(PlannedRun {
+                arm: i,
+                seed,
+                config,
+                dir: run_dir(out, &arm.name, seed),
+            });
         }
+    }
+    Ok(runs)
+}
+
+/// Prints `s` on stderr unless quiet.
+fn sayer(quiet: bool) -> impl Fn(String) {
+    move |s: String| {
+        if !quiet {
+            eprintln!("{s}");
+        }
+    }
+}
+
+/// Runs the whole comparison: train what is missing, evaluate what is not evaluated, report; or,
+/// with the Slurm launcher, submit what is unfinished as jobs ([`super::slurm`]).
+pub fn compare(
+    registry: &Registry,
+    device: &burn::tensor::Device,
+    spec_path: &Path,
+    out: &Path,
+    opts: &Options,
+) -> Result<Outcome, ZooError> {
+    let started = Instant::now();
+    let text = read_spec(spec_path)?;
+    let spec = Spec::parse(&text, &spec_path.display().to_string())?;
+    let runs = plan(registry, device, &spec, out)?;
+    let slurm = opts.slurm || spec.compare.launcher == Launcher::Slurm;
+    if slurm {
+        super::slurm::check_tools()?;
     }
     // One `zoo compare` per output folder; each run directory is locked while it trains too.
     let _out_lock = DirLock::acquire(out)?;
     write_atomic(&out.join("spec.toml"), text.as_bytes())?;
-    let say = |s: String| {
-        if !quiet {
-            eprintln!("{s}");
-        }
-    };
+    let say = sayer(opts.quiet);
+    if slurm {
+        let mut sbatch_args = spec.compare.slurm.sbatch_args.clone();
+        sbatch_args.extend(opts.sbatch_args.iter().cloned());
+        let submitted = super::slurm::submit(&spec, &runs, out, &sbatch_args)?;
+        return Ok(Outcome::Submitted(submitted));
+    }
+    train_all(registry, device, &spec, &runs, out, opts.quiet, &say)?;
+    for run in &runs {
+        evaluate_run(registry, device, &spec, out, run, opts.quiet, &say)?;
+    }
+    finish(
+        registry, &spec, spec_path, &runs, out, started, opts.quiet, &say,
+    )
+    .map(Outcome::Report)
+}
+
+/// Trains every run that is not trained: one after the other in this process, or as child
+/// processes (`[compare] workers` > 1, evaluated there too); a PBT arm's seed as a population.
+fn train_all(
+    registry: &Registry,
+    device: &burn::tensor::Device,
+    spec: &Spec,
+    runs: &[PlannedRun],
+    out: &Path,
+    quiet: bool,
+    say: &dyn Fn(String),
+) -> Result<(), ZooError> {
     let total = runs.len();
     let mut children: Vec<ChildRun> = Vec::new();
-    for (k, (i, seed, config, dir)) in runs.iter().enumerate() {
-        let arm = &spec.arms[*i];
+    for (k, run) in runs.iter().enumerate() {
+        let arm = &spec.arms[run.arm];
+        let (seed, dir) = (run.seed, &run.dir);
         let tag = format!("[{}/{total}] {} seed {seed}", k + 1, arm.name);
         if let Some(p) = &arm.pbt {
             if population_finished(dir, p) {
@@ -798,26 +555,10 @@ pub fn compare(
                 p.workers,
                 dir.display()
             ));
-            let settings: TrainSettings = config.typed("train")?;
-            crate::pbt::run_population(&crate::pbt::PopulationSpec {
-                algo: arm.algo.clone(),
-                env: arm.env.clone(),
-                population: p.population,
-                workers: p.workers,
-                workspace: dir.clone(),
-                steps: Some(settings.steps),
-                config: None,
-                sets: member_sets(&spec, arm),
-                member_sets: Default::default(),
-                seed: *seed,
-                max_restarts: 3,
-                exe: None,
-                quiet,
-                progress: Some(std::time::Duration::from_secs_f64(spec.compare.progress_s)),
-            })?;
+            crate::pbt::run_population(&population_spec(spec, run, quiet)?)?;
             continue;
         }
-        let settings: TrainSettings = config.typed("train")?;
+        let settings: TrainSettings = run.config.typed("train")?;
         let child = |args: Option<Vec<String>>| ChildRun {
             tag: tag.clone(),
             dir: dir.clone(),
@@ -829,87 +570,175 @@ pub fn compare(
             steps: settings.steps,
         };
         if dir.join("summary.json").exists() {
-            check_same_config(dir, config)?;
+            check_same_config(dir, &run.config)?;
             say(format!("{tag}: trained"));
             if spec.compare.workers > 1 && !evaluated(dir, &spec.compare)? {
                 children.push(child(None));
             }
             continue;
         }
-        let run_lock = DirLock::acquire(dir)?;
-        let resume = CheckpointDir::of_run(dir).latest().is_ok();
-        if resume {
-            check_same_config(dir, config)?;
-        } else if holds_run(dir) {
-            // Started but never checkpointed: nothing to keep.
-            run_lock.clear()?;
-        }
         if spec.compare.workers > 1 {
+            let (run_lock, resume) = prepare_run_dir(run)?;
             drop(run_lock);
-            children.push(child(Some(child_args(&spec, arm, *seed, dir, resume))));
+            children.push(child(Some(child_args(spec, arm, seed, dir, resume))));
             continue;
         }
-        if resume {
-            say(format!("{tag}: resuming {}", dir.display()));
-        } else {
-            say(format!("{tag}: training into {}", dir.display()));
-        }
-        let mut bar = ProgressReporter::new(settings.steps, quiet);
-        let s = train(registry, device, config, dir, resume, &mut |p| {
-            bar.update(p)
-        })?;
-        bar.finish();
-        drop(run_lock);
-        say(format!(
-            "{tag}: {} env steps in {:.0} s",
-            s.env_steps, s.wall_s
-        ));
+        train_one(registry, device, run, &tag, quiet, say)?;
     }
     let progress = std::time::Duration::from_secs_f64(spec.compare.progress_s);
-    train_children(&children, spec.compare.workers, progress, &say)?;
-    let c = &spec.compare;
-    let eval_bar = |label: &str, ns: f64, done: usize| {
-        if !quiet && (done == c.episodes || done.is_multiple_of(100)) {
-            eprintln!("  eval {label} ns {ns:?}: {done}/{} episodes", c.episodes);
-        }
-    };
-    for (i, seed, config, dir) in &runs {
-        let arm = &spec.arms[*i];
-        if evaluated(dir, c)? {
-            continue;
-        }
-        let policy_dir = policy_run(out, arm, *seed)?;
-        say(format!(
-            "evaluating {} seed {seed} ({})",
-            arm.name,
-            policy_dir.display()
-        ));
-        // A PBT member's own config (its seed; mutated values live in its checkpoint).
-        let config = &if arm.pbt.is_some() {
-            read_run_config(&policy_dir)?
-        } else {
-            config.clone()
-        };
-        let mut algo = crate::run::load_policy(registry, device, &policy_dir, config)?;
-        let label = format!("{} seed {seed}", arm.name);
-        eval::evaluate_noise_scales(
-            registry,
-            config,
-            &mut Deterministic(algo.as_mut()),
-            c.episodes,
-            &c.noise_scales,
-            c.eval_seed,
-            c.eval_envs,
-            dir,
-            &mut |ns, d, _| eval_bar(&label, ns, d),
-        )?;
+    train_children(&children, spec.compare.workers, progress, say)
+}
+
+/// Locks the run directory of `run` and says whether its training resumes: it holds a checkpoint
+/// (made with the same config), or it is cleared (started but never checkpointed: nothing to
+/// keep).
+fn prepare_run_dir(run: &PlannedRun) -> Result<(DirLock, bool), ZooError> {
+    let run_lock = DirLock::acquire(&run.dir)?;
+    let resume = CheckpointDir::of_run(&run.dir).latest().is_ok();
+    if resume {
+        check_same_config(&run.dir, &run.config)?;
+    } else if holds_run(&run.dir) {
+        run_lock.clear()?;
     }
+    Ok((run_lock, resume))
+}
+
+/// Trains one (non-PBT) run in this process, resuming its last checkpoint; a run trained already
+/// is only checked against the spec.
+pub fn train_one(
+    registry: &Registry,
+    device: &burn::tensor::Device,
+    run: &PlannedRun,
+    tag: &str,
+    quiet: bool,
+    say: &dyn Fn(String),
+) -> Result<(), ZooError> {
+    if run.dir.join("summary.json").exists() {
+        check_same_config(&run.dir, &run.config)?;
+        say(format!("{tag}: trained"));
+        return Ok(());
+    }
+    let (run_lock, resume) = prepare_run_dir(run)?;
+    if resume {
+        say(format!("{tag}: resuming {}", run.dir.display()));
+    } else {
+        say(format!("{tag}: training into {}", run.dir.display()));
+    }
+    let settings: TrainSettings = run.config.typed("train")?;
+    let mut bar = ProgressReporter::new(settings.steps, quiet);
+    let s = train(registry, device, &run.config, &run.dir, resume, &mut |p| {
+        bar.update(p)
+    })?;
+    bar.finish();
+    drop(run_lock);
+    say(format!(
+        "{tag}: {} env steps in {:.0} s",
+        s.env_steps, s.wall_s
+    ));
+    Ok(())
+}
+
+/// The `zoo pbt` population that trains one seed of a PBT arm (members restarted up to 3 times).
+pub fn population_spec(
+    spec: &Spec,
+    run: &PlannedRun,
+    quiet: bool,
+) -> Result<crate::pbt::PopulationSpec, ZooError> {
+    let arm = &spec.arms[run.arm];
+    let p = arm
+        .pbt
+        .as_ref()
+        .ok_or_else(|| ZooError::Other(format!("arm `{}` is not a PBT arm", arm.name)))?;
+    let settings: TrainSettings = run.config.typed("train")?;
+    Ok(crate::pbt::PopulationSpec {
+        algo: arm.algo.clone(),
+        env: arm.env.clone(),
+        population: p.population,
+        workers: p.workers,
+        workspace: run.dir.clone(),
+        steps: Some(settings.steps),
+        config: None,
+        sets: member_sets(spec, arm),
+        member_sets: Default::default(),
+        seed: run.seed,
+        max_restarts: 3,
+        exe: None,
+        quiet,
+        progress: Some(std::time::Duration::from_secs_f64(spec.compare.progress_s)),
+    })
+}
+
+/// Evaluates one run (a PBT arm's seed: its best member) with the spec's protocol, unless it is
+/// evaluated already.
+pub fn evaluate_run(
+    registry: &Registry,
+    device: &burn::tensor::Device,
+    spec: &Spec,
+    out: &Path,
+    run: &PlannedRun,
+    quiet: bool,
+    say: &dyn Fn(String),
+) -> Result<(), ZooError> {
+    let c = &spec.compare;
+    let (arm, seed) = (&spec.arms[run.arm], run.seed);
+    if evaluated(&run.dir, c)? {
+        return Ok(());
+    }
+    let policy_dir = policy_run(out, arm, seed)?;
+    say(format!(
+        "evaluating {} seed {seed} ({})",
+        arm.name,
+        policy_dir.display()
+    ));
+    // A PBT member's own config (its seed; mutated values live in its checkpoint).
+    let config = &if arm.pbt.is_some() {
+        read_run_config(&policy_dir)?
+    } else {
+        run.config.clone()
+    };
+    let mut algo = crate::run::load_policy(registry, device, &policy_dir, config)?;
+    let label = format!("{} seed {seed}", arm.name);
+    eval::evaluate_noise_scales(
+        registry,
+        config,
+        &mut Deterministic(algo.as_mut()),
+        c.episodes,
+        &c.noise_scales,
+        c.eval_seed,
+        c.eval_envs,
+        &run.dir,
+        &mut |ns, d, _| eval_progress(quiet, c, &label, ns, d),
+    )?;
+    Ok(())
+}
+
+/// Every 100 evaluation episodes (and the last), a progress line.
+fn eval_progress(quiet: bool, c: &Settings, label: &str, ns: f64, done: usize) {
+    if !quiet && (done == c.episodes || done.is_multiple_of(100)) {
+        eprintln!("  eval {label} ns {ns:?}: {done}/{} episodes", c.episodes);
+    }
+}
+
+/// The last steps, once every run is evaluated: the two reference policies' evaluations (unless
+/// done) and the report. Returns the report folder.
+#[allow(clippy::too_many_arguments, reason = "the steps' shared state, named")]
+pub fn finish(
+    registry: &Registry,
+    spec: &Spec,
+    spec_path: &Path,
+    runs: &[PlannedRun],
+    out: &Path,
+    started: Instant,
+    quiet: bool,
+    say: &dyn Fn(String),
+) -> Result<PathBuf, ZooError> {
+    let c = &spec.compare;
     let base = spec.baseline();
     let base_config = &runs
         .iter()
-        .find(|r| spec.arms[r.0].name == base.name)
+        .find(|r| spec.arms[r.arm].name == base.name)
         .expect("the baseline arm has a run")
-        .2;
+        .config;
     let ref_config = reference_config(registry, base_config)?;
     for name in REFERENCES {
         let dir = reference_dir(out, name);
@@ -933,12 +762,12 @@ pub fn compare(
             c.eval_seed,
             c.eval_envs,
             &dir,
-            &mut |ns, d, _| eval_bar(name, ns, d),
+            &mut |ns, d, _| eval_progress(quiet, c, name, ns, d),
         )?;
     }
     let report_dir = out.join("report");
     report::write(
-        &spec,
+        spec,
         spec_path,
         out,
         &report_dir,
@@ -964,25 +793,6 @@ fn reference_config(registry: &Registry, base: &Config) -> Result<Config, ZooErr
     Ok(Config::new(t))
 }
 
-/// Whether `dir` holds an evaluation with this spec's episodes, seed and noise scales.
-fn evaluated(dir: &Path, c: &Settings) -> Result<bool, ZooError> {
-    let path = dir.join("eval.json");
-    if !path.exists() {
-        return Ok(false);
-    }
-    let Ok(e) = read_json::<NoiseEval>(&path) else {
-        return Ok(false);
-    };
-    let same = e.episodes == c.episodes
-        && e.seed == c.eval_seed
-        && e.noise_scales.len() == c.noise_scales.len()
-        && e.noise_scales
-            .iter()
-            .zip(&c.noise_scales)
-            .all(|(r, ns)| r.noise_scale == *ns && dir.join(&r.csv).exists());
-    Ok(same)
-}
-
 /// Refuses to continue a run whose stored config differs from what the spec now resolves to.
 fn check_same_config(dir: &Path, config: &Config) -> Result<(), ZooError> {
     let stored = read_run_config(dir)?;
@@ -995,46 +805,4 @@ fn check_same_config(dir: &Path, config: &Config) -> Result<(), ZooError> {
         });
     }
     Ok(())
-}
-
-/// The pooled evaluation episodes of one arm (every seed, or the reference) at `ns`.
-pub fn arm_records(
-    spec: &Spec,
-    out: &Path,
-    arm: &str,
-    ns: f64,
-) -> Result<Vec<Vec<EpisodeRecord>>, ZooError> {
-    let dirs: Vec<PathBuf> = if REFERENCES.contains(&arm) {
-        vec![reference_dir(out, arm)]
-    } else {
-        let a = spec
-            .arms
-            .iter()
-            .find(|a| a.name == arm)
-            .expect("arm names are checked");
-        spec.seeds(a)
-            .iter()
-            .map(|s| run_dir(out, arm, *s))
-            .collect()
-    };
-    dirs.iter()
-        .map(|d| eval::read_csv(&d.join("eval").join(eval::csv_name(ns))))
-        .collect()
-}
-
-/// The training summaries of one arm's runs (every member of a PBT arm's populations).
-pub fn arm_summaries(spec: &Spec, out: &Path, arm: &Arm) -> Result<Vec<Summary>, ZooError> {
-    let mut dirs = Vec::new();
-    for s in spec.seeds(arm) {
-        let dir = run_dir(out, &arm.name, *s);
-        match &arm.pbt {
-            None => dirs.push(dir),
-            Some(p) => {
-                dirs.extend((0..p.population).map(|k| zoo_core::pbt::member_run_dir(&dir, k)));
-            }
-        }
-    }
-    dirs.iter()
-        .map(|d| read_json(&d.join("summary.json")))
-        .collect()
 }

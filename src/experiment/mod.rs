@@ -4,4 +4,6 @@
 pub mod compare;
 pub mod eval;
 pub mod report;
+pub mod slurm;
+pub mod spec;
 pub mod stats;

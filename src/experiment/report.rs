@@ -1,10 +1,10 @@
 //! The report of a comparison: `report.md`, `summary.csv` and the figures, every number
 //! recomputed from the evaluation CSVs (so the tables can be checked against them).
 
-use super::compare::{
+use super::eval::{EpisodeRecord, NoiseEval, object_name};
+use super::spec::{
     REFERENCES, Spec, arm_records, arm_summaries, policy_run, run_dir, train_command,
 };
-use super::eval::{EpisodeRecord, NoiseEval, object_name};
 use super::stats::Describe;
 use crate::plot::{self, BarChart, BoxChart, BoxGroup, BoxStats, LineChart, Series};
 use std::collections::BTreeMap;

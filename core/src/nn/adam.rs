@@ -4,6 +4,7 @@
 //! Defaults follow PyTorch's `torch.optim.Adam` (betas 0.9 / 0.999, eps 1e-8), which rl_games uses.
 
 use super::params::{FlatParams, global_norm};
+use crate::dist::GradSync;
 use rayon::prelude::*;
 
 /// Parameters per parallel block of [`Adam::step`].
@@ -24,6 +25,10 @@ pub struct Adam {
     pub eps: f32,
     /// Clip the global gradient norm to this value (`<= 0` disables clipping).
     pub max_grad_norm: f32,
+    /// Where the gradients are averaged over the ranks of a distributed run before each step
+    /// (none in one process; see [`crate::dist`]).
+    #[serde(skip)]
+    pub sync: GradSync,
 }
 
 impl Default for Adam {
@@ -33,6 +38,7 @@ impl Default for Adam {
             beta2: 0.999,
             eps: 1e-8,
             max_grad_norm: 0.0,
+            sync: GradSync::default(),
         }
     }
 }
@@ -49,8 +55,8 @@ pub struct AdamState {
 }
 
 impl Adam {
-    /// Applies one step to `params` with `grads` at learning rate `lr`; returns the gradient norm
-    /// before clipping.
+    /// Applies one step to `params` with `grads` (averaged over the ranks first, in a
+    /// distributed run) at learning rate `lr`; returns the gradient norm before clipping.
     pub fn step(
         &self,
         state: &mut AdamState,
@@ -58,6 +64,8 @@ impl Adam {
         grads: &FlatParams,
         lr: f32,
     ) -> f32 {
+        let averaged = self.sync.mean(grads);
+        let grads = averaged.as_ref().unwrap_or(grads);
         if state.m.len() != params.len() {
             state.m = params.iter().map(|p| vec![0.0; p.len()]).collect();
             state.v = state.m.clone();

@@ -7,6 +7,7 @@
 
 mod adam;
 pub mod fused;
+mod fused_mlp;
 pub mod gradcheck;
 mod heads;
 mod init;

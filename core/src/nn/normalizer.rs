@@ -33,10 +33,17 @@ impl RunningMeanStd {
 
     /// Folds in a batch `[n][dim]`.
     pub fn update(&mut self, batch: &[f32]) {
+        if let Some(m) = self.moments(batch) {
+            self.merge(&m);
+        }
+    }
+
+    /// The population moments of a batch `[n][dim]` (`None` if it is empty).
+    fn moments(&self, batch: &[f32]) -> Option<RunningMeanStd> {
         let d = self.dim();
-        let n = batch.len() / d;
+        let n = batch.len() / d.max(1);
         if n == 0 {
-            return;
+            return None;
         }
         let mut mean = vec![0.0f64; d];
         for row in batch.chunks_exact(d) {
@@ -53,11 +60,41 @@ impl RunningMeanStd {
             }
         }
         var.iter_mut().for_each(|v| *v /= n as f64);
-        self.merge(&RunningMeanStd {
+        Some(RunningMeanStd {
             mean,
             var,
             count: n as f64,
+        })
+    }
+
+    /// Folds in every rank's batch `[n][dim]` of a distributed run: each rank's batch moments
+    /// are gathered and merged in rank order (the parallel mean/variance of Chan et al.), so every
+    /// rank ends with the same statistics, those of the ranks' batches together. In one process
+    /// this is [`Self::update`].
+    pub fn update_across(&mut self, batch: &[f32], ranks: &dyn crate::dist::Collective) {
+        if ranks.size() == 1 {
+            self.update(batch);
+            return;
+        }
+        let d = self.dim();
+        let mine = self.moments(batch).unwrap_or(RunningMeanStd {
+            mean: vec![0.0; d],
+            var: vec![0.0; d],
+            count: 0.0,
         });
+        let mut packed = Vec::with_capacity(1 + 2 * d);
+        packed.push(mine.count);
+        packed.extend_from_slice(&mine.mean);
+        packed.extend_from_slice(&mine.var);
+        for r in ranks.all_gather_f64(&packed).chunks_exact(1 + 2 * d) {
+            if r[0] > 0.0 {
+                self.merge(&RunningMeanStd {
+                    count: r[0],
+                    mean: r[1..=d].to_vec(),
+                    var: r[1 + d..].to_vec(),
+                });
+            }
+        }
     }
 
     /// Merges another set of statistics into this one (exact for population moments).
@@ -106,6 +143,51 @@ impl RunningMeanStd {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Rank 0 of two in one test: rank 1's batch is `other`.
+    struct TwoRanks(Vec<f64>);
+    impl crate::dist::Collective for TwoRanks {
+        fn rank(&self) -> usize {
+            0
+        }
+        fn size(&self) -> usize {
+            2
+        }
+        fn sum_f32(&self, _: &mut [f32]) {}
+        fn sum_f64(&self, _: &mut [f64]) {}
+        fn all_gather_f64(&self, mine: &[f64]) -> Vec<f64> {
+            [mine, &self.0].concat()
+        }
+        fn broadcast_f32(&self, _: &mut [f32]) {}
+        fn gather_bytes(&self, _: &[u8]) -> Vec<Vec<u8>> {
+            Vec::new()
+        }
+    }
+
+    #[test]
+    fn statistics_merged_across_ranks_equal_those_of_both_batches() {
+        let a: Vec<f32> = (0..30).map(|i| (i as f32 * 0.7).sin() * 2.0).collect();
+        let b: Vec<f32> = (0..50).map(|i| (i as f32 * 0.3).cos() + 4.0).collect();
+        let other = RunningMeanStd::new(2).moments(&b).unwrap();
+        let packed = [vec![other.count], other.mean, other.var].concat();
+        let mut across = RunningMeanStd::new(2);
+        across.update_across(&a, &TwoRanks(packed));
+        let mut whole = RunningMeanStd::new(2);
+        whole.update(&[a, b].concat());
+        assert_eq!(across.count, whole.count);
+        for i in 0..2 {
+            assert!((across.mean[i] - whole.mean[i]).abs() < 1e-12);
+            assert!((across.var[i] - whole.var[i]).abs() < 1e-12);
+        }
+        // In one process it is `update`.
+        let (mut one, mut plain) = (RunningMeanStd::new(1), RunningMeanStd::new(1));
+        one.update_across(&[1.0, 2.0, 4.0], &crate::dist::Alone);
+        plain.update(&[1.0, 2.0, 4.0]);
+        assert_eq!(
+            (one.mean, one.var, one.count),
+            (plain.mean, plain.var, plain.count)
+        );
+    }
 
     #[test]
     fn merged_batches_equal_one_big_batch() {

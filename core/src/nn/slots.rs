@@ -21,7 +21,7 @@
 //! the mean of the entity MLP's outputs]`, and it is meant to feed a network whose backward pass
 //! returns its input gradient ([`FusedMlp::backward_input`]).
 
-use super::fused::{FusedMlp, Workspace};
+use super::fused_mlp::{FusedMlp, Workspace};
 use super::init::{Init, linear_weights};
 use super::mlp::Activation;
 use super::normalizer::RunningMeanStd;

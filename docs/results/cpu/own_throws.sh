@@ -7,7 +7,7 @@
 # per run: catcher reward (mean per-episode sum of r_catch) and success under the own throws, next to
 # the protocol's ns 1.0 figures.
 #
-# usage: own_throws.sh ZOO CMP_DIR SCRATCH      e.g. own_throws.sh zoo /work/cmp/cpu4m /work/cmp/own
+# usage: own_throws.sh ZOO CMP_DIR SCRATCH      e.g. own_throws.sh target/release/zoo runs/compare-cpu runs/own-throws
 set -e
 zoo=$1 cmp=$2 scratch=$3
 if [ -z "$scratch" ]; then

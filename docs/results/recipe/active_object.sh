@@ -9,11 +9,16 @@
 # every object. A task deviation, diagnostic only: never a recipe or a comparison arm.
 #
 # usage: active_object.sh [TOTAL]   (TOTAL defaults to 40000000; rerun the same command to resume)
-# Runs /work/recipe/zoo-bin10, a copy of target/release/zoo with the option.
+# Ran runs/recipe/zoo-bin10, a copy of target/release/zoo with the option.
 set -e
+# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
+# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
+here=$(cd "$(dirname "$0")" && pwd)
+cd "$here/../../.."
+R=${RECIPE_RUNS:-runs/recipe}
 total=${1:-40000000}
-Z=/work/recipe/zoo-bin10
-dir=/work/recipe/active-object
+Z=${ZOO_BIN:-target/release/zoo}
+dir=$R/active-object
 if [ -f "$dir/config.toml" ]; then
   exec $Z train --resume "$dir" --steps "$total" --quiet >> "$dir.log" 2>&1
 fi

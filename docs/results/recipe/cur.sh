@@ -22,15 +22,21 @@
 #   SEED 1, THREADS 0 (both cores), STAGE1 12000000, TOTAL 40000000 by default. Rerun the same
 #   command to resume either stage (the run's config.toml then holds its settings; the --set
 #   arguments are not reapplied). To switch early, stop the run (SIGTERM) and rerun with a
-#   smaller STAGE1. ZOO_BIN: the binary, default /work/recipe/zoo-bin12 (commit ae74094).
+#   smaller STAGE1. ZOO_BIN: the binary, default target/release/zoo (the runs
+#   used runs/recipe/zoo-bin12, a copy at commit ae74094).
 set -e
+# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
+# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
+here=$(cd "$(dirname "$0")" && pwd)
+cd "$here/../../.."
+R=${RECIPE_RUNS:-runs/recipe}
 name=$1
 shift
 stage1=${STAGE1:-12000000}
 total=${TOTAL:-40000000}
 threads=${THREADS:-0}
-Z=${ZOO_BIN:-/work/recipe/zoo-bin12}
-dir=/work/recipe/$name
+Z=${ZOO_BIN:-target/release/zoo}
+dir=$R/$name
 all='["gymball", "bowling_ball", "cube", "board", "kettle", "bottle", "cup", "bucket", "pen", "pot", "scissors", "banana", "meat_can", "mug", "brick"]'
 if [ ! -f "$dir/config.toml" ]; then
   $Z train --algo ppo --env bimanual-catch-sa --steps "$stage1" --seed "${SEED:-1}" --quiet \

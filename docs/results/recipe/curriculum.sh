@@ -6,11 +6,16 @@
 # uniform throws of all 15 objects at ns 1.0.
 #
 # usage: SEED=N curriculum.sh NAME [STAGE1]   (STAGE1 defaults to 750000; resumes either stage)
-# Runs /work/recipe/zoo-bin5, a copy of target/release/zoo, so a rebuild does not move the binary.
+# Ran runs/recipe/zoo-bin5, a copy of target/release/zoo, so a rebuild does not move the binary.
 set -e
+# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
+# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
+here=$(cd "$(dirname "$0")" && pwd)
+cd "$here/../../.."
+R=${RECIPE_RUNS:-runs/recipe}
 name=$1; stage1=${2:-750000}
-Z=/work/recipe/zoo-bin5
-dir=/work/recipe/$name
+Z=${ZOO_BIN:-target/release/zoo}
+dir=$R/$name
 all='["gymball", "bowling_ball", "cube", "board", "kettle", "bottle", "cup", "bucket", "pen", "pot", "scissors", "banana", "meat_can", "mug", "brick"]'
 if [ ! -f "$dir/config.toml" ]; then
   $Z train --algo ppo --env bimanual-catch-sa --steps "$stage1" --seed "${SEED:-1}" --quiet \

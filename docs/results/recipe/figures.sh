@@ -1,10 +1,18 @@
 #!/bin/bash
-# The figures of this folder, from the runs' own metrics.csv (run directories on the machine that
-# trained them: /work/recipe and /work/long). usage: figures.sh
+# The figures of this folder, from the runs' own metrics.csv. The run directories are those the
+# scripts here write: RECIPE_RUNS (default runs/recipe) and RECIPE_LONG (default runs/long, run.sh),
+# and CMP_2M (default runs/compare-cpu2m: the 2M-step comparison's --out), relative to the
+# repository root, or absolute. ZOO: the binary, default target/release/zoo. usage: figures.sh
 set -euo pipefail
-Z=${ZOO:-/work/main/target/release/zoo}
-cd "$(dirname "$0")"
-R=/work/recipe L=/work/long
+root=$(cd "$(dirname "$0")/../../.." && pwd)
+cd "$root"
+Z=${ZOO:-target/release/zoo}
+R=${RECIPE_RUNS:-runs/recipe} L=${RECIPE_LONG:-runs/long}
+cd docs/results/recipe
+# Relative folders are the repository root's; the plots are written here (figures/).
+[[ $R == /* ]] || R=$root/$R
+[[ $L == /* ]] || L=$root/$L
+if [[ $Z == */* && $Z != /* ]]; then Z=$root/$Z; fi
 $Z plot --smooth 20 --out figures --metric return_mean --metric env/success \
   --run p4-orth=$R/p4-orth-logstd0 \
   --run sa=$L/sa --run sa-kl0.02=$L/sa-kl0.02 --run p7-256envs-mb1024=$R/p7-orth-256envs-mb1024 \
@@ -22,8 +30,10 @@ $Z plot --smooth 20 --out figures/third --metric return_mean --metric env/succes
   --run q3-horizon128=$R/q3-horizon128 --run q4-epochs10=$R/q4-epochs10 \
   --run q5-wide512=$R/q5-wide512 --run q6-brick-only=$R/q6-brick-only \
   --run q4s2-epochs10-seed2=$R/q4s2-epochs10 --run q6s2-brick-only-seed2=$R/q6s2-brick-only
-# The fourth sitting: the comparison's SA seeds (10 epochs, 2M; /work/cmp/cpu2m) and seed 3 to 6M.
-C=/work/cmp/cpu2m/runs/SA
+# The fourth sitting: the comparison's SA seeds (10 epochs, 2M; CMP_2M) and seed 3 to 6M.
+C=${CMP_2M:-runs/compare-cpu2m}
+[[ $C == /* ]] || C=$root/$C
+C=$C/runs/SA
 $Z plot --smooth 20 --out figures/fourth --metric return_mean --metric env/success \
   --run q4-epochs10=$R/q4-epochs10 --run q4s2-epochs10-seed2=$R/q4s2-epochs10 \
   --run cmp-sa-seed1=$C/seed1 --run cmp-sa-seed2=$C/seed2 --run r1-sa-seed3-to-6M=$R/r1-sa3-6M

@@ -1,8 +1,13 @@
 #!/bin/bash
-# (Run with /work/recipe/zoo-bin, a copy of target/release/zoo taken when the run started or was resumed.)
+# (Run with runs/recipe/zoo-bin, a copy of target/release/zoo taken when the run started or was resumed.)
 # HAPPO alpha 0.7 with the p8 recipe (minibatch 512), one core. Resumes.
-Z=/work/recipe/zoo-bin
-dir=/work/recipe/ha-mb512
+# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
+# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
+here=$(cd "$(dirname "$0")" && pwd)
+cd "$here/../../.."
+R=${RECIPE_RUNS:-runs/recipe}
+Z=${ZOO_BIN:-target/release/zoo}
+dir=$R/ha-mb512
 if [ -f $dir/config.toml ]; then
   exec $Z train --resume $dir --quiet >> $dir.log 2>&1
 fi

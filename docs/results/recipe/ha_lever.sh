@@ -6,23 +6,28 @@
 # orthogonal init, MISSION's KL threshold) plus the learner settings after NAME (`--set
 # happo.KEY=VALUE ...`): hyperparameters of the learner, never of the task. The thirteenth
 # sitting's run (README "The thirteenth sitting"), both cores, stopped at its 2-hour mark:
-#   SEED=1 THREADS=0 ZOO_BIN=/work/recipe/zoo-bin14 ha_lever.sh ha-present-s1 \
+#   SEED=1 THREADS=0 ZOO_BIN=runs/recipe/zoo-bin14 ha_lever.sh ha-present-s1 \
 #     --set happo.slot_pool=present
 #
 # usage: [SEED=S] [THREADS=N] [TOTAL=T] [ALPHA=A] ha_lever.sh NAME [--set KEY=VALUE ...]
 #   SEED: root seed, default 1. THREADS: `train.threads`, default 0 (both cores); on a resume it
 #   replaces the run's own. ALPHA: `env.alpha`, default 0.7 (MISSION's fixed alpha). TOTAL:
-#   env-step budget, default 40000000; rerun the same command to resume /work/recipe/NAME (its
+#   env-step budget, default 40000000; rerun the same command to resume runs/recipe/NAME (its
 #   config.toml then holds its settings; the --set arguments are not reapplied). ZOO_BIN: the zoo
-#   binary, default /work/recipe/zoo-bin14, a copy of target/release/zoo at commit c92de9a (the
-#   first with `happo.slot_pool`).
+#   binary, default target/release/zoo; the run used runs/recipe/zoo-bin14, a copy of
+#   target/release/zoo at commit c92de9a (the first with `happo.slot_pool`).
 set -e
+# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
+# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
+here=$(cd "$(dirname "$0")" && pwd)
+cd "$here/../../.."
+R=${RECIPE_RUNS:-runs/recipe}
 name=$1
 shift
 total=${TOTAL:-40000000}
 threads=${THREADS:-0}
-Z=${ZOO_BIN:-/work/recipe/zoo-bin14}
-dir=/work/recipe/$name
+Z=${ZOO_BIN:-target/release/zoo}
+dir=$R/$name
 if [ -f "$dir/config.toml" ]; then
   exec $Z train --resume "$dir" --steps "$total" --set train.threads="$threads" --quiet \
     >> "$dir.log" 2>&1

@@ -6,11 +6,16 @@
 # for the critic (which reads the state's 15 object slots); seed 1, both cores.
 #
 # usage: ha_slots.sh [TOTAL]   (TOTAL defaults to 40000000; rerun the same command to resume)
-# Runs /work/recipe/zoo-bin12, a copy of target/release/zoo taken when the run started.
+# Ran runs/recipe/zoo-bin12, a copy of target/release/zoo taken when the run started.
 set -e
+# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
+# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
+here=$(cd "$(dirname "$0")" && pwd)
+cd "$here/../../.."
+R=${RECIPE_RUNS:-runs/recipe}
 total=${1:-40000000}
-Z=/work/recipe/zoo-bin12
-dir=/work/recipe/ha-slots
+Z=${ZOO_BIN:-target/release/zoo}
+dir=$R/ha-slots
 if [ -f "$dir/config.toml" ]; then
   exec $Z train --resume "$dir" --steps "$total" --quiet >> "$dir.log" 2>&1
 fi

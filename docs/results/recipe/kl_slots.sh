@@ -12,11 +12,12 @@
 #   SEED=2 THREADS=0 kl_slots.sh slots-s2 0.008                  (`slots`' second seed)
 #
 # usage: [SEED=S] [THREADS=N] kl_slots.sh NAME KL [TOTAL]
-#   TOTAL: env-step budget, default 40000000; rerun the same command to resume /work/recipe/NAME.
+#   TOTAL: env-step budget, default 40000000; rerun the same command to resume runs/recipe/NAME
+#   (RECIPE_RUNS, as in lever.sh).
 #   THREADS: `train.threads`, default 1 (0 = both cores); on a resume it replaces the run's own.
 #   SEED: the root seed of a new run, default 1.
-# Runs lever.sh (same start-or-resume, same binary: /work/recipe/zoo-bin12, a copy of
-# target/release/zoo at commit ae74094) with `--set ppo.kl_threshold=KL` and seed 1 by default.
+# Runs lever.sh (same start-or-resume, same binary: ZOO_BIN, default target/release/zoo; the runs
+# used runs/recipe/zoo-bin12, a copy of target/release/zoo at commit ae74094) with `--set ppo.kl_threshold=KL` and seed 1 by default.
 set -e
 name=$1
 kl=$2

@@ -11,25 +11,30 @@
 #   SEED=3 TOTAL=2000000 lever.sh base-s3;  SEED=4 TOTAL=2000000 lever.sh base-s4  (no --set:
 #   `slots`' recipe itself on two more seeds)
 # The twelfth sitting's run (README "The twelfth sitting"), with the binary that has slot_pool:
-#   SEED=1 ZOO_BIN=/work/recipe/zoo-bin13 lever.sh present-s1 --set ppo.slot_pool=present
+#   SEED=1 ZOO_BIN=runs/recipe/zoo-bin13 lever.sh present-s1 --set ppo.slot_pool=present
 #   (one core to 2.23M env steps, then resumed with THREADS=0, both cores)
 #
 # usage: [SEED=S] [THREADS=N] [TOTAL=T] lever.sh NAME [--set KEY=VALUE ...]
 #   SEED: the root seed of a new run, default 2 (the seed that plateaued with `slots`' recipe).
 #   THREADS: `train.threads`, default 1 (0 = both cores); on a resume it replaces the run's own.
-#   TOTAL: env-step budget, default 40000000; rerun the same command to resume /work/recipe/NAME
+#   TOTAL: env-step budget, default 40000000; rerun the same command to resume runs/recipe/NAME
 #   (the run's own config.toml then holds its settings; the --set arguments are not reapplied).
-#   ZOO_BIN: the zoo binary, default /work/recipe/zoo-bin12, a copy of target/release/zoo at
-#   commit ae74094 (the binary of the tenth and eleventh sittings).
+#   ZOO_BIN: the zoo binary, default target/release/zoo; the runs used runs/recipe/zoo-bin12, a
+#   copy of target/release/zoo at commit ae74094 (the binary of the tenth and eleventh sittings).
 # kl_slots.sh (tenth sitting) is this script with seed 1 and `--set ppo.kl_threshold=KL`.
 set -e
+# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
+# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
+here=$(cd "$(dirname "$0")" && pwd)
+cd "$here/../../.."
+R=${RECIPE_RUNS:-runs/recipe}
 name=$1
 shift
 total=${TOTAL:-40000000}
 threads=${THREADS:-1}
 seed=${SEED:-2}
-Z=${ZOO_BIN:-/work/recipe/zoo-bin12}
-dir=/work/recipe/$name
+Z=${ZOO_BIN:-target/release/zoo}
+dir=$R/$name
 if [ -f "$dir/config.toml" ]; then
   exec $Z train --resume "$dir" --steps "$total" --set train.threads="$threads" --quiet \
     >> "$dir.log" 2>&1

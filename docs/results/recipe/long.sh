@@ -8,13 +8,18 @@
 # usage: long.sh [TOTAL]   (TOTAL defaults to 40000000; rerun the same command to resume)
 # Stopped by hand at 9.75M env steps (2026-12-17 08:12 UTC): the learning rate had decayed to 6e-6
 # and the curve was flat since 4M; long_linear.sh continues a copy of that checkpoint.
-# Runs /work/recipe/zoo-bin7, a copy of target/release/zoo, so a rebuild does not move the binary.
+# Ran runs/recipe/zoo-bin7, a copy of target/release/zoo, so a rebuild does not move the binary.
 set -e
+# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
+# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
+here=$(cd "$(dirname "$0")" && pwd)
+cd "$here/../../.."
+R=${RECIPE_RUNS:-runs/recipe}
 total=${1:-40000000}
-Z=/work/recipe/zoo-bin7
-src=/work/recipe/r1-sa3-6M
-dir=/work/recipe/long-sa3
+Z=${ZOO_BIN:-target/release/zoo}
+src=$R/r1-sa3-6M
+dir=$R/long-sa3
 # A copy of the source run: its config, metrics (so the curve continues) and latest checkpoint.
-"$(dirname "$0")/copy_run.sh" "$src" "$dir"
+"$here/copy_run.sh" "$src" "$dir"
 exec $Z train --resume "$dir" --steps "$total" --set train.threads=0 \
   --set train.checkpoint_every=20 --quiet >> "$dir.log" 2>&1

@@ -8,15 +8,20 @@
 # 512, 64 envs x 32 steps) is the recipe's. Both cores.
 #
 # usage: long_linear.sh [TOTAL]   (TOTAL defaults to 35000000; rerun the same command to resume)
-# Runs /work/recipe/zoo-bin8, a copy of target/release/zoo at commit 9eca7e1 or later: a
+# Ran runs/recipe/zoo-bin8, a copy of target/release/zoo at commit 9eca7e1 or later: a
 # hyperparameter set on resume (ppo.lr here) applies only from that commit on.
 set -e
+# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
+# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
+here=$(cd "$(dirname "$0")" && pwd)
+cd "$here/../../.."
+R=${RECIPE_RUNS:-runs/recipe}
 total=${1:-35000000}
-Z=/work/recipe/zoo-bin8
-src=/work/recipe/long-sa3
-dir=/work/recipe/long-sa3-lin
+Z=${ZOO_BIN:-target/release/zoo}
+src=$R/long-sa3
+dir=$R/long-sa3-lin
 # A copy of the source run: its config, metrics (so the curve continues) and latest checkpoint.
-"$(dirname "$0")/copy_run.sh" "$src" "$dir"
+"$here/copy_run.sh" "$src" "$dir"
 exec $Z train --resume "$dir" --steps "$total" --set train.threads=0 \
   --set train.checkpoint_every=20 --set ppo.lr_schedule=linear --set ppo.lr=0.0003 \
   --quiet >> "$dir.log" 2>&1

@@ -1,9 +1,13 @@
 #!/bin/bash
 # The 2-hour CPU recipe runs (SA and HA alpha 0.7 side by side, one core each). Resumes.
 # usage: run.sh sa|ha|sa-kl0.02
-Z=/work/main/target/release/zoo
+# Folders are relative to the repository root (the script changes to it): RECIPE_LONG, default
+# runs/long, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
+here=$(cd "$(dirname "$0")" && pwd)
+cd "$here/../../.."
+Z=${ZOO_BIN:-target/release/zoo}
 name=$1
-dir=/work/long/$name
+dir=${RECIPE_LONG:-runs/long}/$name
 if [ -f $dir/config.toml ]; then
   exec $Z train --resume $dir --quiet >> $dir.log 2>&1
 fi

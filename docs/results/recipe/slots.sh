@@ -9,11 +9,16 @@
 # seed 1) on both cores. A network choice, not a task change: it may be used in comparison arms.
 #
 # usage: slots.sh [TOTAL]   (TOTAL defaults to 40000000; rerun the same command to resume)
-# Runs /work/recipe/zoo-bin11, a copy of target/release/zoo at commit 9dc2675.
+# Ran runs/recipe/zoo-bin11, a copy of target/release/zoo at commit 9dc2675.
 set -e
+# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
+# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
+here=$(cd "$(dirname "$0")" && pwd)
+cd "$here/../../.."
+R=${RECIPE_RUNS:-runs/recipe}
 total=${1:-40000000}
-Z=/work/recipe/zoo-bin11
-dir=/work/recipe/slots
+Z=${ZOO_BIN:-target/release/zoo}
+dir=$R/slots
 if [ -f "$dir/config.toml" ]; then
   exec $Z train --resume "$dir" --steps "$total" --quiet >> "$dir.log" 2>&1
 fi

@@ -185,6 +185,12 @@ impl CatchConfig {
                 "must be a finite number >= 0".into(),
             ));
         }
+        if !p.soft_ccd.is_finite() || p.soft_ccd < 0.0 {
+            return Err(invalid(
+                "physics.soft_ccd",
+                "must be a finite distance >= 0 m (0 turns soft CCD off)".into(),
+            ));
+        }
         if !p.friction.is_finite() || p.friction < 0.0 {
             return Err(invalid(
                 "physics.friction",

@@ -42,11 +42,13 @@ mod physics_tests;
 mod tests;
 #[cfg(test)]
 mod throw_reward_tests;
+#[cfg(test)]
+mod tunnelling_tests;
 
 pub use config::CatchConfig;
 pub use env::{BimanualCatch, GOAL, NAME, NAME_SA};
 pub use reward::CatchCtx;
-pub use sim::{CatchSim, PhysicsConfig, SceneState};
+pub use sim::{CatchSim, PartKind, PhysicsConfig, STEP_DT, ScenePart, SceneState};
 
 use toml::Table;
 use zoo_core::config::{from_table, table_of};
@@ -112,6 +114,7 @@ inventory::submit! {
         about: "bimanual catch (paper setup): catcher (two UR3 + Allegro, 253 -> 44) and thrower (254 -> 6), adversarial throws, alpha-mixed reward",
         default_config,
         build,
+        reward_context: Some(std::any::type_name::<CatchCtx>),
     }
 }
 
@@ -121,5 +124,6 @@ inventory::submit! {
         about: "bimanual catch, single-agent baseline: the catcher alone (253 -> 44), uniform throws, reward r_catch",
         default_config: default_config_sa,
         build: build_sa,
+        reward_context: Some(std::any::type_name::<CatchCtx>),
     }
 }

@@ -49,8 +49,13 @@ fn torques(rng: &mut Rng, efforts: &[f32; CATCHER_DOFS]) -> [f32; CATCHER_DOFS] 
 fn trajectory(dense: bool, perturb: f32) -> Vec<[f32; CATCHER_DOFS]> {
     let mut cfg = CatchConfig::default();
     cfg.physics.dense_multibody_dynamics = dense;
-    // The unpatched engine that recorded the fixture ran rapier's BVH optimizer.
+    // The unpatched engine that recorded the fixture ran rapier's BVH optimizer and its full CCD
+    // (the default then; since issue 33 the default is soft CCD, other physics of the object,
+    // which plays no part here: no object is in play, but CCD also sweeps the fast robot links
+    // against the table, and that changes the rounding).
     cfg.physics.bvh_optimization = true;
+    cfg.physics.ccd = true;
+    cfg.physics.soft_ccd = 0.0;
     trajectory_with(cfg, perturb)
 }
 
@@ -185,7 +190,10 @@ fn explicit_coriolis_option_integrates_the_same_dynamics() {
     let fixture = read_fixture();
     let mut cfg = CatchConfig::default();
     cfg.physics.semi_implicit_coriolis = false;
+    // As the fixture was recorded (see `trajectory`).
     cfg.physics.bvh_optimization = true;
+    cfg.physics.ccd = true;
+    cfg.physics.soft_ccd = 0.0;
     let explicit = trajectory_with(cfg, 0.0);
     let dev = deviation(&explicit, &fixture);
     let tree = deviation(&trajectory(false, 0.0), &fixture);
@@ -217,6 +225,21 @@ fn explicit_coriolis_option_integrates_the_same_dynamics() {
         "one step apart by {:.2e} rad for a motion of {first_motion:.2e} rad",
         dev[0]
     );
+    // And in the recording's neighbourhood for the first 10 steps: within 5 % of how far the
+    // joints have moved from the start, and 0.02 rad (measured: at most 2.9 % at step 6, 1.2e-2
+    // rad by step 10; the margin is ~1.7x).
+    for t in 1..=10 {
+        let motion = fixture[t]
+            .iter()
+            .zip(&start)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(
+            dev[t] < 0.05 * motion && dev[t] < 0.02,
+            "step {t}: {:.2e} rad from the recording, motion {motion:.2e} rad",
+            dev[t]
+        );
+    }
 }
 
 /// `‖a − b‖ / ‖b‖` (Frobenius).
@@ -348,5 +371,112 @@ fn tree_sparse_dynamics_match_the_dense_computation_at_random_states() {
         ),
     ] {
         assert!(worst[i] <= bound, "{what} {:.2e}", worst[i]);
+    }
+}
+
+/// Kinetic energy of the two robots' links, J.
+fn robot_kinetic_energy(e: &BimanualCatch) -> f64 {
+    let world = e.sim().world();
+    let mut energy = 0.0f64;
+    for idx in e.sim().robot_multibodies() {
+        let mb = world.multibody_joints.get_multibody(idx).unwrap();
+        for link in mb.links() {
+            energy += f64::from(world.bodies[link.rigid_body_handle()].kinetic_energy());
+        }
+    }
+    energy
+}
+
+/// The robots swinging freely for `seconds` from the default pose with random joint velocities
+/// (up to half the limits, seed `seed`): zero torque, no contact (every robot collider in no collision group),
+/// no joint limits, no gravity (MISSION §2: gravity is off on every robot link), rapier world
+/// steps of 1/120 s. Energy is conserved by the equations of motion, so its change is the
+/// integrator's. Returns the largest and the final relative change of the kinetic energy.
+fn free_swing_energy_drift(
+    semi_implicit_coriolis: bool,
+    speed: f32,
+    seconds: f32,
+    seed: u64,
+) -> (f64, f64) {
+    let mut cfg = CatchConfig::default();
+    cfg.physics.semi_implicit_coriolis = semi_implicit_coriolis;
+    let registry = Registry::from_parts(vec![], vec![], vec![]).unwrap();
+    let mut e = BimanualCatch::new(&cfg, true, &registry).unwrap();
+    let q0 = e.default_pose();
+    e.sim_mut().reset(&q0);
+    e.sim_mut().step(&[0.0; CATCHER_DOFS]);
+    let vmax = e.sim().velocity_limits();
+    let colliders = e.sim().robot_colliders();
+    let mut rng = Rng::seed_from_u64(seed);
+    for idx in e.sim().robot_multibodies() {
+        let world = e.sim_mut().world_mut();
+        for &c in &colliders {
+            world.colliders[c].set_collision_groups(rapier3d::geometry::InteractionGroups::none());
+        }
+        let mb = world.multibody_joints.get_multibody_mut(idx).unwrap();
+        for l in 0..mb.num_links() {
+            let data = &mut mb.link_mut(l).unwrap().joint.data;
+            data.limit_axes = JointAxesMask::empty();
+            data.motor_axes = JointAxesMask::empty();
+        }
+        for (k, v) in mb.generalized_velocity_mut().iter_mut().enumerate() {
+            // Arm DoFs come first in the multibody.
+            let m = speed * if k < 6 { vmax[0] } else { vmax[6] };
+            *v = rng.random_range(-m..m);
+        }
+    }
+    // The links' velocities follow the joints' after one world step.
+    e.sim_mut().world_mut().step();
+    let e0 = robot_kinetic_energy(&e);
+    let mut worst = 0.0f64;
+    let steps = (seconds * 120.0).round() as usize;
+    let mut last = e0;
+    for step in 0..steps {
+        e.sim_mut().world_mut().step();
+        last = robot_kinetic_energy(&e);
+        if std::env::var("ZOO_DEBUG_ENERGY").is_ok() && step % 60 == 0 {
+            eprintln!("{step}: {last:.6e} J");
+        }
+        if !last.is_finite() || last > 100.0 * e0 {
+            eprintln!(
+                "the free swing blew up at world step {step} (semi-implicit {semi_implicit_coriolis}; E0 {e0:.3e} J)"
+            );
+            return (f64::INFINITY, f64::INFINITY);
+        }
+        worst = worst.max((last - e0).abs() / e0);
+    }
+    (worst, (last - e0) / e0)
+}
+
+/// Why the robots' Coriolis forces stay semi-implicit by default (issue 33's condition for the
+/// explicit form: "drifts no more in energy than the semi-implicit form"). Free swinging from 3
+/// random states, 10 s: at a tenth of the velocity limits both forms hold the energy within a few
+/// per cent (the explicit one gaining, the semi-implicit one losing); at half the limits the
+/// semi-implicit form loses energy (it is dissipative) while the explicit one gains until the
+/// motion blows up within seconds. A robot swinging freely must not speed up, so the explicit
+/// form fails the condition and stays an option (`env.physics.semi_implicit_coriolis = false`).
+#[test]
+fn semi_implicit_coriolis_stays_the_default_because_the_explicit_form_gains_energy() {
+    assert!(CatchConfig::default().physics.semi_implicit_coriolis);
+    for (speed, seeds) in [(0.1f32, [1u64, 2, 3]), (0.5, [1, 2, 3])] {
+        for seed in seeds {
+            let (semi, semi_final) = free_swing_energy_drift(true, speed, 10.0, seed);
+            let (expl, expl_final) = free_swing_energy_drift(false, speed, 10.0, seed);
+            eprintln!(
+                "speed {speed} x limits, seed {seed}: largest |dE|/E0 over 10 s: semi-implicit {semi:.3e} (final {semi_final:+.3e}), explicit {expl:.3e} (final {expl_final:+.3e})"
+            );
+            // The default never gains energy and never blows up.
+            assert!(
+                semi.is_finite() && semi_final <= 1e-3,
+                "seed {seed}: semi-implicit {semi_final:+.3e}"
+            );
+            if speed >= 0.5 {
+                assert!(
+                    expl > semi,
+                    "seed {seed}: the explicit form drifts {expl:.3e} <= semi-implicit {semi:.3e}: \
+                     it may now meet issue 33's condition for becoming the default"
+                );
+            }
+        }
     }
 }

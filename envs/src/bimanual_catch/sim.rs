@@ -41,6 +41,9 @@ pub const ROBOT_DOFS: usize = 22;
 pub const CATCHER_DOFS: usize = 2 * ROBOT_DOFS;
 /// Height of the table top, m.
 pub const TABLE_TOP: f32 = 1.025;
+/// Simulated time per env step (control at 60 Hz), s.
+pub const STEP_DT: f32 = 1.0 / 60.0;
+
 /// A link touches something when a contact point is at most this far apart, m.
 pub const TOUCH_DISTANCE: f32 = 1.0e-3;
 /// Gravity, m/s² (along −z).
@@ -96,8 +99,17 @@ pub struct PhysicsConfig {
     pub pgs_iterations: usize,
     /// Distance below which speculative contacts are created, m.
     pub prediction_distance: f64,
-    /// Continuous collision detection on the thrown object.
+    /// rapier's continuous collision detection (a CCD substep per world step): the thrown object
+    /// is swept against every collider on its path (`ccd_enabled`, "full" CCD), and every fast
+    /// robot link against the fixed colliders (the table and stands), rapier's automatic tier.
     pub ccd: bool,
+    /// Soft CCD of the thrown object, m: the farthest the object's motion over one world step is
+    /// looked ahead for speculative contacts (rapier's `soft_ccd_prediction`; 0 = off). A cheaper
+    /// anti-tunnelling mechanism than `ccd`: no sweeps, only contacts predicted from the object's
+    /// velocity, which the solver keeps from closing. Absent from a run's `config.toml` (runs made
+    /// before the key existed) it reads 0, the physics those runs were trained with.
+    #[serde(default = "legacy_soft_ccd")]
+    pub soft_ccd: f64,
     /// Friction coefficient of every collider.
     pub friction: f64,
     /// Merge the robots' fixed-joint links into their parents (same dynamics, fewer multibody
@@ -130,7 +142,12 @@ impl Default for PhysicsConfig {
             collision_per_substep: true,
             pgs_iterations: 1,
             prediction_distance: 0.002,
-            ccd: true,
+            // Soft CCD instead of rapier's full CCD (issue 33): on the task's fastest throws
+            // (1.5x included) 0 of 1,080 pass through a link against full CCD's 3
+            // (`tunnelling_tests`), at ~1.2x the env steps per second. 0.1 m covers 12 m/s per
+            // 1/120 s world step; the fastest throw reaches 7.6 m/s.
+            ccd: false,
+            soft_ccd: 0.1,
             friction: 1.0,
             merge_fixed_links: true,
             dense_multibody_dynamics: false,
@@ -138,6 +155,11 @@ impl Default for PhysicsConfig {
             bvh_optimization: false,
         }
     }
+}
+
+/// `soft_ccd` of a config written before the key existed: off.
+fn legacy_soft_ccd() -> f64 {
+    0.0
 }
 
 /// Where the robots and the table are, and what the sim is built from.
@@ -310,7 +332,7 @@ impl CatchSim {
         });
         world.gravity = Vector::new(0.0, 0.0, -GRAVITY);
         let ip = &mut world.integration_parameters;
-        ip.dt = 1.0 / 60.0;
+        ip.dt = STEP_DT;
         ip.num_solver_iterations = p.substeps;
         if p.collision_per_substep {
             ip.dt = 1.0 / (60.0 * p.substeps as f32);
@@ -387,6 +409,7 @@ impl CatchSim {
                 RigidBodyBuilder::dynamic()
                     .translation(Vector::new(s[0], s[1], s[2]))
                     .ccd_enabled(p.ccd)
+                    .soft_ccd_prediction(p.soft_ccd as f32)
                     .can_sleep(false)
                     .enabled(false),
             );
@@ -624,6 +647,40 @@ impl CatchSim {
         Some([t.x, t.y, t.z])
     }
 
+    /// The colliders of the robot link called `name` (e.g. `left_link_3_tip`; a link merged into
+    /// its parent keeps its own colliders' name); empty for an unknown name.
+    #[must_use]
+    pub fn link_colliders(&self, name: &str) -> Vec<ColliderHandle> {
+        self.sides
+            .iter()
+            .flat_map(|s| s.robot.colliders())
+            .filter(|(n, _)| n == name)
+            .map(|(_, h)| *h)
+            .collect()
+    }
+
+    /// Every collider of the two robots.
+    #[must_use]
+    pub fn robot_colliders(&self) -> Vec<ColliderHandle> {
+        self.sides
+            .iter()
+            .flat_map(|s| s.robot.colliders().iter().map(|(_, h)| *h))
+            .collect()
+    }
+
+    /// The table's and the stands' colliders.
+    #[must_use]
+    pub fn table_colliders(&self) -> &[ColliderHandle] {
+        &self.table
+    }
+
+    /// The rigid body and the colliders of object slot `slot`.
+    #[must_use]
+    pub fn object_parts(&self, slot: usize) -> (RigidBodyHandle, &[ColliderHandle]) {
+        let o = &self.objects[slot];
+        (o.body, &o.colliders)
+    }
+
     /// The object in play.
     #[must_use]
     pub fn active_object(&self) -> Option<usize> {
@@ -632,6 +689,17 @@ impl CatchSim {
 
     /// Advances 1/60 s with joint torques `tau` (N·m, catcher order), held over the step.
     pub fn step(&mut self, tau: &[f32; CATCHER_DOFS]) {
+        self.step_observed(tau, |_| {});
+    }
+
+    /// [`CatchSim::step`], calling `after_world_step` with the world after each of its rapier
+    /// world steps (and the joint clamps that follow it): what a test needs to see every
+    /// substep's contacts and poses.
+    pub fn step_observed(
+        &mut self,
+        tau: &[f32; CATCHER_DOFS],
+        mut after_world_step: impl FnMut(&PhysicsWorld),
+    ) {
         if self.unstable {
             return;
         }
@@ -666,6 +734,7 @@ impl CatchSim {
                 self.unstable = true;
                 return;
             }
+            after_world_step(&self.world);
         }
     }
 
@@ -835,31 +904,83 @@ impl CatchSim {
     /// active object orange (parked objects are not drawn).
     #[must_use]
     pub fn primitives(&self) -> Vec<Primitive> {
+        self.scene_parts()
+            .into_iter()
+            .map(|p| p.primitive)
+            .collect()
+    }
+
+    /// [`Self::primitives`] with what each belongs to: the table's boxes first (`table`,
+    /// `stand_left`, ... as built), then each robot's link colliders named after their URDF link,
+    /// then the active object's parts (named after the object). The list's length and order stay
+    /// the same from one step of an episode to the next.
+    #[must_use]
+    pub fn scene_parts(&self) -> Vec<ScenePart> {
         let mut out = Vec::new();
-        for &c in &self.table {
-            push_primitive(&mut out, &self.world.colliders[c], [130, 90, 50]);
+        let mut push = |name: &str, kind: PartKind, c: ColliderHandle, color: [u8; 3]| {
+            if let Some(primitive) = primitive_of(&self.world.colliders[c], color) {
+                out.push(ScenePart {
+                    name: name.to_string(),
+                    kind,
+                    primitive,
+                });
+            }
+        };
+        for (k, &c) in self.table.iter().enumerate() {
+            let name = if k == 0 {
+                "table".to_string()
+            } else {
+                format!("stand_{k}")
+            };
+            push(&name, PartKind::Table, c, [130, 90, 50]);
         }
         for side in &self.sides {
             for (link, c) in side.robot.colliders() {
                 let is_arm = ARM_LINKS.iter().any(|a| link.ends_with(a));
-                let color = if is_arm {
-                    [170, 170, 175]
+                let (kind, color) = if is_arm {
+                    (PartKind::Arm, [170, 170, 175])
                 } else {
-                    [40, 40, 45]
+                    (PartKind::Hand, [40, 40, 45])
                 };
-                push_primitive(&mut out, &self.world.colliders[*c], color);
+                push(link, kind, *c, color);
             }
         }
         if let Some(slot) = self.active {
+            let name = format!("object_{slot}");
             for &c in &self.objects[slot].colliders {
-                push_primitive(&mut out, &self.world.colliders[c], [255, 140, 0]);
+                push(&name, PartKind::Object, c, [255, 140, 0]);
             }
         }
         out
     }
 }
 
-fn push_primitive(out: &mut Vec<Primitive>, c: &Collider, color: [u8; 3]) {
+/// What a [`ScenePart`] belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PartKind {
+    /// The table or a robot stand (fixed).
+    Table,
+    /// A UR3 arm link (base to wrist_3).
+    Arm,
+    /// The adaptor, palm or a finger link of an Allegro hand.
+    Hand,
+    /// The thrown object.
+    Object,
+}
+
+/// One drawn primitive of the scene and the body it belongs to.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScenePart {
+    /// The body: a URDF link name (`left_wrist_3_link`), `table`, `stand_K` or `object_SLOT`.
+    pub name: String,
+    /// What kind of body it is.
+    pub kind: PartKind,
+    /// Its shape, world pose and colour.
+    pub primitive: Primitive,
+}
+
+fn primitive_of(c: &Collider, color: [u8; 3]) -> Option<Primitive> {
     let pose = *c.position();
     let shape = c.shape();
     let (shape, pose) = if let Some(b) = shape.as_ball() {
@@ -898,14 +1019,14 @@ fn push_primitive(out: &mut Vec<Primitive>, c: &Collider, color: [u8; 3]) {
             pose * local,
         )
     } else {
-        return;
+        return None;
     };
     let t = pose.translation;
     let r = pose.rotation;
-    out.push(Primitive {
+    Some(Primitive {
         shape,
         position: [t.x, t.y, t.z],
         rotation: [r.x, r.y, r.z, r.w],
         color,
-    });
+    })
 }

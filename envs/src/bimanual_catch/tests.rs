@@ -879,6 +879,60 @@ fn scene_primitives_cover_table_robots_and_object() {
     );
 }
 
+#[test]
+fn scene_parts_name_every_primitive_and_keep_their_order_over_steps() {
+    use super::sim::PartKind;
+    let mut e = env(true);
+    let mut b = Bufs::new(&e);
+    e.reset(Some(1), b.out());
+    let before = e.sim().scene_parts();
+    let prims: Vec<_> = before.iter().map(|p| p.primitive).collect();
+    assert_eq!(prims, e.scene_primitives());
+    assert_eq!(before[0].name, "table");
+    assert_eq!(before[0].kind, PartKind::Table);
+    let arms: Vec<&str> = before
+        .iter()
+        .filter(|p| p.kind == PartKind::Arm)
+        .map(|p| p.name.as_str())
+        .collect();
+    assert!(
+        arms.iter()
+            .any(|n| n.starts_with("left_") && n.ends_with("upper_arm_link"))
+            && arms
+                .iter()
+                .any(|n| n.starts_with("right_") && n.ends_with("upper_arm_link")),
+        "{arms:?}"
+    );
+    assert!(
+        before
+            .iter()
+            .any(|p| p.kind == PartKind::Hand && p.name.contains("palm"))
+    );
+    let object = before
+        .iter()
+        .position(|p| p.kind == PartKind::Object)
+        .unwrap();
+    assert!(before[object..].iter().all(|p| p.kind == PartKind::Object));
+    assert_eq!(before[object].name, format!("object_{}", e.object_id()));
+    let act = vec![0.5; e.spec().total_act_dim()];
+    e.step(&act, b.out());
+    let after = e.sim().scene_parts();
+    assert_eq!(after.len(), before.len());
+    for (a, p) in after.iter().zip(&before) {
+        assert_eq!(
+            (&a.name, a.kind, a.primitive.shape),
+            (&p.name, p.kind, p.primitive.shape)
+        );
+    }
+    assert!(
+        after
+            .iter()
+            .zip(&before)
+            .any(|(a, p)| a.primitive.position != p.primitive.position),
+        "nothing moved in a step"
+    );
+}
+
 /// Random-action episodes on two threads (half each, seeds 1000 + thread): returns episodes,
 /// exploded steps (non-finite state, joint velocity past its limit, object speed beyond 50 m/s),
 /// terminated and time-limit episodes, and episodes per object slot.
@@ -1099,17 +1153,91 @@ fn saved_state_size() {
     eprintln!("saved state: {} bytes", s.len());
 }
 
-/// `render_rgb` (the Python package's `render()`) is the scene drawn from `zoo replay`'s camera.
+/// `render_rgb` (the Python package's `render()`) is the scene drawn from `zoo replay`'s camera
+/// (`Camera::bimanual_default`): the cube, placed at a point in the air, shows (orange: red over
+/// green over blue, blue under a quarter of red, unlike the table's brown) at the pixel where
+/// that camera projects the point, by a pinhole projection computed here from the camera's eye,
+/// target and field of view (and not 6 cm beside it), and not there when the cube is placed at
+/// another point.
 #[test]
 fn render_rgb_draws_the_scene_from_the_replay_camera() {
-    use crate::render::{Camera, render};
+    use crate::render::Camera;
+    let camera = Camera::bimanual_default();
     let mut e = env(false);
     let mut b = Bufs::new(&e);
-    e.reset(Some(1), b.out());
-    let img = e.render_rgb().expect("the catch env draws itself");
-    let camera = Camera::bimanual_default();
-    assert_eq!((img.width, img.height), (camera.width, camera.height));
-    assert_eq!(img.rgb, render(&e.scene_primitives(), &camera).rgb);
+    let sub = |a: [f32; 3], b: [f32; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    let dot = |a: [f32; 3], b: [f32; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let cross = |a: [f32; 3], b: [f32; 3]| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
+    let unit = |a: [f32; 3]| {
+        let n = dot(a, a).sqrt();
+        [a[0] / n, a[1] / n, a[2] / n]
+    };
+    // The pinhole camera: looking from the eye at the target, z up, the vertical field of view
+    // spanning the image height; pixel (0, 0) at the top left.
+    let forward = unit(sub(camera.target, camera.eye));
+    let right = unit(cross(forward, [0.0, 0.0, 1.0]));
+    let up = cross(right, forward);
+    let focal = camera.height as f32 / 2.0 / (camera.fov_y_deg.to_radians() / 2.0).tan();
+    let pixel_of = |p: [f32; 3]| {
+        let d = sub(p, camera.eye);
+        let z = dot(d, forward);
+        let x = camera.width as f32 / 2.0 + focal * dot(d, right) / z;
+        let y = camera.height as f32 / 2.0 - focal * dot(d, up) / z;
+        (x as u32, y as u32)
+    };
+    let mut image_with_cube_at = |p: [f32; 3]| {
+        e.reset(Some(1), b.out());
+        e.sim_mut()
+            .activate_object(2, p, [0.0, 0.0, 0.0, 1.0], [0.0; 3], [0.0; 3]);
+        // One physics step moves the colliders to their bodies (the cube falls 1.4 mm).
+        e.sim_mut().step(&[0.0; CATCHER_DOFS]);
+        let img = e.render_rgb().expect("the catch env draws itself");
+        assert_eq!((img.width, img.height), (camera.width, camera.height));
+        img
+    };
+    let rgb = |img: &zoo_core::env::RgbImage, (x, y): (u32, u32)| {
+        let i = 3 * (y * img.width + x) as usize;
+        [img.rgb[i], img.rgb[i + 1], img.rgb[i + 2]]
+    };
+    let orange = |[r, g, b]: [u8; 3]| r > g && g > b && 4 * u32::from(b) < u32::from(r);
+    let (a, c) = ([0.5f32, 0.35, 1.4], [-0.05f32, -0.55, 2.0]);
+    let at_a = image_with_cube_at(a);
+    let at_c = image_with_cube_at(c);
+    let (pa, pc) = (pixel_of(a), pixel_of(c));
+    assert!(
+        pa.0.abs_diff(pc.0) + pa.1.abs_diff(pc.1) > 40,
+        "{pa:?} and {pc:?} apart"
+    );
+    for (centre, p, img, other) in [(a, pa, &at_a, &at_c), (c, pc, &at_c, &at_a)] {
+        assert!(
+            orange(rgb(img, p)),
+            "the cube is drawn at {p:?}: {:?}",
+            rgb(img, p)
+        );
+        // 6 cm beside the centre, across the line of sight, is outside the cube (its corners
+        // are 4.3 cm from the centre): the projection is right to a few pixels.
+        for dir in [right, up] {
+            for sign in [-0.06f32, 0.06] {
+                let q = pixel_of([
+                    centre[0] + sign * dir[0],
+                    centre[1] + sign * dir[1],
+                    centre[2] + sign * dir[2],
+                ]);
+                assert!(!orange(rgb(img, q)), "{q:?} beside the cube at {p:?}");
+            }
+        }
+        assert!(
+            !orange(rgb(other, p)),
+            "with the cube elsewhere, {p:?} shows {:?}",
+            rgb(other, p)
+        );
+    }
 }
 
 /// The declared object slots (`AgentSpec::slots`, read by slot encoders) are each object's

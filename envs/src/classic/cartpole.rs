@@ -216,7 +216,7 @@ fn build(table: &Table, registry: &Registry) -> Result<Box<dyn MultiAgentEnv>, Z
 }
 
 inventory::submit! {
-    EnvPlugin { name: NAME, about: "CartPole-v1 (Gymnasium): balance a pole on a cart; Discrete(2), 500-step episodes", default_config, build }
+    EnvPlugin { name: NAME, about: "CartPole-v1 (Gymnasium): balance a pole on a cart; Discrete(2), 500-step episodes", default_config, build, reward_context: Some(std::any::type_name::<CartPoleCtx>) }
 }
 
 #[cfg(test)]

@@ -218,7 +218,7 @@ fn build(table: &Table, registry: &Registry) -> Result<Box<dyn MultiAgentEnv>, Z
 }
 
 inventory::submit! {
-    EnvPlugin { name: NAME, about: "Pendulum-v1 (Gymnasium): swing up and hold a pendulum; Box(1) torque, 200-step episodes", default_config, build }
+    EnvPlugin { name: NAME, about: "Pendulum-v1 (Gymnasium): swing up and hold a pendulum; Box(1) torque, 200-step episodes", default_config, build, reward_context: Some(std::any::type_name::<PendulumCtx>) }
 }
 
 #[cfg(test)]

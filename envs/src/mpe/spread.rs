@@ -587,7 +587,7 @@ fn build(table: &Table, registry: &Registry) -> Result<Box<dyn MultiAgentEnv>, Z
 }
 
 inventory::submit! {
-    EnvPlugin { name: NAME, about: "MPE simple_spread_v3 (PettingZoo/MPE2): N agents cover N landmarks without colliding; Discrete(5) or Box(5), 25-step episodes", default_config, build }
+    EnvPlugin { name: NAME, about: "MPE simple_spread_v3 (PettingZoo/MPE2): N agents cover N landmarks without colliding; Discrete(5) or Box(5), 25-step episodes", default_config, build, reward_context: Some(std::any::type_name::<SpreadCtx>) }
 }
 
 #[cfg(test)]

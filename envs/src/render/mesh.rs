@@ -152,6 +152,32 @@ impl Mesh {
     }
 }
 
+/// The triangle mesh the renderer draws for a [`Shape`], in the shape's local frame: for
+/// exporters (the replay page, glTF) that must show exactly the geometry of zoo's own frames.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TriMesh {
+    /// Vertex positions (m, local frame).
+    pub positions: Vec<[f32; 3]>,
+    /// Unit vertex normals, one per position.
+    pub normals: Vec<[f32; 3]>,
+    /// Triangles as indices into `positions`.
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// The tessellation of `shape` that [`crate::render::render`] draws (spheres and capsules as UV
+/// spheres of 16 segments and 10 bands, cylinders with 16 segments and flat caps, boxes as 12
+/// triangles).
+#[must_use]
+pub fn tessellate(shape: &Shape) -> TriMesh {
+    let mesh = Mesh::of(shape);
+    let arr = |v: &Vec3| [v.x, v.y, v.z];
+    TriMesh {
+        positions: mesh.positions.iter().map(arr).collect(),
+        normals: mesh.normals.iter().map(arr).collect(),
+        triangles: mesh.triangles,
+    }
+}
+
 impl Mesh {
     /// The mesh of `primitive`'s shape, moved into the world frame.
     pub(crate) fn placed(primitive: &Primitive) -> Self {

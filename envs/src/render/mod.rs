@@ -36,6 +36,7 @@ mod tests;
 pub use animation::write_gif;
 pub use camera::Camera;
 pub use image::{Image, write_png};
+pub use mesh::{TriMesh, tessellate};
 pub use primitive::{Primitive, Shape};
 
 /// Renders `primitives` as seen by `camera`: a `camera.width x camera.height` RGB image.
@@ -50,4 +51,28 @@ pub fn render(primitives: &[Primitive], camera: &Camera) -> Image {
         frame.draw(mesh, primitive.color, &view, light);
     }
     frame.resolve(&view, &shadows)
+}
+
+/// Renders `primitives` as [`render`] does (same tessellation, projection and lighting) but
+/// without ground, sky or shadows: every pixel no primitive covers is `background`. For
+/// silhouette comparisons (the replay page's browser test thresholds both images against a
+/// flat background).
+pub fn render_plain(primitives: &[Primitive], camera: &Camera, background: [u8; 3]) -> Image {
+    let view = camera::View::new(camera);
+    let light = shading::light_dir();
+    let mut frame = frame::Frame::new(camera.width as usize, camera.height as usize);
+    let flat = shading::Shade {
+        ambient: math::Vec3::from(background.map(f32::from)),
+        direct: math::Vec3::default(),
+    };
+    frame.shade.fill(flat);
+    for primitive in primitives {
+        frame.draw(
+            &mesh::Mesh::placed(primitive),
+            primitive.color,
+            &view,
+            light,
+        );
+    }
+    frame.resolve(&view, &shadow::ShadowMap::new(&[], light))
 }

@@ -506,3 +506,86 @@ fn render_demo_images() {
         busy.len()
     );
 }
+
+#[test]
+fn tessellate_gives_the_meshes_render_draws_with_unit_normals() {
+    let shapes = [
+        Shape::Sphere { radius: 0.1 },
+        Shape::Cuboid {
+            half_extents: [0.1, 0.2, 0.3],
+        },
+        Shape::Cylinder {
+            radius: 0.05,
+            half_height: 0.2,
+        },
+        Shape::Capsule {
+            radius: 0.03,
+            half_height: 0.1,
+        },
+    ];
+    for shape in shapes {
+        let t = tessellate(&shape);
+        let m = Mesh::of(&shape);
+        assert_eq!(t.triangles, m.triangles, "{shape:?}");
+        assert_eq!(t.positions.len(), m.positions.len(), "{shape:?}");
+        for (a, b) in t.positions.iter().zip(&m.positions) {
+            assert_eq!(*a, [b.x, b.y, b.z], "{shape:?}");
+        }
+        for n in &t.normals {
+            let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            assert!((len - 1.0).abs() < 1e-5, "{shape:?}: normal {n:?}");
+        }
+        assert!(
+            t.triangles
+                .iter()
+                .flatten()
+                .all(|&i| (i as usize) < t.positions.len()),
+            "{shape:?}"
+        );
+    }
+    // A box: 6 faces of 4 vertices and 2 triangles, every corner on the box.
+    let t = tessellate(&Shape::Cuboid {
+        half_extents: [0.1, 0.2, 0.3],
+    });
+    assert_eq!((t.positions.len(), t.triangles.len()), (24, 12));
+    for p in &t.positions {
+        assert!(
+            [(p[0], 0.1), (p[1], 0.2), (p[2], 0.3)]
+                .iter()
+                .all(|(v, h)| (v.abs() - h).abs() < 1e-6),
+            "{p:?}"
+        );
+    }
+}
+
+#[test]
+fn render_plain_covers_the_pixels_render_covers_on_a_flat_background() {
+    let camera = front_camera(96, 72);
+    let ball = Primitive::new(Shape::Sphere { radius: 0.4 }, [0.0, 0.0, 1.0], RED);
+    let plain = render_plain(&[ball], &camera, [255, 0, 255]);
+    assert_eq!(plain.pixel(0, 0), [255, 0, 255]);
+    assert_eq!(plain.pixel(95, 71), [255, 0, 255]);
+    let centre = plain.pixel(48, 36);
+    assert!(centre[0] > centre[1] && centre[0] > centre[2], "{centre:?}");
+    // The same coverage as the full renderer: where `render` differs from its own backdrop
+    // (there are no shadows on a sky-only view), `render_plain` differs from magenta.
+    // Looking up past the ball: sky only, no ground to catch a shadow.
+    let sky = Camera {
+        eye: [0.0, -3.0, 1.0],
+        target: [0.0, 0.0, 2.2],
+        ..camera
+    };
+    let full = render(&[ball], &sky);
+    let empty = render(&[], &sky);
+    let plain = render_plain(&[ball], &sky, [255, 0, 255]);
+    let mut covered = 0;
+    for y in 0..72 {
+        for x in 0..96 {
+            let in_full = full.pixel(x, y) != empty.pixel(x, y);
+            let in_plain = plain.pixel(x, y) != [255, 0, 255];
+            assert_eq!(in_full, in_plain, "pixel ({x}, {y})");
+            covered += u32::from(in_plain);
+        }
+    }
+    assert!(covered > 100, "{covered} pixels");
+}

@@ -496,5 +496,5 @@ fn build(ctx: AlgoContext) -> zoo_core::error::Result<Box<dyn Algorithm>> {
 }
 
 inventory::submit! {
-    AlgoPlugin { name: "ippo", about: "independent PPO (plugin): per-agent actors and critics on each agent's own observation", default_config, build }
+    AlgoPlugin { name: "ippo", about: "independent PPO (plugin): per-agent actors and critics on each agent's own observation", default_config, build, network_memory: None }
 }

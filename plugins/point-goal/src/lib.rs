@@ -156,5 +156,5 @@ fn default_config(registry: &Registry) -> toml::Table {
 }
 
 inventory::submit! {
-    EnvPlugin { name: NAME, about: "point mass reaching a goal (env plugin example); Box(2) force, 100-step episodes", default_config, build }
+    EnvPlugin { name: NAME, about: "point mass reaching a goal (env plugin example); Box(2) force, 100-step episodes", default_config, build, reward_context: Some(std::any::type_name::<PointGoalCtx>) }
 }

@@ -1,0 +1,252 @@
+//! One training run over MPI (DD-PPO, cargo feature `mpi`): `mpirun --oversubscribe -np 2 zoo
+//! train ...` on Debian's OpenMPI (`scripts/setup.sh --mpi`). Without the feature this file
+//! compiles to nothing. Run: `cargo test --release --features mpi --test mpi`.
+#![cfg(feature = "mpi")]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+mod common;
+use common::s;
+
+/// `mpirun --oversubscribe -np N zoo ARGS` (allowed as root, as CI runs).
+fn mpirun(n: usize, args: &[&str]) -> Command {
+    let mut c = Command::new("mpirun");
+    c.args([
+        "--oversubscribe",
+        "-np",
+        &n.to_string(),
+        env!("CARGO_BIN_EXE_zoo"),
+    ])
+    .args(args)
+    .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+    .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+    .current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// The `rank R of N: parameters fnv1a64 H` lines: (R, H), sorted by rank.
+fn fingerprints(out: &str) -> Vec<(usize, String)> {
+    let mut v: Vec<(usize, String)> = out
+        .lines()
+        .filter_map(|l| {
+            let rest = l.strip_prefix("rank ")?;
+            let (r, rest) = rest.split_once(" of ")?;
+            let h = rest.split_once(": parameters fnv1a64 ")?.1;
+            Some((r.parse().ok()?, h.trim().to_string()))
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// Asserts that every one of `n` ranks printed the same parameter fingerprint.
+fn assert_identical(out: &str, n: usize) {
+    let f = fingerprints(out);
+    assert_eq!(
+        f.iter().map(|x| x.0).collect::<Vec<_>>(),
+        (0..n).collect::<Vec<_>>(),
+        "{out}"
+    );
+    assert!(f.iter().all(|x| x.1 == f[0].1), "{f:?}\n{out}");
+}
+
+/// The iteration column of `metrics.csv`.
+fn iterations(run: &Path) -> Vec<u64> {
+    std::fs::read_to_string(run.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect()
+}
+
+const SMALL: [&str; 9] = [
+    "train",
+    "--algo",
+    "ppo",
+    "--env",
+    "cartpole",
+    "--set",
+    "train.deterministic=true",
+    "--set",
+    "train.checkpoint_every=2",
+];
+
+/// Two ranks train one run: the same parameters on both, bit for bit (the run checks it and each
+/// rank prints its fingerprint); rank 0 alone writes, with both ranks' env states in every
+/// checkpoint; the env steps count both ranks'. A resume with another world size is refused
+/// (exit 2); with the same it goes on, identical again.
+#[test]
+fn two_ranks_train_one_run_with_identical_parameters() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let mut args = SMALL.to_vec();
+    args.extend(["--steps", "4096", "--quiet", "--out", s(&run)]);
+    let o = mpirun(2, &args).output().unwrap();
+    let out = text(&o);
+    assert!(o.status.success(), "{out}");
+    assert_identical(&out, 2);
+    // CartPole's preset: 8 envs x 32 steps per rank and iteration, 512 over both.
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["env_steps"], 4096, "{summary}");
+    assert_eq!(iterations(&run), (1..=8).collect::<Vec<u64>>());
+    let ckpt = run.join("checkpoints/iter-00000008");
+    for f in [
+        "envs.bin",
+        "envs-rank1.bin",
+        "trainer.json",
+        "algo/weights.bin",
+    ] {
+        assert!(ckpt.join(f).exists(), "{f}");
+    }
+    assert_ne!(
+        std::fs::read(ckpt.join("envs.bin")).unwrap(),
+        std::fs::read(ckpt.join("envs-rank1.bin")).unwrap(),
+        "the ranks stepped the same envs"
+    );
+    let trainer: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(ckpt.join("trainer.json")).unwrap()).unwrap();
+    assert_eq!(trainer["world_size"], 2);
+
+    let resume = [
+        "train",
+        "--resume",
+        s(&run),
+        "--set",
+        "train.steps=6144",
+        "--quiet",
+    ];
+    let o = Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .args(resume)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("written by a run over 2 process(es)") && text(&o).contains("not 1"),
+        "{}",
+        text(&o)
+    );
+    let o = mpirun(3, &resume).output().unwrap();
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("not 3"), "{}", text(&o));
+    let o = mpirun(2, &resume).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert_identical(&text(&o), 2);
+    assert_eq!(iterations(&run), (1..=12).collect::<Vec<u64>>());
+}
+
+/// HAPPO and MAPPO over two ranks: the same parameters on both (actors, critic, optimiser
+/// states, normalisers), HAPPO's agent order agreeing across the ranks.
+#[test]
+fn happo_and_mappo_over_two_ranks_end_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    for algo in ["happo", "mappo"] {
+        let run = dir.path().join(algo);
+        let (h, m, hid) = (
+            format!("{algo}.horizon=16"),
+            format!("{algo}.minibatch_size=32"),
+            format!("{algo}.hidden=[32, 32]"),
+        );
+        let args = [
+            "train",
+            "--algo",
+            algo,
+            "--env",
+            "bimanual-catch",
+            "--steps",
+            "512",
+            "--set",
+            "train.num_envs=4",
+            "--set",
+            "train.eval_episodes=2",
+            "--set",
+            &h,
+            "--set",
+            &m,
+            "--set",
+            &hid,
+            "--quiet",
+            "--out",
+            s(&run),
+        ];
+        let o = mpirun(2, &args).output().unwrap();
+        assert!(o.status.success(), "{algo}: {}", text(&o));
+        assert_identical(&text(&o), 2);
+    }
+}
+
+/// The pid of rank `rank`'s zoo process training into `run`.
+fn rank_pid(run: &Path, rank: usize) -> Option<u32> {
+    let needle = format!("OMPI_COMM_WORLD_RANK={rank}\0");
+    std::fs::read_dir("/proc").ok()?.find_map(|e| {
+        let pid: u32 = e.ok()?.file_name().to_str()?.parse().ok()?;
+        let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).ok()?;
+        let env = std::fs::read(format!("/proc/{pid}/environ")).ok()?;
+        let has = |hay: &[u8], n: &[u8]| hay.windows(n.len()).any(|w| w == n);
+        (has(&cmd, s(run).as_bytes()) && has(&env, needle.as_bytes())).then_some(pid)
+    })
+}
+
+/// A rank killed with SIGKILL ends the whole job with an error that names it; the last
+/// checkpoint (written by rank 0 with both ranks' state) resumes on two ranks.
+#[test]
+fn a_killed_rank_ends_the_job_and_its_last_checkpoint_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let mut args = SMALL.to_vec();
+    args.extend(["--steps", "100000000", "--quiet", "--out", s(&run)]);
+    let job = mpirun(2, &args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let latest = run.join("checkpoints/latest");
+    let pid = loop {
+        assert!(t0.elapsed() < Duration::from_secs(60), "no checkpoint");
+        if latest.exists()
+            && let Some(p) = rank_pid(&run, 1)
+        {
+            break p;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let killed = Command::new("kill").args(["-9", &pid.to_string()]).status();
+    assert!(killed.unwrap().success());
+    let o = job.wait_with_output().unwrap();
+    let out = text(&o);
+    eprintln!("mpirun after rank 1 was killed: {}\n{out}", o.status);
+    assert!(!o.status.success(), "{out}");
+    assert!(
+        out.contains("rank 1") && out.contains("signal 9"),
+        "mpirun's error does not name the killed rank: {out}"
+    );
+    let at: PathBuf = std::fs::read_link(&latest)
+        .or_else(|_| std::fs::read_to_string(&latest).map(|t| PathBuf::from(t.trim())))
+        .unwrap();
+    let trainer: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(run.join("checkpoints").join(&at).join("trainer.json")).unwrap(),
+    )
+    .unwrap();
+    let steps = trainer["env_steps"].as_u64().unwrap();
+    let more = format!("train.steps={}", steps + 1024);
+    let o = mpirun(
+        2,
+        &["train", "--resume", s(&run), "--set", &more, "--quiet"],
+    )
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert_identical(&text(&o), 2);
+}
