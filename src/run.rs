@@ -280,8 +280,9 @@ pub fn train(
     } else {
         None
     };
+    // A PBT member's hook runs on rank 0 alone; the trainer gives its changes to the other ranks.
     let mut member = match &req.pbt_member {
-        Some((ws, k)) => {
+        Some((ws, k)) if ranks.rank() == 0 => {
             if !resume && holds_run(&out) {
                 // A member that died before its first checkpoint left nothing worth keeping.
                 if !req.quiet {
@@ -296,7 +297,7 @@ pub fn train(
             }
             Some(zoo_core::pbt::PbtMember::new(&config, ws, *k, req.quiet)?)
         }
-        None => None,
+        _ => None,
     };
     let mut bar = ProgressReporter::new(settings.steps, req.quiet || ranks.rank() > 0);
     let summary = train_across(

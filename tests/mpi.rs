@@ -250,3 +250,183 @@ fn a_killed_rank_ends_the_job_and_its_last_checkpoint_resumes() {
     assert!(o.status.success(), "{}", text(&o));
     assert_identical(&text(&o), 2);
 }
+
+/// A run over two ranks stopped and resumed ends with the parameters of the same run made in one
+/// go, bit for bit: every rank's env state and its own action-sampling stream
+/// (`algo-rank1.bin`) are in the checkpoint it resumes from. (A constant learning rate, so that
+/// the shorter first budget does not change the schedule.)
+#[test]
+fn a_resumed_run_over_two_ranks_equals_a_straight_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let (straight, resumed) = (dir.path().join("straight"), dir.path().join("resumed"));
+    let mut args = SMALL.to_vec();
+    args.extend(["--set", "ppo.lr_schedule=constant", "--quiet"]);
+    let run = |extra: &[&str]| {
+        let mut a = args.clone();
+        a.extend(extra);
+        let o = mpirun(2, &a).output().unwrap();
+        assert!(o.status.success(), "{}", text(&o));
+        assert_identical(&text(&o), 2);
+        fingerprints(&text(&o))[0].1.clone()
+    };
+    let whole = run(&["--steps", "6144", "--out", s(&straight)]);
+    run(&["--steps", "4096", "--out", s(&resumed)]);
+    let ckpt = resumed.join("checkpoints/iter-00000008");
+    assert!(ckpt.join("algo-rank1.bin").exists());
+    let o = mpirun(
+        2,
+        &[
+            "train",
+            "--resume",
+            s(&resumed),
+            "--set",
+            "train.steps=6144",
+            "--quiet",
+        ],
+    )
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert_identical(&text(&o), 2);
+    assert_eq!(
+        fingerprints(&text(&o))[0].1,
+        whole,
+        "the resumed run's parameters differ from the straight run's"
+    );
+    assert_eq!(iterations(&resumed), (1..=12).collect::<Vec<u64>>());
+}
+
+/// A PBT member can be an MPI job: member 0 of a population of two trains over two ranks
+/// (`mpirun -np 2 zoo train --pbt-workspace W --pbt-member 0`) beside member 1 in one process.
+/// Member 0 is crippled (learning rate 0), so PBT replaces it with member 1's weights and
+/// hyperparameters. Its PBT hook runs on rank 0; the replacement (and its start mutation) reach
+/// rank 1, so both ranks end with the same parameters, which differ from what they started with.
+#[test]
+fn a_pbt_member_over_two_ranks_keeps_its_ranks_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let ws = dir.path().join("ws");
+    let member = |k: usize| -> Vec<String> {
+        [
+            "train",
+            "--algo",
+            "ppo",
+            "--env",
+            "cartpole",
+            "--steps",
+            "12288",
+            "--seed",
+            &(7 + k).to_string(),
+            "--quiet",
+            "--pbt-workspace",
+            s(&ws),
+            "--pbt-member",
+            &k.to_string(),
+            "--set",
+            "pbt.population=2",
+            "--set",
+            "train.threads=1",
+            "--set",
+            "train.eval_episodes=2",
+            "--set",
+            "pbt.interval_steps=2048",
+            "--set",
+            "pbt.start_after_steps=2048",
+            "--set",
+            "pbt.initial_delay_steps=2048",
+            "--set",
+            "pbt.min_episodes=2",
+            "--set",
+            "pbt.bottom_fraction=0.5",
+        ]
+        .iter()
+        .map(ToString::to_string)
+        .collect()
+    };
+    let mut args0 = member(0);
+    args0.extend(
+        ["--set", "ppo.lr=0", "--set", "ppo.lr_schedule=\"constant\""]
+            .iter()
+            .map(ToString::to_string),
+    );
+    let job = mpirun(2, &args0.iter().map(String::as_str).collect::<Vec<_>>())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let one = Command::new(env!("CARGO_BIN_EXE_zoo"))
+        .args(member(1))
+        .output()
+        .unwrap();
+    assert!(one.status.success(), "member 1: {}", text(&one));
+    let o = job.wait_with_output().unwrap();
+    let out = text(&o);
+    assert!(o.status.success(), "member 0 over two ranks: {out}");
+    assert_identical(&out, 2);
+    let history = zoo_core::pbt::read_history(&ws, 0).unwrap();
+    assert!(
+        history
+            .iter()
+            .any(|e| e.kind == "replaced" && e.source == Some(1)),
+        "member 0 was never replaced by member 1: {history:?}"
+    );
+}
+
+/// 2 ranks x 8 envs (minibatch 128 each) learn CartPole like 1 process x 16 envs (minibatch
+/// 256): the same samples per update, the gradients averaged over the ranks. PPO's CartPole
+/// preset (rl-baselines3-zoo's settings, 100k env steps), seeds 1-5 each; every run's final
+/// deterministic evaluation (20 episodes) must reach at least 475. Ten CartPole runs take
+/// minutes on two cores, so it is left out of the default suite:
+/// `cargo test --release --features mpi --test mpi -- --ignored`.
+#[test]
+#[ignore = "ten CartPole runs of 100k env steps: minutes"]
+fn two_ranks_learn_cartpole_like_one_process_with_twice_the_envs() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut failures = Vec::new();
+    for seed in 1..=5 {
+        for (np, envs, minibatch) in [(1, 16, 256), (2, 8, 128)] {
+            let run = dir.path().join(format!("np{np}-s{seed}"));
+            let (e, m, sd) = (
+                format!("train.num_envs={envs}"),
+                format!("ppo.minibatch_size={minibatch}"),
+                seed.to_string(),
+            );
+            let args = [
+                "train",
+                "--algo",
+                "ppo",
+                "--env",
+                "cartpole",
+                "--seed",
+                &sd,
+                "--set",
+                &e,
+                "--set",
+                &m,
+                "--set",
+                "train.threads=1",
+                "--set",
+                "train.eval_episodes=20",
+                "--quiet",
+                "--out",
+                s(&run),
+            ];
+            let o = if np == 1 {
+                Command::new(env!("CARGO_BIN_EXE_zoo"))
+                    .args(args)
+                    .output()
+                    .unwrap()
+            } else {
+                mpirun(np, &args).output().unwrap()
+            };
+            assert!(o.status.success(), "{}", text(&o));
+            let summary: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
+            let ret = summary["eval_return_mean"].as_f64().unwrap();
+            eprintln!("{np} process(es) x {envs} envs, seed {seed}: eval return {ret:.1}");
+            if ret < 475.0 {
+                failures.push(format!("np {np} seed {seed}: {ret:.1}"));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "below 475: {failures:?}");
+}

@@ -1484,6 +1484,18 @@ impl Algorithm for Ppo {
         self.sync_model()
     }
 
+    /// A rank's own action-sampling stream (rank 0's is in [`Algorithm::save`]'s `state.json`).
+    fn rank_state(&self) -> Option<Vec<u8>> {
+        (self.ranks.size() > 1).then(|| serde_json::to_vec(&self.rng).expect("an RNG serialises"))
+    }
+
+    fn load_rank_state(&mut self, bytes: &[u8]) -> zoo_core::error::Result<()> {
+        self.rng = serde_json::from_slice(bytes).map_err(|e| {
+            ZooError::Other(format!("a rank's PPO state (its RNG stream) is malformed: {e}"))
+        })?;
+        Ok(())
+    }
+
     fn set_hyperparam(&mut self, name: &str, value: f64) -> zoo_core::error::Result<()> {
         check_hyperparam("ppo", name, value)?;
         let c = &mut self.cfg;

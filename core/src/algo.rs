@@ -112,6 +112,25 @@ pub trait Algorithm: Send {
             "this algorithm does not run over several processes (MPI) yet".into(),
         ))
     }
+
+    /// In a run over several processes, the part of this rank's training state that differs from
+    /// rank 0's (e.g. an action-sampling RNG stream of its own), as bytes that the trainer keeps
+    /// in every checkpoint beside rank 0's [`Algorithm::save`]; `None` (the default) where every
+    /// rank's state equals rank 0's. Called on every rank at every checkpoint, after
+    /// [`Algorithm::distribute`].
+    fn rank_state(&self) -> Option<Vec<u8>> {
+        None
+    }
+
+    /// Restores bytes written by [`Algorithm::rank_state`] on the same rank, after
+    /// [`Algorithm::distribute`] on a resume. The default refuses: an algorithm that keeps a
+    /// rank state must read it back.
+    fn load_rank_state(&mut self, bytes: &[u8]) -> Result<()> {
+        let _ = bytes;
+        Err(crate::ZooError::Incompatible(
+            "this algorithm keeps no per-rank state, but the checkpoint holds one".into(),
+        ))
+    }
 }
 
 /// The error for a hyperparameter name an algorithm does not have, listing the ones it has.

@@ -459,8 +459,13 @@ fn check_same_parameters(algo: &dyn Algorithm, ranks: &dyn Collective) -> Result
 /// gradients and merges its normaliser statistics over the ranks, the env steps are counted over
 /// every rank (`train.steps` is the run's whole budget), the logged scalars are the ranks' means,
 /// and rank 0 alone writes the run directory (config, metrics, checkpoints holding every rank's
-/// env state, summary). A stop request to any rank stops them all after the same checkpoint. A
-/// checkpoint resumes only with the world size that wrote it.
+/// env state and per-rank algorithm state, summary). A stop request to any rank stops them all
+/// after the same checkpoint. A checkpoint resumes only with the world size that wrote it.
+///
+/// A [`TrainHook`] (a PBT member) is given on rank 0 alone (`None` on the others): it sees rank
+/// 0's episodes, and whenever it changes the algorithm (at its start, or an iteration after which
+/// it asks for a checkpoint) the other ranks take rank 0's state from the folder rank 0 wrote,
+/// keeping their own [`Algorithm::rank_state`].
 #[allow(
     clippy::too_many_arguments,
     reason = "train_with's arguments and the ranks"
@@ -476,86 +481,25 @@ pub fn train_across(
     ranks: &Ranks,
 ) -> Result<Summary> {
     let (rank, world) = (ranks.rank(), ranks.size());
-    if world > 1 && hook.is_some() {
+    if rank > 0 && hook.is_some() {
         return Err(ZooError::Incompatible(
-            "a PBT member cannot run over several processes yet".into(),
+            "a training hook (PBT) runs on rank 0 alone; give the other ranks none".into(),
         ));
     }
     let settings = validate(registry, config)?;
     let ckpts = CheckpointDir::of_run(run_dir);
-    let resume_from = if resume {
-        let dir = ckpts.latest()?;
-        let state: TrainerState = read_json(&dir.join("trainer.json"))?;
-        if state.world_size != world {
-            return Err(ZooError::Config(crate::config::ConfigError::Invalid {
-                key: "world size".into(),
-                reason: format!(
-                    "{} was written by a run over {} process(es); resume it with as many \
-                     (e.g. mpirun -np {}), not {world}",
-                    dir.display(),
-                    state.world_size,
-                    state.world_size
-                ),
-            }));
-        }
-        Some((dir, state))
-    } else {
-        // Rank 0 checks (and then writes) the run directory.
-        if rank == 0 && holds_run(run_dir) {
-            return Err(ZooError::Checkpoint {
-                path: run_dir.into(),
-                reason:
-                    "already holds a run; pass `--resume` to continue it, or choose another --out"
-                        .into(),
-            });
-        }
-        None
-    };
+    let resume_from = resume_point(&ckpts, resume, run_dir, ranks.as_ref())?;
     let mut envs = build_envs(registry, config, settings.num_envs, !settings.deterministic)?;
     let mut algo = build_algo(registry, config, device, &envs)?;
-    // Rank r > 0 steps envs of its own seeds (rank 0 those of a run in one process).
-    let env_seed = |seed: u64| {
-        if rank == 0 {
-            seed
-        } else {
-            derive_seed(seed, "rank", rank as u64)
-        }
-    };
-    let (mut iteration, mut env_steps, wall_before, mut recent) = match &resume_from {
-        Some((dir, st)) => {
-            algo.load(&dir.join("algo"))?;
-            apply_changed_hyperparams(algo.as_mut(), &settings.algo, config, run_dir)?;
-            let env_file = dir.join(env_state_file(rank));
-            if env_file.exists() {
-                let bytes = std::fs::read(&env_file).map_err(|e| ZooError::Checkpoint {
-                    path: env_file.clone(),
-                    reason: e.to_string(),
-                })?;
-                envs.load_state(&bytes)
-                    .map_err(|reason| ZooError::Checkpoint {
-                        path: env_file.clone(),
-                        reason,
-                    })?;
-            } else {
-                envs.reset(env_seed(derive_seed(settings.seed, "resume", st.iteration)));
-            }
-            (
-                st.iteration,
-                st.env_steps,
-                st.wall_s,
-                st.recent_returns.iter().copied().collect::<VecDeque<f32>>(),
-            )
-        }
-        None => {
-            envs.reset(env_seed(settings.seed));
-            (0, 0, 0.0, VecDeque::new())
-        }
-    };
-    if world > 1 {
-        // After the load: the ranks start from rank 0's parameters, and each samples its own
-        // actions.
-        algo.distribute(ranks.clone())?;
-    }
+    let mut at = restore(
+        algo.as_mut(),
+        &mut envs,
+        resume_from.as_ref(),
+        &settings,
+        config,
+        run_dir,
+        ranks,
+    )?;
     let mut metrics = if rank == 0 {
         std::fs::create_dir_all(run_dir).map_err(|e| ZooError::io(run_dir, e))?;
         write_atomic(
@@ -578,74 +522,67 @@ pub fn train_across(
             resume_from.as_ref().map(|(d, _)| d.as_path()),
         )?;
     }
+    if world > 1 {
+        // A hook's start (a PBT start mutation) changed rank 0's algorithm; the others take it.
+        let mut hooked = [f64::from(u8::from(hook.is_some()))];
+        ranks.sum_f64(&mut hooked);
+        if hooked[0] > 0.0 {
+            let sync = run_dir.join("checkpoints").join(".rank0-start");
+            if rank == 0 {
+                let _ = std::fs::remove_dir_all(&sync);
+                algo.save(&sync)?;
+            }
+            adopt_rank0_state(algo.as_mut(), ranks.as_ref(), &sync)?;
+            if rank == 0 {
+                let _ = std::fs::remove_dir_all(&sync);
+            }
+        }
+    }
     let start = Instant::now();
     let mut last = Instant::now();
     let info_names: Vec<String> = envs.spec().info.iter().map(|i| i.name.clone()).collect();
-    while env_steps < settings.steps {
-        envs.set_training_iteration(iteration);
+    while at.env_steps < settings.steps {
+        envs.set_training_iteration(at.iteration);
         let env_s_before = envs.step_seconds();
-        let steps_before = env_steps;
-        let mut stats = algo.iterate(&mut envs, iteration + 1)?;
+        let steps_before = at.env_steps;
+        let mut stats = algo.iterate(&mut envs, at.iteration + 1)?;
         let env_s = envs.step_seconds() - env_s_before;
-        iteration += 1;
+        at.iteration += 1;
         if world > 1 {
             let mut n = [stats.env_steps as f64];
             ranks.sum_f64(&mut n);
             stats.env_steps = n[0] as u64;
         }
-        env_steps += stats.env_steps;
+        at.env_steps += stats.env_steps;
         let dt = last.elapsed().as_secs_f64();
         last = Instant::now();
-        let wall = wall_before + start.elapsed().as_secs_f64();
+        let wall = at.wall_before + start.elapsed().as_secs_f64();
         for ep in &stats.episodes {
-            recent.push_back(mean(&ep.returns) as f32);
-            if recent.len() > 100 {
-                recent.pop_front();
+            at.recent.push_back(mean(&ep.returns) as f32);
+            if at.recent.len() > 100 {
+                at.recent.pop_front();
             }
         }
-        let mut scalars = vec![
-            Scalar::new("env_steps", "steps", env_steps as f64),
-            Scalar::new("wall_s", "s", wall),
-        ];
-        scalars.extend(episode_scalars(
-            &stats.episodes,
-            envs.spec().num_agents(),
-            &info_names,
-        ));
-        scalars.push(Scalar::new(
-            "charts/SPS",
-            "steps/s",
-            stats.env_steps as f64 / dt.max(1e-9),
-        ));
-        // Where the iteration's wall time went: stepping the envs, and everything else
-        // (inference, advantages, the update, logging).
-        scalars.push(Scalar::new("time/env_s", "s", env_s));
-        scalars.push(Scalar::new("time/other_s", "s", (dt - env_s).max(0.0)));
-        scalars.extend(stats.scalars);
+        let mut scalars = iteration_scalars(&at, wall, dt, env_s, &envs, &info_names, &mut stats);
         // The ranks' means (the env steps, and so `charts/SPS`, count every rank's already).
         mean_scalars(ranks.as_ref(), &mut scalars[2..]);
         if let Some(m) = metrics.as_mut() {
-            m.write(iteration, env_steps, &scalars)?;
+            m.write(at.iteration, at.env_steps, &scalars)?;
         }
-        let return_mean = if recent.is_empty() {
-            f64::NAN
-        } else {
-            recent.iter().map(|v| f64::from(*v)).sum::<f64>() / recent.len() as f64
-        };
         progress(&Progress {
-            iteration,
-            env_steps,
+            iteration: at.iteration,
+            env_steps: at.env_steps,
             total_steps: settings.steps,
             steps_per_s: stats.env_steps as f64 / dt.max(1e-9),
-            return_mean,
+            return_mean: at.return_mean(),
             wall_s: wall,
         });
         let forced = match hook.as_deref_mut() {
             Some(h) => {
                 let spec = envs.spec().clone();
                 h.after_iteration(HookContext {
-                    iteration,
-                    env_steps,
+                    iteration: at.iteration,
+                    env_steps: at.env_steps,
                     episodes: &stats.episodes,
                     spec: &spec,
                     algo: algo.as_mut(),
@@ -654,59 +591,46 @@ pub fn train_across(
             None => false,
         };
         // A stop request ends the run here, checkpointed, unless its budget is already reached;
-        // a request to any rank stops them all.
-        let mut asked = [f64::from(u8::from(stop_requested()))];
+        // a request to any rank stops them all, and a hook's change on rank 0 reaches them all.
+        let mut asked = [
+            f64::from(u8::from(stop_requested())),
+            f64::from(u8::from(forced)),
+        ];
         ranks.sum_f64(&mut asked);
-        let stop = asked[0] > 0.0 && env_steps < settings.steps;
+        let (stop, forced) = (asked[0] > 0.0 && at.env_steps < settings.steps, asked[1] > 0.0);
         // The snapshot budgets this iteration reached.
         let snapshots: Vec<u64> = settings
             .snapshots
             .iter()
             .copied()
-            .filter(|&b| steps_before < b && b <= env_steps)
+            .filter(|&b| steps_before < b && b <= at.env_steps)
             .collect();
         if stop
             || forced
             || !snapshots.is_empty()
-            || iteration % settings.checkpoint_every == 0
-            || env_steps >= settings.steps
+            || at.iteration % settings.checkpoint_every == 0
+            || at.env_steps >= settings.steps
         {
             let state = TrainerState {
                 format: 1,
-                iteration,
-                env_steps,
+                iteration: at.iteration,
+                env_steps: at.env_steps,
                 wall_s: wall,
-                recent_returns: recent.iter().copied().collect(),
+                recent_returns: at.recent.iter().copied().collect(),
                 world_size: world,
             };
-            let env_state = envs.save_state();
-            // Every rank's env state, at rank 0 (`None` where the envs keep none).
-            let env_states: Vec<Option<Vec<u8>>> = if world > 1 {
-                let mut all = ranks.gather_bytes(env_state.as_deref().unwrap_or_default());
-                let others = all.split_off(all.len().min(1));
-                std::iter::once(env_state)
-                    .chain(others.into_iter().map(|b| (!b.is_empty()).then_some(b)))
-                    .collect()
-            } else {
-                vec![env_state]
-            };
-            let name = format!("iter-{iteration:08}");
-            let dir = if rank == 0 {
-                ckpts.commit(&name, settings.keep_checkpoints, |dir| {
-                    algo.save(&dir.join("algo"))?;
-                    for (r, bytes) in env_states.iter().enumerate() {
-                        if let Some(bytes) = bytes {
-                            write_atomic(&dir.join(env_state_file(r)), bytes)?;
-                        }
-                    }
-                    if let Some(h) = hook.as_deref() {
-                        h.save(dir)?;
-                    }
-                    write_json(&dir.join("trainer.json"), &state)
-                })?
-            } else {
-                run_dir.join("checkpoints").join(&name)
-            };
+            let dir = write_checkpoint(
+                &ckpts,
+                &settings,
+                algo.as_ref(),
+                &envs,
+                hook.as_deref(),
+                &state,
+                ranks.as_ref(),
+            )?;
+            if forced && world > 1 {
+                adopt_rank0_state(algo.as_mut(), ranks.as_ref(), &dir.join("algo"))?;
+            }
             if rank == 0 {
                 for &budget in &snapshots {
                     write_snapshot(run_dir, &dir, budget, &state)?;
@@ -714,51 +638,306 @@ pub fn train_across(
             }
             if stop {
                 return Err(ZooError::Stopped {
-                    iteration,
-                    env_steps,
+                    iteration: at.iteration,
+                    env_steps: at.env_steps,
                     checkpoint: dir,
                     run_dir: run_dir.into(),
                 });
             }
         }
     }
-    let wall_s = wall_before + start.elapsed().as_secs_f64();
-    if world > 1 {
-        check_same_parameters(algo.as_ref(), ranks.as_ref())?;
-        if rank > 0 {
-            return Ok(Summary {
-                algo: settings.algo.clone(),
-                env: settings.env.clone(),
-                seed: settings.seed,
-                iterations: iteration,
-                env_steps,
-                wall_s,
-                eval_return_mean: f64::NAN,
-                eval_return_std: f64::NAN,
-                eval_episodes: 0,
-                eval: EvalReport::default(),
-            });
+    let wall_s = at.wall_before + start.elapsed().as_secs_f64();
+    finish(registry, config, &settings, algo.as_mut(), run_dir, &at, wall_s, ranks.as_ref())
+}
+
+/// Where a run stands: counters restored from a checkpoint (or zero) and advanced by the loop.
+struct Standing {
+    iteration: u64,
+    env_steps: u64,
+    /// Wall time of the earlier sessions of a resumed run, seconds.
+    wall_before: f64,
+    /// Returns of the last 100 finished episodes.
+    recent: VecDeque<f32>,
+}
+
+impl Standing {
+    /// Mean return of the last 100 finished episodes (NaN before the first).
+    fn return_mean(&self) -> f64 {
+        if self.recent.is_empty() {
+            f64::NAN
+        } else {
+            self.recent.iter().map(|v| f64::from(*v)).sum::<f64>() / self.recent.len() as f64
         }
     }
-    let report = evaluate(
-        registry,
-        config,
-        algo.as_mut(),
-        settings.eval_episodes,
-        derive_seed(settings.seed, "eval", 0),
-    )?;
-    let summary = Summary {
+}
+
+/// The checkpoint a resume starts from, with its trainer state (`None` for a fresh run, whose
+/// folder rank 0 checks holds no run). A checkpoint resumes only with its world size.
+fn resume_point(
+    ckpts: &CheckpointDir,
+    resume: bool,
+    run_dir: &Path,
+    ranks: &dyn Collective,
+) -> Result<Option<(std::path::PathBuf, TrainerState)>> {
+    let world = ranks.size();
+    if resume {
+        let dir = ckpts.latest()?;
+        let state: TrainerState = read_json(&dir.join("trainer.json"))?;
+        if state.world_size != world {
+            return Err(ZooError::Config(crate::config::ConfigError::Invalid {
+                key: "world size".into(),
+                reason: format!(
+                    "{} was written by a run over {} process(es); resume it with as many \
+                     (e.g. mpirun -np {}), not {world}",
+                    dir.display(),
+                    state.world_size,
+                    state.world_size
+                ),
+            }));
+        }
+        return Ok(Some((dir, state)));
+    }
+    // Rank 0 checks (and then writes) the run directory.
+    if ranks.rank() == 0 && holds_run(run_dir) {
+        return Err(ZooError::Checkpoint {
+            path: run_dir.into(),
+            reason: "already holds a run; pass `--resume` to continue it, or choose another --out"
+                .into(),
+        });
+    }
+    Ok(None)
+}
+
+/// Reads a checkpoint file, naming it in the error.
+fn read_checkpoint_file(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(|e| ZooError::Checkpoint {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })
+}
+
+/// Restores the algorithm and this rank's envs from `resume_from` (or resets the envs for a fresh
+/// run), then makes the algorithm one of `ranks` and restores its per-rank state; returns where
+/// the run stands.
+fn restore(
+    algo: &mut dyn Algorithm,
+    envs: &mut VecEnv,
+    resume_from: Option<&(std::path::PathBuf, TrainerState)>,
+    settings: &TrainSettings,
+    config: &Config,
+    run_dir: &Path,
+    ranks: &Ranks,
+) -> Result<Standing> {
+    let rank = ranks.rank();
+    // Rank r > 0 steps envs of its own seeds (rank 0 those of a run in one process).
+    let env_seed = |seed: u64| {
+        if rank == 0 {
+            seed
+        } else {
+            derive_seed(seed, "rank", rank as u64)
+        }
+    };
+    let standing = match resume_from {
+        Some((dir, st)) => {
+            algo.load(&dir.join("algo"))?;
+            apply_changed_hyperparams(algo, &settings.algo, config, run_dir)?;
+            let env_file = dir.join(env_state_file(rank));
+            if env_file.exists() {
+                let bytes = read_checkpoint_file(&env_file)?;
+                envs.load_state(&bytes)
+                    .map_err(|reason| ZooError::Checkpoint {
+                        path: env_file.clone(),
+                        reason,
+                    })?;
+            } else {
+                envs.reset(env_seed(derive_seed(settings.seed, "resume", st.iteration)));
+            }
+            Standing {
+                iteration: st.iteration,
+                env_steps: st.env_steps,
+                wall_before: st.wall_s,
+                recent: st.recent_returns.iter().copied().collect(),
+            }
+        }
+        None => {
+            envs.reset(env_seed(settings.seed));
+            Standing {
+                iteration: 0,
+                env_steps: 0,
+                wall_before: 0.0,
+                recent: VecDeque::new(),
+            }
+        }
+    };
+    if ranks.size() > 1 {
+        // After the load: the ranks start from rank 0's parameters, and each samples its own
+        // actions; a resumed rank r > 0 goes on with the stream its checkpoint kept.
+        algo.distribute(ranks.clone())?;
+        if let Some((dir, _)) = resume_from {
+            let file = dir.join(algo_rank_state_file(rank));
+            if rank > 0 && file.exists() {
+                let bytes = read_checkpoint_file(&file)?;
+                algo.load_rank_state(&bytes)?;
+            }
+        }
+    }
+    Ok(standing)
+}
+
+/// The checkpoint file of rank `rank`'s own algorithm state ([`Algorithm::rank_state`]; ranks
+/// `r > 0` only: rank 0's is in `algo/`).
+fn algo_rank_state_file(rank: usize) -> String {
+    format!("algo-rank{rank}.bin")
+}
+
+/// After rank 0 wrote its algorithm's state into `dir` (a folder every rank sees), every other
+/// rank loads it and keeps its own [`Algorithm::rank_state`]; every rank waits for that.
+fn adopt_rank0_state(algo: &mut dyn Algorithm, ranks: &dyn Collective, dir: &Path) -> Result<()> {
+    let barrier = || ranks.sum_f64(&mut [0.0]);
+    barrier();
+    if ranks.rank() > 0 {
+        let mine = algo.rank_state();
+        algo.load(dir)?;
+        if let Some(bytes) = mine {
+            algo.load_rank_state(&bytes)?;
+        }
+    }
+    barrier();
+    Ok(())
+}
+
+/// The scalars of one iteration's `metrics.csv` row, in order: env steps, wall time, the
+/// episodes', throughput and timing, then the algorithm's (`stats.scalars`, moved out).
+fn iteration_scalars(
+    at: &Standing,
+    wall: f64,
+    dt: f64,
+    env_s: f64,
+    envs: &VecEnv,
+    info_names: &[String],
+    stats: &mut crate::algo::IterStats,
+) -> Vec<Scalar> {
+    let mut scalars = vec![
+        Scalar::new("env_steps", "steps", at.env_steps as f64),
+        Scalar::new("wall_s", "s", wall),
+    ];
+    scalars.extend(episode_scalars(
+        &stats.episodes,
+        envs.spec().num_agents(),
+        info_names,
+    ));
+    scalars.push(Scalar::new(
+        "charts/SPS",
+        "steps/s",
+        stats.env_steps as f64 / dt.max(1e-9),
+    ));
+    // Where the iteration's wall time went: stepping the envs, and everything else
+    // (inference, advantages, the update, logging).
+    scalars.push(Scalar::new("time/env_s", "s", env_s));
+    scalars.push(Scalar::new("time/other_s", "s", (dt - env_s).max(0.0)));
+    scalars.append(&mut stats.scalars);
+    scalars
+}
+
+/// Writes checkpoint `iter-N` (rank 0; every rank takes part, sending its env state and its
+/// per-rank algorithm state) and returns its folder.
+fn write_checkpoint(
+    ckpts: &CheckpointDir,
+    settings: &TrainSettings,
+    algo: &dyn Algorithm,
+    envs: &VecEnv,
+    hook: Option<&dyn TrainHook>,
+    state: &TrainerState,
+    ranks: &dyn Collective,
+) -> Result<std::path::PathBuf> {
+    let world = ranks.size();
+    let env_state = envs.save_state();
+    // Every rank's env state and per-rank algorithm state, at rank 0 (`None` where none is kept).
+    let gather = |mine: Option<Vec<u8>>| -> Vec<Option<Vec<u8>>> {
+        if world == 1 {
+            return vec![mine];
+        }
+        let mut all = ranks.gather_bytes(mine.as_deref().unwrap_or_default());
+        let others = all.split_off(all.len().min(1));
+        std::iter::once(mine)
+            .chain(others.into_iter().map(|b| (!b.is_empty()).then_some(b)))
+            .collect()
+    };
+    let env_states = gather(env_state);
+    let algo_states = if world > 1 {
+        gather(algo.rank_state())
+    } else {
+        Vec::new()
+    };
+    let name = format!("iter-{:08}", state.iteration);
+    if ranks.rank() > 0 {
+        return Ok(ckpts.root.join(&name));
+    }
+    ckpts.commit(&name, settings.keep_checkpoints, |dir| {
+        algo.save(&dir.join("algo"))?;
+        for (r, bytes) in env_states.iter().enumerate() {
+            if let Some(bytes) = bytes {
+                write_atomic(&dir.join(env_state_file(r)), bytes)?;
+            }
+        }
+        for (r, bytes) in algo_states.iter().enumerate().skip(1) {
+            if let Some(bytes) = bytes {
+                write_atomic(&dir.join(algo_rank_state_file(r)), bytes)?;
+            }
+        }
+        if let Some(h) = hook {
+            h.save(dir)?;
+        }
+        write_json(&dir.join("trainer.json"), state)
+    })
+}
+
+/// The end of a run: the ranks' parameters checked identical, then (rank 0) the final
+/// evaluation and `summary.json`.
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the run's pieces, each needed once"
+)]
+fn finish(
+    registry: &Registry,
+    config: &Config,
+    settings: &TrainSettings,
+    algo: &mut dyn Algorithm,
+    run_dir: &Path,
+    at: &Standing,
+    wall_s: f64,
+    ranks: &dyn Collective,
+) -> Result<Summary> {
+    let summary = |report: EvalReport| Summary {
         algo: settings.algo.clone(),
         env: settings.env.clone(),
         seed: settings.seed,
-        iterations: iteration,
-        env_steps,
+        iterations: at.iteration,
+        env_steps: at.env_steps,
         wall_s,
         eval_return_mean: report.return_mean,
         eval_return_std: report.return_std,
         eval_episodes: report.episodes,
         eval: report,
     };
+    if ranks.size() > 1 {
+        check_same_parameters(algo, ranks)?;
+        if ranks.rank() > 0 {
+            return Ok(Summary {
+                eval_return_mean: f64::NAN,
+                eval_return_std: f64::NAN,
+                ..summary(EvalReport::default())
+            });
+        }
+    }
+    let report = evaluate(
+        registry,
+        config,
+        algo,
+        settings.eval_episodes,
+        derive_seed(settings.seed, "eval", 0),
+    )?;
+    let summary = summary(report);
     write_json(&run_dir.join("summary.json"), &summary)?;
     Ok(summary)
 }
