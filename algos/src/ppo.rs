@@ -1491,7 +1491,9 @@ impl Algorithm for Ppo {
 
     fn load_rank_state(&mut self, bytes: &[u8]) -> zoo_core::error::Result<()> {
         self.rng = serde_json::from_slice(bytes).map_err(|e| {
-            ZooError::Other(format!("a rank's PPO state (its RNG stream) is malformed: {e}"))
+            ZooError::Other(format!(
+                "a rank's PPO state (its RNG stream) is malformed: {e}"
+            ))
         })?;
         Ok(())
     }

@@ -597,7 +597,10 @@ pub fn train_across(
             f64::from(u8::from(forced)),
         ];
         ranks.sum_f64(&mut asked);
-        let (stop, forced) = (asked[0] > 0.0 && at.env_steps < settings.steps, asked[1] > 0.0);
+        let (stop, forced) = (
+            asked[0] > 0.0 && at.env_steps < settings.steps,
+            asked[1] > 0.0,
+        );
         // The snapshot budgets this iteration reached.
         let snapshots: Vec<u64> = settings
             .snapshots
@@ -647,7 +650,16 @@ pub fn train_across(
         }
     }
     let wall_s = at.wall_before + start.elapsed().as_secs_f64();
-    finish(registry, config, &settings, algo.as_mut(), run_dir, &at, wall_s, ranks.as_ref())
+    finish(
+        registry,
+        config,
+        &settings,
+        algo.as_mut(),
+        run_dir,
+        &at,
+        wall_s,
+        ranks.as_ref(),
+    )
 }
 
 /// Where a run stands: counters restored from a checkpoint (or zero) and advanced by the loop.
