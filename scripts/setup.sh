@@ -30,8 +30,10 @@ if [ "$mpi" = 1 ]; then
   command -v mpirun >/dev/null 2>&1 || missing+=(openmpi-bin)
   [ -f /usr/lib/x86_64-linux-gnu/openmpi/include/mpi.h ] || [ -f /usr/include/mpi.h ] ||
     dpkg -s libopenmpi-dev >/dev/null 2>&1 || missing+=(libopenmpi-dev)
-  ldconfig -p 2>/dev/null | grep -q 'libclang' || dpkg -s libclang-dev >/dev/null 2>&1 ||
-    missing+=(libclang-dev)
+  # libclang itself (libclang.so or libclang-N.so), not libclang-cpp, which bindgen cannot use
+  # and which other packages bring.
+  ldconfig -p 2>/dev/null | grep -Eq '[[:space:]]libclang(-[0-9][0-9.]*)?\.so' ||
+    dpkg -s libclang-dev >/dev/null 2>&1 || missing+=(libclang-dev)
 fi
 if [ "${#missing[@]}" -gt 0 ]; then
   echo "installing ${missing[*]} ..." >&2
