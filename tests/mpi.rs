@@ -296,10 +296,10 @@ fn a_resumed_run_over_two_ranks_equals_a_straight_one() {
     assert_eq!(iterations(&resumed), (1..=12).collect::<Vec<u64>>());
 }
 
-/// A PBT member can be an MPI job: member 0 of a population of two trains over two ranks
-/// (`mpirun -np 2 zoo train --pbt-workspace W --pbt-member 0`) beside member 1 in one process.
-/// Member 0 is crippled (learning rate 0), so PBT replaces it with member 1's weights and
-/// hyperparameters. Its PBT hook runs on rank 0; the replacement (and its start mutation) reach
+/// A PBT member can be an MPI job: member 0 of a population of three trains over two ranks
+/// (`mpirun -np 2 zoo train --pbt-workspace W --pbt-member 0`) beside members 1 and 2, each in
+/// one process (PBT decides once it has records of more than two members). Member 0 is crippled
+/// (learning rate 0), so PBT replaces it with another member's weights and hyperparameters. Its PBT hook runs on rank 0; the replacement (and its start mutation) reach
 /// rank 1, so both ranks end with the same parameters, which differ from what they started with.
 #[test]
 fn a_pbt_member_over_two_ranks_keeps_its_ranks_identical() {
@@ -322,7 +322,7 @@ fn a_pbt_member_over_two_ranks_keeps_its_ranks_identical() {
             "--pbt-member",
             &k.to_string(),
             "--set",
-            "pbt.population=2",
+            "pbt.population=3",
             "--set",
             "train.threads=1",
             "--set",
@@ -336,7 +336,7 @@ fn a_pbt_member_over_two_ranks_keeps_its_ranks_identical() {
             "--set",
             "pbt.min_episodes=2",
             "--set",
-            "pbt.bottom_fraction=0.5",
+            "pbt.bottom_fraction=0.25",
         ]
         .iter()
         .map(ToString::to_string)
@@ -353,11 +353,20 @@ fn a_pbt_member_over_two_ranks_keeps_its_ranks_identical() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let one = Command::new(env!("CARGO_BIN_EXE_zoo"))
-        .args(member(1))
-        .output()
-        .unwrap();
-    assert!(one.status.success(), "member 1: {}", text(&one));
+    let others: Vec<_> = (1..=2)
+        .map(|k| {
+            Command::new(env!("CARGO_BIN_EXE_zoo"))
+                .args(member(k))
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for (k, c) in others.into_iter().enumerate() {
+        let o = c.wait_with_output().unwrap();
+        assert!(o.status.success(), "member {}: {}", k + 1, text(&o));
+    }
     let o = job.wait_with_output().unwrap();
     let out = text(&o);
     assert!(o.status.success(), "member 0 over two ranks: {out}");
@@ -366,8 +375,8 @@ fn a_pbt_member_over_two_ranks_keeps_its_ranks_identical() {
     assert!(
         history
             .iter()
-            .any(|e| e.kind == "replaced" && e.source == Some(1)),
-        "member 0 was never replaced by member 1: {history:?}"
+            .any(|e| e.kind == "replaced" && matches!(e.source, Some(1 | 2))),
+        "member 0 was never replaced: {history:?}"
     );
 }
 
