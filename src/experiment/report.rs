@@ -96,6 +96,45 @@ fn box_of(r: &Row) -> BoxStats {
     }
 }
 
+/// The y label of the catcher-reward figures.
+const REWARD_LABEL: &str = "catcher reward per episode (sum of r_catch)";
+
+/// Every arm's results, read once from the evaluation CSVs: what the tables and figures show.
+struct Results {
+    /// The arms in report order: the trained arms as declared, then `still`, `random`.
+    arms: Vec<String>,
+    /// `rows[arm][k]`: the arm's results row at the `k`-th noise scale.
+    rows: BTreeMap<String, Vec<Row>>,
+    /// `records[(arm, k)]`: the episodes of each of the arm's runs at the `k`-th noise scale.
+    records: BTreeMap<(String, usize), Vec<Vec<EpisodeRecord>>>,
+}
+
+impl Results {
+    /// Reads every arm's episodes at every noise scale and computes its rows.
+    fn read(spec: &Spec, out: &Path) -> Result<Self, ZooError> {
+        let arms = all_arms(spec);
+        let mut rows: BTreeMap<String, Vec<Row>> = BTreeMap::new();
+        let mut records = BTreeMap::new();
+        for arm in &arms {
+            for (k, &ns) in spec.compare.noise_scales.iter().enumerate() {
+                let runs = arm_records(spec, out, arm, ns)?;
+                rows.entry(arm.clone())
+                    .or_default()
+                    .push(row(arm, ns, &runs));
+                records.insert((arm.clone(), k), runs);
+            }
+        }
+        Ok(Self {
+            arms,
+            rows,
+            records,
+        })
+    }
+}
+
+/// A figure of the report: its file stem under `figures/` and its caption.
+type Figure = (String, String);
+
 /// Writes the report of the comparison in `out` into `dir`.
 pub fn write(
     spec: &Spec,
@@ -104,24 +143,40 @@ pub fn write(
     dir: &Path,
     invocation_s: f64,
 ) -> Result<(), ZooError> {
-    let c = &spec.compare;
     let figures = dir.join("figures");
     std::fs::create_dir_all(&figures).map_err(|e| ZooError::io(&figures, e))?;
-    let arms = all_arms(spec);
-    // rows[arm][ns index]
-    let mut rows: BTreeMap<String, Vec<Row>> = BTreeMap::new();
-    let mut records: BTreeMap<(String, usize), Vec<Vec<EpisodeRecord>>> = BTreeMap::new();
-    for arm in &arms {
-        for (k, &ns) in c.noise_scales.iter().enumerate() {
-            let runs = arm_records(spec, out, arm, ns)?;
-            rows.entry(arm.clone())
-                .or_default()
-                .push(row(arm, ns, &runs));
-            records.insert((arm.clone(), k), runs);
-        }
-    }
+    let results = Results::read(spec, out)?;
+    let (train_s, eval_s) = wall_times(spec, out)?;
 
-    // Wall times.
+    let mut md = String::new();
+    write_header(
+        &mut md,
+        spec,
+        spec_path,
+        out,
+        (train_s, eval_s),
+        invocation_s,
+    );
+    write_arms(&mut md, spec, out);
+    let csv = write_results_tables(&mut md, spec, &results);
+    write_verdict(&mut md, spec, &results);
+    write_against_baseline(&mut md, spec, &results);
+    let objects = PerObject::new(spec, &results);
+    write_per_object_tables(&mut md, spec, &objects);
+
+    let mut figs = box_figures(spec, &results, &figures)?;
+    figs.extend(per_object_figures(spec, &objects, &figures)?);
+    figs.extend(training_figures(spec, out, &figures)?);
+    write_figure_list(&mut md, &figs);
+
+    write_atomic(&dir.join("summary.csv"), csv.as_bytes())?;
+    write_atomic(&dir.join("report.md"), md.as_bytes())?;
+    Ok(())
+}
+
+/// The wall times `(training, evaluation)` in seconds, summed over the runs (training: every
+/// session of a resumed run) and, for evaluation, the two references.
+fn wall_times(spec: &Spec, out: &Path) -> Result<(f64, f64), ZooError> {
     let mut train_s = 0.0;
     let mut eval_s = 0.0;
     for arm in &spec.arms {
@@ -137,8 +192,19 @@ pub fn write(
         let e: NoiseEval = read_json(&out.join("reference").join(r).join("eval.json"))?;
         eval_s += e.wall_s;
     }
+    Ok((train_s, eval_s))
+}
 
-    let mut md = String::new();
+/// The title, description, command, wall times (`(training, evaluation)` seconds) and metric.
+fn write_header(
+    md: &mut String,
+    spec: &Spec,
+    spec_path: &Path,
+    out: &Path,
+    (train_s, eval_s): (f64, f64),
+    invocation_s: f64,
+) {
+    let c = &spec.compare;
     let _ = writeln!(md, "# {}\n", c.title);
     if !c.description.trim().is_empty() {
         let _ = writeln!(md, "{}\n", c.description.trim());
@@ -172,7 +238,10 @@ pub fn write(
         c.eval_seed,
         spec.baseline().name
     );
+}
 
+/// The `## Arms` table and the equivalent `zoo train` command of every run.
+fn write_arms(md: &mut String, spec: &Spec, out: &Path) {
     let _ = writeln!(md, "## Arms\n");
     let _ = writeln!(md, "| arm | algo | env | seeds | env steps per run |");
     let _ = writeln!(md, "|---|---|---|---|---|");
@@ -196,7 +265,7 @@ pub fn write(
                 .map(u64::to_string)
                 .collect::<Vec<_>>()
                 .join(", "),
-            arm.steps.unwrap_or(c.steps)
+            arm.steps.unwrap_or(spec.compare.steps)
         );
     }
     let _ = writeln!(md, "\nEach run is equivalent to:\n\n```sh");
@@ -210,19 +279,23 @@ pub fn write(
         }
     }
     let _ = writeln!(md, "```\n");
+}
 
+/// A `## Results at ns = X` table per noise scale, a row per arm; returns the same rows at full
+/// precision as `summary.csv`.
+fn write_results_tables(md: &mut String, spec: &Spec, results: &Results) -> String {
     let mut csv = String::from(
         "arm,noise_scale,runs,episodes,mean,std,median,q1,q3,success_rate,seed_means\n",
     );
-    for (k, &ns) in c.noise_scales.iter().enumerate() {
+    for (k, &ns) in spec.compare.noise_scales.iter().enumerate() {
         let _ = writeln!(md, "## Results at ns = {ns:?}\n");
         let _ = writeln!(
             md,
             "| arm | runs | episodes | mean ± std | median | IQR | success rate | seed means |"
         );
         let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
-        for arm in &arms {
-            let r = &rows[arm][k];
+        for arm in &results.arms {
+            let r = &results.rows[arm][k];
             let _ = writeln!(
                 md,
                 "| {} | {} | {} | {:.2} ± {:.2} | {:.2} | {:.2} – {:.2} | {:.3} | {} |",
@@ -237,95 +310,112 @@ pub fn write(
                 r.success_rate,
                 fmt_list(&r.seed_means)
             );
-            let _ = writeln!(
-                csv,
-                "{},{ns:?},{},{},{},{},{},{},{},{},{}",
-                r.arm,
-                r.runs,
-                r.reward.n,
-                r.reward.mean,
-                r.reward.std,
-                r.reward.median,
-                r.reward.q1,
-                r.reward.q3,
-                r.success_rate,
-                r.seed_means
-                    .iter()
-                    .map(|v| v.to_string())
-                    .collect::<Vec<_>>()
-                    .join(";")
-            );
+            let _ = writeln!(csv, "{}", summary_line(r, ns));
         }
         let _ = writeln!(md);
     }
+    csv
+}
 
-    // Comparison with the baseline, per noise scale.
-    let base = &spec.baseline().name;
+/// A row of `summary.csv`: the results row `r` at noise scale `ns`, full precision, the seed
+/// means `;`-separated.
+fn summary_line(r: &Row, ns: f64) -> String {
+    let d = &r.reward;
+    let numbers = [d.mean, d.std, d.median, d.q1, d.q3, r.success_rate].map(|v| v.to_string());
+    let seed_means: Vec<String> = r.seed_means.iter().map(|v| v.to_string()).collect();
+    format!(
+        "{},{ns:?},{},{},{},{}",
+        r.arm,
+        r.runs,
+        d.n,
+        numbers.join(","),
+        seed_means.join(";")
+    )
+}
+
+/// `## Verdict`: a line per noise scale, computed from the results rows.
+fn write_verdict(md: &mut String, spec: &Spec, results: &Results) {
     let _ = writeln!(md, "## Verdict (computed from the tables above)\n");
-    for (k, &ns) in c.noise_scales.iter().enumerate() {
-        let trained: Vec<&Row> = spec.arms.iter().map(|a| &rows[&a.name][k]).collect();
-        let best = trained
-            .iter()
-            .max_by(|a, b| a.reward.mean.total_cmp(&b.reward.mean))
-            .expect("at least one arm");
-        let still = &rows["still"][k];
-        let random = &rows["random"][k];
-        let b = &rows[base][k];
-        let (blo, bhi) = range(&b.seed_means);
-        let above: Vec<String> = trained
-            .iter()
-            .filter(|r| r.arm != *base)
-            .filter(|r| range(&r.seed_means).0 > bhi)
-            .map(|r| r.arm.clone())
-            .collect();
-        let below: Vec<String> = trained
-            .iter()
-            .filter(|r| r.arm != *base)
-            .filter(|r| range(&r.seed_means).1 < blo)
-            .map(|r| r.arm.clone())
-            .collect();
-        let list = |v: &[String]| {
-            if v.is_empty() {
-                "none".to_string()
-            } else {
-                v.join(", ")
-            }
-        };
-        let _ = writeln!(
-            md,
-            "- ns {ns:?}: best trained arm `{}` ({:.2}); `still` {:.2}, `random` {:.2} — {} trained \
-             arm beats doing nothing{}. Above `{base}` with no seed overlap: {}; below it with no \
-             seed overlap: {}.",
-            best.arm,
-            best.reward.mean,
-            still.reward.mean,
-            random.reward.mean,
-            if best.reward.mean > still.reward.mean {
-                "a"
-            } else {
-                "no"
-            },
-            if trained.iter().all(|r| r.reward.mean > random.reward.mean) {
-                " (every one beats random actions)"
-            } else {
-                ""
-            },
-            list(&above),
-            list(&below)
-        );
+    for (k, &ns) in spec.compare.noise_scales.iter().enumerate() {
+        let _ = writeln!(md, "{}", verdict_line(spec, results, k, ns));
     }
     let _ = writeln!(md);
-    let _ = writeln!(md, "## Against the baseline `{base}`\n");
+}
+
+/// The verdict at the `k`-th noise scale `ns`: the best trained arm against `still` and
+/// `random`, and the arms above and below the baseline with no seed overlap.
+fn verdict_line(spec: &Spec, results: &Results, k: usize, ns: f64) -> String {
+    let rows = &results.rows;
+    let base = &spec.baseline().name;
+    let trained: Vec<&Row> = spec.arms.iter().map(|a| &rows[&a.name][k]).collect();
+    let best = trained
+        .iter()
+        .max_by(|a, b| a.reward.mean.total_cmp(&b.reward.mean))
+        .expect("at least one arm");
+    let still = &rows["still"][k];
+    let random = &rows["random"][k];
+    let (blo, bhi) = range(&rows[base][k].seed_means);
+    let others = || trained.iter().filter(|r| r.arm != *base);
+    let above: Vec<String> = others()
+        .filter(|r| range(&r.seed_means).0 > bhi)
+        .map(|r| r.arm.clone())
+        .collect();
+    let below: Vec<String> = others()
+        .filter(|r| range(&r.seed_means).1 < blo)
+        .map(|r| r.arm.clone())
+        .collect();
+    format!(
+        "- ns {ns:?}: best trained arm `{}` ({:.2}); `still` {:.2}, `random` {:.2} — {} trained \
+         arm beats doing nothing{}. Above `{base}` with no seed overlap: {}; below it with no \
+         seed overlap: {}.",
+        best.arm,
+        best.reward.mean,
+        still.reward.mean,
+        random.reward.mean,
+        if best.reward.mean > still.reward.mean {
+            "a"
+        } else {
+            "no"
+        },
+        if trained.iter().all(|r| r.reward.mean > random.reward.mean) {
+            " (every one beats random actions)"
+        } else {
+            ""
+        },
+        names_or_none(&above),
+        names_or_none(&below)
+    )
+}
+
+/// `a, b` or `none`.
+fn names_or_none(v: &[String]) -> String {
+    if v.is_empty() {
+        "none".to_string()
+    } else {
+        v.join(", ")
+    }
+}
+
+/// `1 seed`, `3 seeds` or `2-3 seeds`: how many seeds the trained arms have.
+fn seeds_per_arm(spec: &Spec) -> String {
     let counts: Vec<usize> = spec.arms.iter().map(|a| spec.seeds(a).len()).collect();
     let (few, many) = (
         counts.iter().copied().min().unwrap_or(0),
         counts.iter().copied().max().unwrap_or(0),
     );
-    let seeds = match (few, many) {
+    match (few, many) {
         (1, 1) => "1 seed".to_string(),
         (f, m) if f == m => format!("{f} seeds"),
         (f, m) => format!("{f}-{m} seeds"),
-    };
+    }
+}
+
+/// `## Against the baseline`: every other arm's difference and ratio to the baseline, and
+/// whether their seeds' ranges overlap, at each noise scale.
+fn write_against_baseline(md: &mut String, spec: &Spec, results: &Results) {
+    let base = &spec.baseline().name;
+    let _ = writeln!(md, "## Against the baseline `{base}`\n");
+    let seeds = seeds_per_arm(spec);
     let _ = writeln!(
         md,
         "Difference of pooled means, their ratio, and whether the seeds' ranges of run means \
@@ -337,10 +427,10 @@ pub fn write(
         "| arm | ns | mean − {base} | mean / {base} | seed means | {base} seed means | ranges overlap |"
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|");
-    for (k, &ns) in c.noise_scales.iter().enumerate() {
-        let b = &rows[base][k];
-        for arm in arms.iter().filter(|a| *a != base) {
-            let r = &rows[arm][k];
+    for (k, &ns) in spec.compare.noise_scales.iter().enumerate() {
+        let b = &results.rows[base][k];
+        for arm in results.arms.iter().filter(|a| *a != base) {
+            let r = &results.rows[arm][k];
             let (lo, hi) = range(&r.seed_means);
             let (blo, bhi) = range(&b.seed_means);
             let overlap = lo <= bhi && blo <= hi;
@@ -356,21 +446,41 @@ pub fn write(
         }
     }
     let _ = writeln!(md);
+}
 
-    // Per-object means at the first noise scale.
-    let obj_arms = or_all(&spec.figures.objects, spec);
-    let mut objects: Vec<(i64, String)> = Vec::new();
-    for arm in &obj_arms {
-        for r in records[&(arm.clone(), 0)].iter().flatten() {
-            if r.object_id >= 0 && !objects.iter().any(|(i, _)| *i == r.object_id) {
-                objects.push((r.object_id, object_name(r.object_id)));
+/// The per-object view at the first noise scale: the arms of `[figures] objects` and the objects
+/// their episodes threw.
+struct PerObject<'a> {
+    /// The arms shown.
+    arms: Vec<String>,
+    /// `(id, name)` of every object thrown to one of them, by id.
+    objects: Vec<(i64, String)>,
+    /// The episodes (see [`Results::records`]).
+    records: &'a BTreeMap<(String, usize), Vec<Vec<EpisodeRecord>>>,
+}
+
+impl<'a> PerObject<'a> {
+    fn new(spec: &Spec, results: &'a Results) -> Self {
+        let arms = or_all(&spec.figures.objects, spec);
+        let mut objects: Vec<(i64, String)> = Vec::new();
+        for arm in &arms {
+            for r in results.records[&(arm.clone(), 0)].iter().flatten() {
+                if r.object_id >= 0 && !objects.iter().any(|(i, _)| *i == r.object_id) {
+                    objects.push((r.object_id, object_name(r.object_id)));
+                }
             }
         }
+        objects.sort();
+        Self {
+            arms,
+            objects,
+            records: &results.records,
+        }
     }
-    objects.sort();
-    // The mean of `f` over an arm's episodes (seeds pooled) that threw object `id`; NaN if none.
-    let object_mean = |arm: &str, id: i64, f: EpisodeField| {
-        let v: Vec<f64> = records[&(arm.to_string(), 0)]
+
+    /// The mean of `f` over an arm's episodes (seeds pooled) that threw object `id`; NaN if none.
+    fn mean(&self, arm: &str, id: i64, f: EpisodeField) -> f64 {
+        let v: Vec<f64> = self.records[&(arm.to_string(), 0)]
             .iter()
             .flatten()
             .filter(|r| r.object_id == id)
@@ -381,78 +491,86 @@ pub fn write(
         } else {
             v.iter().sum::<f64>() / v.len() as f64
         }
-    };
-    let ns0 = c.noise_scales[0];
-    // One table per quantity: a row per object, a column per arm, `decimals` after the point.
+    }
+}
+
+/// The per-object tables at the first noise scale: one per quantity (catcher reward, success), a
+/// row per object, a column per arm.
+fn write_per_object_tables(md: &mut String, spec: &Spec, objects: &PerObject<'_>) {
+    let ns0 = spec.compare.noise_scales[0];
+    // `decimals` after the point.
     let tables: [(&str, EpisodeField, usize); 2] = [
         ("mean catcher reward", CATCH_REWARD, 2),
         ("success rate", SUCCESS, 3),
     ];
+    let arms = &objects.arms;
     for (what, field, decimals) in tables {
         let _ = writeln!(md, "## Per-object {what} at ns = {ns0:?}\n");
-        let _ = writeln!(md, "| object | {} |", obj_arms.join(" | "));
-        let _ = writeln!(md, "|---|{}", "---|".repeat(obj_arms.len()));
-        for (id, name) in &objects {
-            let cells: Vec<String> = obj_arms
+        let _ = writeln!(md, "| object | {} |", arms.join(" | "));
+        let _ = writeln!(md, "|---|{}", "---|".repeat(arms.len()));
+        for (id, name) in &objects.objects {
+            let cells: Vec<String> = arms
                 .iter()
-                .map(|a| format!("{:.decimals$}", object_mean(a, *id, field)))
+                .map(|a| format!("{:.decimals$}", objects.mean(a, *id, field)))
                 .collect();
             let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
         }
         let _ = writeln!(md);
     }
+}
 
-    // Figures.
-    let y = "catcher reward per episode (sum of r_catch)".to_string();
+/// The boxes of the arms `names` at the `k`-th noise scale.
+fn box_group(spec: &Spec, results: &Results, names: &[String], k: usize) -> BoxGroup {
+    BoxGroup {
+        label: format!("ns {:?}", spec.compare.noise_scales[k]),
+        boxes: names.iter().map(|a| box_of(&results.rows[a][k])).collect(),
+    }
+}
+
+/// Figs. 5, 6 and 7: catcher-reward boxes of the SA-vs-HA arms (with the references) and of the
+/// alpha sweep at the first noise scale, and of the noise arms at every noise scale.
+fn box_figures(spec: &Spec, results: &Results, figures: &Path) -> Result<Vec<Figure>, ZooError> {
+    let ns0 = spec.compare.noise_scales[0];
     let mut fig5 = or_all(&spec.figures.sa_vs_ha, spec);
     fig5.extend(REFERENCES.iter().map(|s| (*s).to_string()));
-    let boxes = |names: &[String], k: usize| BoxGroup {
-        label: format!("ns {:?}", c.noise_scales[k]),
-        boxes: names.iter().map(|a| box_of(&rows[a][k])).collect(),
-    };
-    let mut figs: Vec<(String, String)> = Vec::new();
-    let single_group = |stem: &str, title: String, names: &[String]| {
+    let single_groups = [
+        (
+            "fig5_sa_vs_ha",
+            format!("Single-agent vs adversarial-cooperative (ns {ns0:?})"),
+            fig5,
+            "Catcher reward, box = 25th–75th percentile, line = median, number = mean, whiskers = \
+             5th–95th percentile, under each name its success rate (cf. the paper's Fig. 5)",
+        ),
+        (
+            "fig6_alpha_sweep",
+            format!("alpha sweep (ns {ns0:?})"),
+            or_all(&spec.figures.alpha_sweep, spec),
+            "The alpha sweep (cf. Fig. 6)",
+        ),
+    ];
+    let mut figs = Vec::new();
+    for (stem, title, names, caption) in single_groups {
         plot::box_chart(
             &figures.join(stem),
             &BoxChart {
                 title,
-                y_label: y.clone(),
+                y_label: REWARD_LABEL.into(),
                 groups: vec![BoxGroup {
                     label: String::new(),
-                    ..boxes(names, 0)
+                    ..box_group(spec, results, &names, 0)
                 }],
             },
-        )
-    };
-    single_group(
-        "fig5_sa_vs_ha",
-        format!("Single-agent vs adversarial-cooperative (ns {ns0:?})"),
-        &fig5,
-    )?;
-    figs.push((
-        "fig5_sa_vs_ha".into(),
-        "Catcher reward, box = 25th–75th percentile, line = median, number = mean, whiskers = \
-         5th–95th percentile, under each name its success rate (cf. the paper's Fig. 5)"
-            .into(),
-    ));
-    let sweep = or_all(&spec.figures.alpha_sweep, spec);
-    single_group(
-        "fig6_alpha_sweep",
-        format!("alpha sweep (ns {ns0:?})"),
-        &sweep,
-    )?;
-    figs.push((
-        "fig6_alpha_sweep".into(),
-        "The alpha sweep (cf. Fig. 6)".into(),
-    ));
+        )?;
+        figs.push((stem.into(), caption.into()));
+    }
     let noise = or_all(&spec.figures.noise, spec);
     plot::box_chart(
         &figures.join("fig7_noise_scales"),
         &BoxChart {
             title: "Robustness to throw noise".into(),
-            y_label: y.clone(),
-            groups: (0..c.noise_scales.len())
-                .map(|k| boxes(&noise, k))
+            y_label: REWARD_LABEL.into(),
+            groups: (0..spec.compare.noise_scales.len())
+                .map(|k| box_group(spec, results, &noise, k))
                 .collect(),
         },
     )?;
@@ -460,12 +578,21 @@ pub fn write(
         "fig7_noise_scales".into(),
         "Every noise scale (cf. Fig. 7)".into(),
     ));
-    // Fig. 8 and its success twin: a bar per arm and object.
+    Ok(figs)
+}
+
+/// Fig. 8 and its success twin: a bar per arm and object.
+fn per_object_figures(
+    spec: &Spec,
+    objects: &PerObject<'_>,
+    figures: &Path,
+) -> Result<Vec<Figure>, ZooError> {
+    let ns0 = spec.compare.noise_scales[0];
     let per_object_figs: [(&str, String, String, EpisodeField, &str); 2] = [
         (
             "fig8_per_object",
             format!("Mean catcher reward per object (ns {ns0:?})"),
-            y.clone(),
+            REWARD_LABEL.into(),
             CATCH_REWARD,
             "Per-object mean catcher reward (cf. Fig. 8)",
         ),
@@ -477,17 +604,22 @@ pub fn write(
             "Per-object success rate, the same episodes as Fig. 8's",
         ),
     ];
+    let mut figs = Vec::new();
     for (stem, title, y_label, field, caption) in per_object_figs {
         plot::bar_chart(
             &figures.join(stem),
             &BarChart {
                 title,
                 y_label,
-                categories: objects.iter().map(|(_, n)| n.clone()).collect(),
-                series: obj_arms
+                categories: objects.objects.iter().map(|(_, n)| n.clone()).collect(),
+                series: objects
+                    .arms
                     .iter()
                     .map(|a| {
-                        let v = objects.iter().map(|(id, _)| object_mean(a, *id, field));
+                        let v = objects
+                            .objects
+                            .iter()
+                            .map(|(id, _)| objects.mean(a, *id, field));
                         (a.clone(), v.collect())
                     })
                     .collect(),
@@ -495,65 +627,92 @@ pub fn write(
         )?;
         figs.push((stem.into(), caption.into()));
     }
-    let mut curves = Vec::new();
+    Ok(figs)
+}
+
+/// A run's `(env steps, value)` per iteration.
+type Curve = Vec<(f64, f64)>;
+
+/// A training-curve figure: a line per trained arm, read from each run's `metrics.csv`.
+struct CurveFigure {
+    /// File stem under `figures/`.
+    stem: &'static str,
+    /// A run's `(env steps, value)` per iteration.
+    curve: fn(&Path) -> Result<Curve, ZooError>,
+    /// Chart title.
+    title: &'static str,
+    /// y-axis label.
+    y_label: &'static str,
+    /// The report's caption.
+    caption: &'static str,
+}
+
+/// The learning and success curves of the trained arms.
+fn training_figures(spec: &Spec, out: &Path, figures: &Path) -> Result<Vec<Figure>, ZooError> {
+    let curves = [
+        CurveFigure {
+            stem: "learning_curves",
+            curve: learning_curve,
+            title: "Training: catcher reward per episode",
+            y_label: "sum of r_catch per episode (training throws)",
+            caption: "Learning curves: mean over seeds of the per-iteration mean training-episode \
+                      r_catch (rolling mean over 10 iterations); band = the seeds' min..max",
+        },
+        CurveFigure {
+            stem: "success_curves",
+            curve: success_curve,
+            title: "Training: catch success",
+            y_label: "success rate of training episodes",
+            caption: "Success curves: mean over seeds of the per-iteration success rate of \
+                      finished training episodes (stochastic actions, the arm's training throws; \
+                      rolling mean over 10 iterations); band = the seeds' min..max",
+        },
+    ];
+    let mut figs = Vec::new();
+    for f in curves {
+        training_figure(spec, out, figures, &f)?;
+        figs.push((f.stem.into(), f.caption.into()));
+    }
+    Ok(figs)
+}
+
+/// Draws `f`: per trained arm, the mean over its seeds' curves with their min..max band.
+fn training_figure(
+    spec: &Spec,
+    out: &Path,
+    figures: &Path,
+    f: &CurveFigure,
+) -> Result<(), ZooError> {
+    let mut series = Vec::new();
     for arm in &spec.arms {
-        let per_seed: Vec<Vec<(f64, f64)>> = spec
+        let per_seed: Vec<Curve> = spec
             .seeds(arm)
             .iter()
-            .map(|s| learning_curve(&policy_run(out, arm, *s)?))
+            .map(|s| (f.curve)(&policy_run(out, arm, *s)?))
             .collect::<Result<_, _>>()?;
-        curves.push(seed_band(&arm.name, &per_seed));
+        series.push(seed_band(&arm.name, &per_seed));
     }
     plot::line_chart(
-        &figures.join("learning_curves"),
+        &figures.join(f.stem),
         &LineChart {
-            title: "Training: catcher reward per episode".into(),
+            title: f.title.into(),
             x_label: "env steps".into(),
-            y_label: "sum of r_catch per episode (training throws)".into(),
-            series: curves,
+            y_label: f.y_label.into(),
+            series,
         },
     )?;
-    figs.push((
-        "learning_curves".into(),
-        "Learning curves: mean over seeds of the per-iteration mean training-episode r_catch \
-         (rolling mean over 10 iterations); band = the seeds' min..max"
-            .into(),
-    ));
-    let mut success = Vec::new();
-    for arm in &spec.arms {
-        let per_seed: Vec<Vec<(f64, f64)>> = spec
-            .seeds(arm)
-            .iter()
-            .map(|s| success_curve(&policy_run(out, arm, *s)?))
-            .collect::<Result<_, _>>()?;
-        success.push(seed_band(&arm.name, &per_seed));
-    }
-    plot::line_chart(
-        &figures.join("success_curves"),
-        &LineChart {
-            title: "Training: catch success".into(),
-            x_label: "env steps".into(),
-            y_label: "success rate of training episodes".into(),
-            series: success,
-        },
-    )?;
-    figs.push((
-        "success_curves".into(),
-        "Success curves: mean over seeds of the per-iteration success rate of finished training \
-         episodes (stochastic actions, the arm's training throws; rolling mean over 10 \
-         iterations); band = the seeds' min..max"
-            .into(),
-    ));
+    Ok(())
+}
+
+/// `## Figures`: each figure's PNG, caption and SVG link.
+fn write_figure_list(md: &mut String, figs: &[Figure]) {
     let _ = writeln!(md, "## Figures\n");
-    for (f, caption) in &figs {
+    for (f, caption) in figs {
         let _ = writeln!(
             md,
             "![{f}](figures/{f}.png)\n\n{caption}. [SVG](figures/{f}.svg)\n"
         );
     }
-    write_atomic(&dir.join("summary.csv"), csv.as_bytes())?;
-    write_atomic(&dir.join("report.md"), md.as_bytes())?;
-    Ok(())
 }
 
 fn range(v: &[f64]) -> (f64, f64) {
