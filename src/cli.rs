@@ -45,144 +45,164 @@ pub enum Command {
     Pbt(PbtArgs),
     /// Replay bimanual-catch episodes (random actions, or a run's policy): a GIF or one PNG frame
     /// from zoo's rasteriser, a self-contained 3D web page (.html), or glTF 2.0 binary (.glb).
-    Replay {
-        /// `bimanual-catch` or `bimanual-catch-sa` (without --run).
-        #[arg(long, default_value = "bimanual-catch")]
-        env: String,
-        /// Run directory whose latest checkpoint acts (deterministic actions).
-        #[arg(long)]
-        run: Option<PathBuf>,
-        /// Output file: `.gif`, `.png` (with --frame), `.html` or `.glb`.
-        #[arg(long)]
-        out: PathBuf,
-        /// Write only frame K (0 = the reset state) as a PNG.
-        #[arg(long)]
-        frame: Option<usize>,
-        /// Seed of the first episode (episode i uses seed + i).
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Episodes to record (one after another in a GIF; selectable in the page and the glb).
-        #[arg(long, default_value_t = 1)]
-        episodes: usize,
-        /// Throw noise scale (`env.noise_scale`) instead of the env's or the run's own.
-        #[arg(long)]
-        noise_scale: Option<f64>,
-    },
+    Replay(ReplayArgs),
     /// Measure an env's throughput (env steps per second, and per CPU second).
-    Bench {
-        /// Env name.
-        #[arg(long)]
-        env: String,
-        /// Parallel envs (1 = one env stepped directly).
-        #[arg(long, default_value_t = 1)]
-        num_envs: usize,
-        /// Env steps per env.
-        #[arg(long, default_value_t = 3000)]
-        steps: u64,
-        /// Config override `KEY=VALUE` (repeatable), e.g.
-        /// `--set env.physics.dense_multibody_dynamics=true`: `env.` keys apply to both
-        /// measurements, other keys (`ppo.hidden=[256, 128]`, `train.threads=1`) only to the
-        /// training one.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Then train ALGO on the same number of envs for the same steps per env (a scratch run,
-        /// removed afterwards) and print its rate with learning, the share of its time spent
-        /// stepping envs, and the ratio to the env-only rate.
-        #[arg(long, value_name = "ALGO")]
-        train: Option<String>,
-        /// Instead of random actions, step the envs with the latest policy of the run in this
-        /// directory (deterministic actions, its own config; `--env` must name its env) and time
-        /// the env steps alone: the contact-rich states a trained policy visits. With `--train`
-        /// (the run's algorithm), the training measurement resumes a scratch copy of the run for
-        /// the same steps per env, in those states (`--num-envs` must be the run's).
-        #[arg(long, value_name = "RUN")]
-        policy: Option<PathBuf>,
-    },
+    Bench(BenchArgs),
     /// Evaluate a run's latest checkpoint with deterministic actions; writes `eval.json`.
     ///
     /// With `--noise-scales` (bimanual-catch runs): the paper's protocol — uniform throws at each
     /// noise scale, alpha ignored, each episode scored by its sum of r_catch — writing
     /// `eval/ns{X}.csv` (one row per episode) and `eval.json` (statistics, per-object means).
-    Eval {
-        /// Run directory.
-        #[arg(long)]
-        run: PathBuf,
-        /// Episodes (per noise scale), at least 1.
-        #[arg(long, default_value_t = 20, value_parser = at_least_one)]
-        episodes: usize,
-        /// Seed of the evaluation envs.
-        #[arg(long, default_value_t = 12345)]
-        seed: u64,
-        /// Noise scales of uniform throws, e.g. `1.0,1.2,1.5` (bimanual-catch envs).
-        #[arg(long, value_delimiter = ',')]
-        noise_scales: Vec<f64>,
-        /// Parallel envs of the noise-scale evaluation.
-        #[arg(long, default_value_t = 64)]
-        num_envs: usize,
-        /// Worker threads stepping the envs (0 = every core). The numbers do not depend on it.
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
-        /// With `--noise-scales`: sample the actions from the policy instead of taking its mean, and
-        /// write `stochastic/eval.json` and `stochastic/eval/` instead. A diagnostic (how much of a
-        /// policy's training return its mean action keeps); the paper's protocol is deterministic.
-        #[arg(long, requires = "noise_scales")]
-        stochastic: bool,
-        /// With `--noise-scales`: evaluate a reference policy instead of the run's, in the run's
-        /// env config (`still`: zero actions; `random`: uniform actions), and write
-        /// `reference/NAME/eval.json` and `reference/NAME/eval/`: what the protocol gives without
-        /// learning, for an env config no comparison has references for (e.g. a subset of
-        /// objects). Needs only the run's `config.toml`.
-        #[arg(long, requires = "noise_scales", conflicts_with = "stochastic", value_parser = ["still", "random"])]
-        reference: Option<String>,
-    },
+    Eval(EvalArgs),
     /// Plot training curves of runs side by side: one figure (PNG and SVG) per metric, each a
     /// column of the runs' `metrics.csv` against env steps, smoothed by a rolling mean.
-    Plot {
-        /// A run directory, or `LABEL=DIR` (repeatable; the legend shows LABEL or the folder name).
-        #[arg(long = "run", value_name = "[LABEL=]DIR", required = true)]
-        runs: Vec<String>,
-        /// A metrics column, e.g. `env/success` or `return_mean` (repeatable).
-        #[arg(long = "metric", value_name = "COLUMN", required = true)]
-        metrics: Vec<String>,
-        /// Output folder; each figure is named after its metric (`/` becomes `_`).
-        #[arg(long)]
-        out: PathBuf,
-        /// Rolling-mean window in iterations.
-        #[arg(long, default_value_t = 10)]
-        smooth: usize,
-    },
+    Plot(PlotArgs),
     /// Train, evaluate and report the arms of a comparison spec (e.g. assets/experiments/cpu.toml).
     ///
     /// Runs that exist are resumed or reused, evaluations that exist are reused; the report
     /// (report.md, summary.csv, figures/*.png|svg) goes to `OUT/report/`.
-    Compare {
-        /// The spec file.
-        #[arg(long)]
-        spec: PathBuf,
-        /// Output folder (default: `runs/compare-<spec file stem>`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Only the report and errors.
-        #[arg(long)]
-        quiet: bool,
-        /// Print where the comparison stands (each run trained, training at N of M env steps, or
-        /// not started; its numbers once evaluated) and change nothing; safe beside a running
-        /// `zoo compare`.
-        #[arg(long, conflicts_with = "quiet")]
-        status: bool,
-        /// Submit the unfinished runs, evaluations and the report as Slurm jobs and return
-        /// (as `[compare] launcher = "slurm"`); submitting again submits only what is neither
-        /// finished nor queued (docs: distributed.md).
-        #[arg(long, conflicts_with = "status")]
-        slurm: bool,
-        /// An `sbatch` option for every job, e.g. `--sbatch-arg=--partition=cpu` (repeatable;
-        /// after the spec's `[compare.slurm] sbatch_args`).
-        #[arg(long = "sbatch-arg", value_name = "OPTION", allow_hyphen_values = true)]
-        sbatch_args: Vec<String>,
-        /// One piece of a Slurm submission, as its job runs it: `train[:K]`, `eval:R`, `report`.
-        #[arg(long, hide = true, conflicts_with_all = ["status", "slurm"])]
-        job: Option<String>,
-    },
+    Compare(CompareArgs),
+}
+
+/// Arguments of `zoo replay`.
+#[derive(clap::Args, Debug)]
+pub struct ReplayArgs {
+    /// `bimanual-catch` or `bimanual-catch-sa` (without --run).
+    #[arg(long, default_value = "bimanual-catch")]
+    pub env: String,
+    /// Run directory whose latest checkpoint acts (deterministic actions).
+    #[arg(long)]
+    pub run: Option<PathBuf>,
+    /// Output file: `.gif`, `.png` (with --frame), `.html` or `.glb`.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Write only frame K (0 = the reset state) as a PNG.
+    #[arg(long)]
+    pub frame: Option<usize>,
+    /// Seed of the first episode (episode i uses seed + i).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Episodes to record (one after another in a GIF; selectable in the page and the glb).
+    #[arg(long, default_value_t = 1)]
+    pub episodes: usize,
+    /// Throw noise scale (`env.noise_scale`) instead of the env's or the run's own.
+    #[arg(long)]
+    pub noise_scale: Option<f64>,
+}
+
+/// Arguments of `zoo bench`.
+#[derive(clap::Args, Debug)]
+pub struct BenchArgs {
+    /// Env name.
+    #[arg(long)]
+    pub env: String,
+    /// Parallel envs (1 = one env stepped directly).
+    #[arg(long, default_value_t = 1)]
+    pub num_envs: usize,
+    /// Env steps per env.
+    #[arg(long, default_value_t = 3000)]
+    pub steps: u64,
+    /// Config override `KEY=VALUE` (repeatable), e.g.
+    /// `--set env.physics.dense_multibody_dynamics=true`: `env.` keys apply to both
+    /// measurements, other keys (`ppo.hidden=[256, 128]`, `train.threads=1`) only to the
+    /// training one.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Then train ALGO on the same number of envs for the same steps per env (a scratch run,
+    /// removed afterwards) and print its rate with learning, the share of its time spent
+    /// stepping envs, and the ratio to the env-only rate.
+    #[arg(long, value_name = "ALGO")]
+    pub train: Option<String>,
+    /// Instead of random actions, step the envs with the latest policy of the run in this
+    /// directory (deterministic actions, its own config; `--env` must name its env) and time
+    /// the env steps alone: the contact-rich states a trained policy visits. With `--train`
+    /// (the run's algorithm), the training measurement resumes a scratch copy of the run for
+    /// the same steps per env, in those states (`--num-envs` must be the run's).
+    #[arg(long, value_name = "RUN")]
+    pub policy: Option<PathBuf>,
+}
+
+/// Arguments of `zoo eval`.
+#[derive(clap::Args, Debug)]
+pub struct EvalArgs {
+    /// Run directory.
+    #[arg(long)]
+    pub run: PathBuf,
+    /// Episodes (per noise scale), at least 1.
+    #[arg(long, default_value_t = 20, value_parser = at_least_one)]
+    pub episodes: usize,
+    /// Seed of the evaluation envs.
+    #[arg(long, default_value_t = 12345)]
+    pub seed: u64,
+    /// Noise scales of uniform throws, e.g. `1.0,1.2,1.5` (bimanual-catch envs).
+    #[arg(long, value_delimiter = ',')]
+    pub noise_scales: Vec<f64>,
+    /// Parallel envs of the noise-scale evaluation.
+    #[arg(long, default_value_t = 64)]
+    pub num_envs: usize,
+    /// Worker threads stepping the envs (0 = every core). The numbers do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// With `--noise-scales`: sample the actions from the policy instead of taking its mean, and
+    /// write `stochastic/eval.json` and `stochastic/eval/` instead. A diagnostic (how much of a
+    /// policy's training return its mean action keeps); the paper's protocol is deterministic.
+    #[arg(long, requires = "noise_scales")]
+    pub stochastic: bool,
+    /// With `--noise-scales`: evaluate a reference policy instead of the run's, in the run's
+    /// env config (`still`: zero actions; `random`: uniform actions), and write
+    /// `reference/NAME/eval.json` and `reference/NAME/eval/`: what the protocol gives without
+    /// learning, for an env config no comparison has references for (e.g. a subset of
+    /// objects). Needs only the run's `config.toml`.
+    #[arg(long, requires = "noise_scales", conflicts_with = "stochastic", value_parser = ["still", "random"])]
+    pub reference: Option<String>,
+}
+
+/// Arguments of `zoo plot`.
+#[derive(clap::Args, Debug)]
+pub struct PlotArgs {
+    /// A run directory, or `LABEL=DIR` (repeatable; the legend shows LABEL or the folder name).
+    #[arg(long = "run", value_name = "[LABEL=]DIR", required = true)]
+    pub runs: Vec<String>,
+    /// A metrics column, e.g. `env/success` or `return_mean` (repeatable).
+    #[arg(long = "metric", value_name = "COLUMN", required = true)]
+    pub metrics: Vec<String>,
+    /// Output folder; each figure is named after its metric (`/` becomes `_`).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Rolling-mean window in iterations.
+    #[arg(long, default_value_t = 10)]
+    pub smooth: usize,
+}
+
+/// Arguments of `zoo compare`.
+#[derive(clap::Args, Debug)]
+pub struct CompareArgs {
+    /// The spec file.
+    #[arg(long)]
+    pub spec: PathBuf,
+    /// Output folder (default: `runs/compare-<spec file stem>`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Only the report and errors.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Print where the comparison stands (each run trained, training at N of M env steps, or
+    /// not started; its numbers once evaluated) and change nothing; safe beside a running
+    /// `zoo compare`.
+    #[arg(long, conflicts_with = "quiet")]
+    pub status: bool,
+    /// Submit the unfinished runs, evaluations and the report as Slurm jobs and return
+    /// (as `[compare] launcher = "slurm"`); submitting again submits only what is neither
+    /// finished nor queued (docs: distributed.md).
+    #[arg(long, conflicts_with = "status")]
+    pub slurm: bool,
+    /// An `sbatch` option for every job, e.g. `--sbatch-arg=--partition=cpu` (repeatable;
+    /// after the spec's `[compare.slurm] sbatch_args`).
+    #[arg(long = "sbatch-arg", value_name = "OPTION", allow_hyphen_values = true)]
+    pub sbatch_args: Vec<String>,
+    /// One piece of a Slurm submission, as its job runs it: `train[:K]`, `eval:R`, `report`.
+    #[arg(long, hide = true, conflicts_with_all = ["status", "slurm"])]
+    pub job: Option<String>,
 }
 
 /// Arguments of `zoo train`.
@@ -347,302 +367,362 @@ where
 /// Runs a parsed command line; errors are returned, not printed.
 pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
     let registry = Registry::collect()?;
+    let backend = cli.backend;
     match cli.command {
         Command::List => {
             list(&registry);
             Ok(())
         }
         Command::Info { env } => info(&registry, &env),
-        Command::Train(args) => train_cmd(&registry, cli.backend, args),
-        Command::Pbt(args) => pbt_cmd(&registry, cli.backend, args),
-        Command::Replay {
-            env,
+        Command::Train(args) => train_cmd(&registry, backend, args),
+        Command::Pbt(args) => pbt_cmd(&registry, backend, args),
+        Command::Replay(args) => replay_cmd(&registry, backend, args),
+        Command::Bench(args) => bench_cmd(&registry, backend, args),
+        Command::Plot(args) => plot_cmd(args),
+        Command::Compare(args) => compare_cmd(&registry, backend, args),
+        Command::Eval(args) => eval_cmd(&registry, backend, args),
+    }
+}
+
+/// `zoo replay`.
+fn replay_cmd(registry: &Registry, backend: Backend, args: ReplayArgs) -> Result<(), ZooError> {
+    let ReplayArgs {
+        env,
+        run,
+        out,
+        frame,
+        seed,
+        episodes,
+        noise_scale,
+    } = args;
+    let args = crate::replay::ReplayArgs {
+        env,
+        run,
+        out,
+        frame,
+        seed,
+        episodes,
+        noise_scale,
+    };
+    crate::replay::check_args(&args)?;
+    set_threads(0);
+    crate::replay::replay(registry, &backend.device(), &args)
+}
+
+/// `zoo bench`: the env-only rate (random actions, or a run's policy with `--policy`), then with
+/// `--train` the rate with learning.
+fn bench_cmd(registry: &Registry, backend: Backend, args: BenchArgs) -> Result<(), ZooError> {
+    crate::memory::check_envs(registry, &args.env, args.num_envs, "--num-envs")?;
+    let (env_sets, train_sets): (Vec<String>, Vec<String>) = args
+        .set
+        .iter()
+        .cloned()
+        .partition(|s| s.trim_start().starts_with("env."));
+    set_threads(bench_threads(&train_sets)?);
+    if args.train.is_none()
+        && let Some(s) = train_sets
+            .iter()
+            .find(|s| !s.trim_start().starts_with("train.threads="))
+    {
+        return Err(ZooError::Config(ConfigError::Invalid {
+            key: "--set".into(),
+            reason: format!("`{s}`: without --train only env.KEY=VALUE applies"),
+        }));
+    }
+    match &args.policy {
+        Some(run) => bench_policy(registry, backend, &args, run, &env_sets),
+        None => bench_random(registry, backend, &args, &env_sets),
+    }
+}
+
+/// The thread count of both `zoo bench` measurements: the last `train.threads=N` of the
+/// non-`env.` sets (the pool is built once per process), else 0 (every core).
+fn bench_threads(train_sets: &[String]) -> Result<usize, ZooError> {
+    let threads = train_sets
+        .iter()
+        .filter_map(|s| s.trim().strip_prefix("train.threads="))
+        .next_back()
+        .map(|v| {
+            v.trim().parse::<usize>().map_err(|_| {
+                ZooError::Config(ConfigError::Invalid {
+                    key: "train.threads".into(),
+                    reason: format!("`{v}` is not a thread count"),
+                })
+            })
+        })
+        .transpose()?;
+    Ok(threads.unwrap_or(0))
+}
+
+/// `zoo bench --policy RUN`: the env steps of the run's policy, then with `--train` a resumed
+/// scratch copy of the run.
+fn bench_policy(
+    registry: &Registry,
+    backend: Backend,
+    args: &BenchArgs,
+    run: &Path,
+    env_sets: &[String],
+) -> Result<(), ZooError> {
+    let BenchArgs {
+        env,
+        num_envs,
+        steps,
+        ..
+    } = args;
+    let (num_envs, steps) = (*num_envs, *steps);
+    if let Some(algo) = &args.train {
+        crate::bench::check_resumable(run, algo, num_envs)?;
+    }
+    let r = crate::bench::policy_rollout(
+        registry,
+        &backend.device(),
+        run,
+        env,
+        env_sets,
+        num_envs,
+        steps,
+        1,
+    )?;
+    println!(
+        "{env}: policy of {}, {num_envs} envs x {steps} steps: {:.0} env steps/s of env stepping (inference excluded), {} episodes",
+        run.display(),
+        r.steps_per_sec(),
+        r.episodes
+    );
+    if let Some(algo) = &args.train {
+        let t = crate::bench::resumed_train_throughput(
+            registry,
+            &backend.device(),
             run,
-            out,
-            frame,
-            seed,
-            episodes,
-            noise_scale,
-        } => {
-            let args = crate::replay::ReplayArgs {
-                env,
-                run,
-                out,
-                frame,
-                seed,
-                episodes,
-                noise_scale,
-            };
-            crate::replay::check_args(&args)?;
-            set_threads(0);
-            crate::replay::replay(&registry, &cli.backend.device(), &args)
-        }
-        Command::Bench {
+            (algo, num_envs),
+            steps,
+            &args.set,
+        )?;
+        print_train_rate(
+            &format!("{algo} resumed from {}", run.display()),
+            num_envs,
+            &t,
+            r.steps_per_sec(),
+        );
+    }
+    Ok(())
+}
+
+/// `zoo bench` without `--policy`: random actions in the env (its `env.` sets applied), then with
+/// `--train` a scratch training run.
+fn bench_random(
+    registry: &Registry,
+    backend: Backend,
+    args: &BenchArgs,
+    env_sets: &[String],
+) -> Result<(), ZooError> {
+    let BenchArgs {
+        env,
+        num_envs,
+        steps,
+        ..
+    } = args;
+    let (num_envs, steps) = (*num_envs, *steps);
+    let table = bench_env_table(registry, env, env_sets)?;
+    let r = zoo_envs::bench::bench_env(registry, env, table.as_ref(), num_envs, steps, 1)?;
+    let per_cpu = r
+        .steps_per_cpu_sec()
+        .map_or_else(|| "n/a".to_string(), |v| format!("{v:.0}"));
+    println!(
+        "{env}: {} envs x {steps} steps: {:.0} env steps/s wall, {per_cpu} env steps per CPU second, {} episodes",
+        num_envs,
+        r.steps_per_sec(),
+        r.episodes
+    );
+    if let Some(algo) = &args.train {
+        let t = crate::bench::train_throughput(
+            registry,
+            &backend.device(),
             env,
+            algo,
             num_envs,
             steps,
-            set,
-            train,
-            policy,
-        } => {
-            crate::memory::check_envs(&registry, &env, num_envs, "--num-envs")?;
-            let (env_sets, train_sets): (Vec<String>, Vec<String>) = set
-                .iter()
-                .cloned()
-                .partition(|s| s.trim_start().starts_with("env."));
-            // `train.threads=N` sets the thread count of both measurements (the pool is built
-            // once per process).
-            let threads = train_sets
-                .iter()
-                .filter_map(|s| s.trim().strip_prefix("train.threads="))
-                .next_back()
-                .map(|v| {
-                    v.trim().parse::<usize>().map_err(|_| {
-                        ZooError::Config(ConfigError::Invalid {
-                            key: "train.threads".into(),
-                            reason: format!("`{v}` is not a thread count"),
-                        })
-                    })
-                })
-                .transpose()?
-                .unwrap_or(0);
-            set_threads(threads);
-            if train.is_none()
-                && let Some(s) = train_sets
-                    .iter()
-                    .find(|s| !s.trim_start().starts_with("train.threads="))
-            {
-                return Err(ZooError::Config(ConfigError::Invalid {
-                    key: "--set".into(),
-                    reason: format!("`{s}`: without --train only env.KEY=VALUE applies"),
-                }));
-            }
-            if let Some(run) = policy {
-                if let Some(algo) = &train {
-                    crate::bench::check_resumable(&run, algo, num_envs)?;
-                }
-                let r = crate::bench::policy_rollout(
-                    &registry,
-                    &cli.backend.device(),
-                    &run,
-                    &env,
-                    &env_sets,
-                    num_envs,
-                    steps,
-                    1,
-                )?;
-                println!(
-                    "{env}: policy of {}, {num_envs} envs x {steps} steps: {:.0} env steps/s of env stepping (inference excluded), {} episodes",
-                    run.display(),
-                    r.steps_per_sec(),
-                    r.episodes
-                );
-                if let Some(algo) = train {
-                    let t = crate::bench::resumed_train_throughput(
-                        &registry,
-                        &cli.backend.device(),
-                        &run,
-                        (&algo, num_envs),
-                        steps,
-                        &set,
-                    )?;
-                    print_train_rate(
-                        &format!("{algo} resumed from {}", run.display()),
-                        num_envs,
-                        &t,
-                        r.steps_per_sec(),
-                    );
-                }
-                return Ok(());
-            }
-            let table = if env_sets.is_empty() {
-                None
-            } else {
-                let plugin = registry.env(&env)?;
-                let mut doc = toml::Table::new();
-                doc.insert(
-                    "env".into(),
-                    toml::Value::Table((plugin.default_config)(&registry)),
-                );
-                let mut config = zoo_core::Config::new(doc);
-                for s in &env_sets {
-                    config.set(s)?;
-                }
-                Some(config.section("env")?.clone())
-            };
-            let r =
-                zoo_envs::bench::bench_env(&registry, &env, table.as_ref(), num_envs, steps, 1)?;
-            let per_cpu = r
-                .steps_per_cpu_sec()
-                .map_or_else(|| "n/a".to_string(), |v| format!("{v:.0}"));
-            println!(
-                "{env}: {} envs x {steps} steps: {:.0} env steps/s wall, {per_cpu} env steps per CPU second, {} episodes",
-                num_envs,
-                r.steps_per_sec(),
-                r.episodes
-            );
-            if let Some(algo) = train {
-                let t = crate::bench::train_throughput(
-                    &registry,
-                    &cli.backend.device(),
-                    &env,
-                    &algo,
-                    num_envs,
-                    steps,
-                    &set,
-                )?;
-                print_train_rate(&format!("{algo} on {env}"), num_envs, &t, r.steps_per_sec());
-            }
-            Ok(())
-        }
-        Command::Plot {
-            runs,
-            metrics,
-            out,
-            smooth,
-        } => {
-            let runs: Vec<(String, PathBuf)> = runs
-                .iter()
-                .map(|r| match r.split_once('=') {
-                    Some((label, dir)) => (label.to_string(), PathBuf::from(dir)),
-                    None => {
-                        let dir = PathBuf::from(r);
-                        let label = dir
-                            .file_name()
-                            .map_or_else(|| r.clone(), |n| n.to_string_lossy().into_owned());
-                        (label, dir)
-                    }
-                })
-                .collect();
-            std::fs::create_dir_all(&out).map_err(|e| ZooError::io(&out, e))?;
-            for metric in &metrics {
-                let mut series = Vec::new();
-                for (label, dir) in &runs {
-                    let curve = crate::experiment::report::metric_curve(dir, &[metric.as_str()])?;
-                    let curve = crate::experiment::report::rolling_mean(&curve, smooth);
-                    series.push(crate::plot::Series {
-                        name: label.clone(),
-                        x: curve.iter().map(|p| p.0).collect(),
-                        y: curve.iter().map(|p| p.1).collect(),
-                        band: None,
-                    });
-                }
-                let stem = out.join(metric.replace('/', "_"));
-                let files = crate::plot::line_chart(
-                    &stem,
-                    &crate::plot::LineChart {
-                        title: format!("{metric} (rolling mean over {smooth} iterations)"),
-                        x_label: "env steps".into(),
-                        y_label: metric.clone(),
-                        series,
-                    },
-                )?;
-                for f in files {
-                    println!("wrote {}", f.display());
-                }
-            }
-            Ok(())
-        }
-        Command::Compare {
-            spec,
-            out,
-            quiet,
-            status,
-            slurm,
-            sbatch_args,
-            job,
-        } => {
-            let out = out.unwrap_or_else(|| {
-                let stem = spec
-                    .file_stem()
-                    .map_or_else(|| "spec".into(), |s| s.to_string_lossy().to_string());
-                PathBuf::from("runs").join(format!("compare-{stem}"))
+            &args.set,
+        )?;
+        print_train_rate(&format!("{algo} on {env}"), num_envs, &t, r.steps_per_sec());
+    }
+    Ok(())
+}
+
+/// The `[env]` table of `zoo bench`: the env's defaults with the `env.` sets applied; `None`
+/// without sets (the env's own defaults).
+fn bench_env_table(
+    registry: &Registry,
+    env: &str,
+    env_sets: &[String],
+) -> Result<Option<toml::Table>, ZooError> {
+    if env_sets.is_empty() {
+        return Ok(None);
+    }
+    let plugin = registry.env(env)?;
+    let mut doc = toml::Table::new();
+    doc.insert(
+        "env".into(),
+        toml::Value::Table((plugin.default_config)(registry)),
+    );
+    let mut config = zoo_core::Config::new(doc);
+    for s in env_sets {
+        config.set(s)?;
+    }
+    Ok(Some(config.section("env")?.clone()))
+}
+
+/// `zoo plot`: a figure per metric, a line per run.
+fn plot_cmd(args: PlotArgs) -> Result<(), ZooError> {
+    let PlotArgs {
+        runs,
+        metrics,
+        out,
+        smooth,
+    } = args;
+    let runs = labelled_runs(&runs);
+    std::fs::create_dir_all(&out).map_err(|e| ZooError::io(&out, e))?;
+    for metric in &metrics {
+        let mut series = Vec::new();
+        for (label, dir) in &runs {
+            let curve = crate::experiment::report::metric_curve(dir, &[metric.as_str()])?;
+            let curve = crate::experiment::report::rolling_mean(&curve, smooth);
+            series.push(crate::plot::Series {
+                name: label.clone(),
+                x: curve.iter().map(|p| p.0).collect(),
+                y: curve.iter().map(|p| p.1).collect(),
+                band: None,
             });
-            if status {
-                println!("{}", crate::experiment::compare::status(&spec, &out)?);
-                return Ok(());
-            }
-            if !sbatch_args.is_empty() && job.is_some() {
-                return Err(ZooError::Config(ConfigError::Invalid {
-                    key: "--sbatch-arg".into(),
-                    reason: "is for submitting (`--slurm`), not for a job".into(),
-                }));
-            }
-            set_threads(0);
-            // In-process runs stop after a checkpoint; child runs get the signal passed on.
-            crate::signals::stop_training_on_signals()?;
-            let device = cli.backend.device();
-            if let Some(job) = job {
-                let job = crate::experiment::slurm::Job::parse(&job)?;
-                let report =
-                    crate::experiment::slurm::run_job(&registry, &device, &spec, &out, job, quiet)?;
-                if let Some(dir) = report {
-                    println!("wrote {}", dir.join("report.md").display());
-                }
-                return Ok(());
-            }
-            let opts = crate::experiment::compare::Options {
-                quiet,
-                slurm,
-                sbatch_args,
-            };
-            match crate::experiment::compare::compare(&registry, &device, &spec, &out, &opts)? {
-                crate::experiment::compare::Outcome::Report(dir) => {
-                    println!("wrote {}", dir.join("report.md").display());
-                }
-                crate::experiment::compare::Outcome::Submitted(lines) => {
-                    println!("{lines}");
-                    println!(
-                        "submitted to Slurm; `zoo compare --spec {} --out {} --status` shows \
-                         the jobs; the report will be {}",
-                        spec.display(),
-                        out.display(),
-                        out.join("report").join("report.md").display()
-                    );
-                }
-            }
-            Ok(())
         }
-        Command::Eval {
-            run,
-            episodes,
-            seed,
-            noise_scales,
-            num_envs,
-            threads,
-            stochastic,
-            reference,
-        } if !noise_scales.is_empty() => {
-            set_threads(threads);
-            eval_noise_scales(
-                &registry,
-                &cli.backend.device(),
-                &run,
-                NoiseScaleEval {
-                    episodes,
-                    seed,
-                    noise_scales: &noise_scales,
-                    num_envs,
-                    stochastic,
-                    reference,
-                },
-            )
-        }
-        Command::Eval {
-            run,
-            episodes,
-            seed,
-            threads,
-            ..
-        } => {
-            set_threads(threads);
-            let report = evaluate_run(&registry, &cli.backend.device(), &run, episodes, seed)?;
-            println!("{}", eval_table(&report));
-            write_json(&run.join("eval.json"), &report)?;
-            println!("wrote {}", run.join("eval.json").display());
-            Ok(())
+        let stem = out.join(metric.replace('/', "_"));
+        let files = crate::plot::line_chart(
+            &stem,
+            &crate::plot::LineChart {
+                title: format!("{metric} (rolling mean over {smooth} iterations)"),
+                x_label: "env steps".into(),
+                y_label: metric.clone(),
+                series,
+            },
+        )?;
+        for f in files {
+            println!("wrote {}", f.display());
         }
     }
+    Ok(())
+}
+
+/// `zoo plot --run [LABEL=]DIR`s as `(label, dir)`: the label given, else the folder's name.
+fn labelled_runs(runs: &[String]) -> Vec<(String, PathBuf)> {
+    runs.iter()
+        .map(|r| match r.split_once('=') {
+            Some((label, dir)) => (label.to_string(), PathBuf::from(dir)),
+            None => {
+                let dir = PathBuf::from(r);
+                let label = dir
+                    .file_name()
+                    .map_or_else(|| r.clone(), |n| n.to_string_lossy().into_owned());
+                (label, dir)
+            }
+        })
+        .collect()
+}
+
+/// `zoo compare`: `--status`, one Slurm job (`--job`), or the comparison (here or submitted).
+fn compare_cmd(registry: &Registry, backend: Backend, args: CompareArgs) -> Result<(), ZooError> {
+    let CompareArgs {
+        spec,
+        out,
+        quiet,
+        status,
+        slurm,
+        sbatch_args,
+        job,
+    } = args;
+    let out = out.unwrap_or_else(|| {
+        let stem = spec
+            .file_stem()
+            .map_or_else(|| "spec".into(), |s| s.to_string_lossy().to_string());
+        PathBuf::from("runs").join(format!("compare-{stem}"))
+    });
+    if status {
+        println!("{}", crate::experiment::compare::status(&spec, &out)?);
+        return Ok(());
+    }
+    if !sbatch_args.is_empty() && job.is_some() {
+        return Err(ZooError::Config(ConfigError::Invalid {
+            key: "--sbatch-arg".into(),
+            reason: "is for submitting (`--slurm`), not for a job".into(),
+        }));
+    }
+    set_threads(0);
+    // In-process runs stop after a checkpoint; child runs get the signal passed on.
+    crate::signals::stop_training_on_signals()?;
+    let device = backend.device();
+    if let Some(job) = job {
+        let job = crate::experiment::slurm::Job::parse(&job)?;
+        let report = crate::experiment::slurm::run_job(registry, &device, &spec, &out, job, quiet)?;
+        if let Some(dir) = report {
+            println!("wrote {}", dir.join("report.md").display());
+        }
+        return Ok(());
+    }
+    let opts = crate::experiment::compare::Options {
+        quiet,
+        slurm,
+        sbatch_args,
+    };
+    match crate::experiment::compare::compare(registry, &device, &spec, &out, &opts)? {
+        crate::experiment::compare::Outcome::Report(dir) => {
+            println!("wrote {}", dir.join("report.md").display());
+        }
+        crate::experiment::compare::Outcome::Submitted(lines) => {
+            println!("{lines}");
+            println!(
+                "submitted to Slurm; `zoo compare --spec {} --out {} --status` shows \
+                 the jobs; the report will be {}",
+                spec.display(),
+                out.display(),
+                out.join("report").join("report.md").display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// `zoo eval`: the paper's protocol with `--noise-scales`, else the run's own evaluation
+/// (`eval.json`).
+fn eval_cmd(registry: &Registry, backend: Backend, args: EvalArgs) -> Result<(), ZooError> {
+    let EvalArgs {
+        run,
+        episodes,
+        seed,
+        noise_scales,
+        num_envs,
+        threads,
+        stochastic,
+        reference,
+    } = args;
+    set_threads(threads);
+    if !noise_scales.is_empty() {
+        return eval_noise_scales(
+            registry,
+            &backend.device(),
+            &run,
+            NoiseScaleEval {
+                episodes,
+                seed,
+                noise_scales: &noise_scales,
+                num_envs,
+                stochastic,
+                reference,
+            },
+        );
+    }
+    let report = evaluate_run(registry, &backend.device(), &run, episodes, seed)?;
+    println!("{}", eval_table(&report));
+    write_json(&run.join("eval.json"), &report)?;
+    println!("wrote {}", run.join("eval.json").display());
+    Ok(())
 }
 
 /// What `zoo eval --noise-scales` evaluates.
