@@ -166,107 +166,164 @@ fn train_children(
     if runs.is_empty() {
         return Ok(());
     }
-    let exe = std::env::current_exe().map_err(|e| ZooError::io("current executable", e))?;
-    let mut queue: std::collections::VecDeque<(usize, Job)> = runs
-        .iter()
-        .enumerate()
-        .map(|(i, r)| {
-            let job = match r.args {
-                Some(_) => Job::Train { restarts: 0 },
-                None => Job::Eval,
-            };
-            (i, job)
-        })
-        .collect();
-    let mut running: Vec<Running> = Vec::new();
+    let mut children = Children::new(runs, say)?;
     let mut last_progress = Instant::now();
-    let mut failed: Vec<String> = Vec::new();
     let mut relay = crate::signals::StopRelay::default();
     loop {
-        // SIGTERM / SIGINT to zoo compare: no new child, the running ones are asked to stop
-        // (each after a checkpoint), and their runs resume on the next invocation.
-        let children = running.iter().map(|c| (c.run, c.child.id()));
-        if relay.check(children, |i, pid| {
-            say(format!(
-                "{}: stop request passed on to its child process (pid {pid})",
-                runs[i].tag
-            ));
-        }) {
-            for (i, _) in queue.drain(..) {
-                failed.push(format!(
-                    "{} (not started: stopped by a signal)",
-                    runs[i].tag
-                ));
-            }
-        }
-        while running.len() < workers {
-            let Some((i, job)) = queue.pop_front() else {
-                break;
-            };
-            let r = &runs[i];
-            if let Some(parent) = r.log.parent() {
-                std::fs::create_dir_all(parent).map_err(|e| ZooError::io(parent, e))?;
-            }
-            let log = std::fs::OpenOptions::new()
-                .create(true)
-                .append(true)
-                .open(&r.log)
-                .map_err(|e| ZooError::io(&r.log, e))?;
-            let err = log.try_clone().map_err(|e| ZooError::io(&r.log, e))?;
-            let args = match (job, &r.args) {
-                // A restart resumes the checkpoint the dead child left.
-                (Job::Train { restarts }, _)
-                    if restarts > 0 && CheckpointDir::of_run(&r.dir).latest().is_ok() =>
-                {
-                    resume_args(&r.dir)
-                }
-                (Job::Train { .. }, Some(args)) => args.clone(),
-                _ => r.eval_args.clone(),
-            };
-            let child = std::process::Command::new(&exe)
-                .args(&args)
-                .stdin(std::process::Stdio::null())
-                .stdout(log)
-                .stderr(err)
-                .spawn()
-                .map_err(|e| ZooError::io(&exe, e))?;
-            let doing = match job {
-                Job::Train { .. } => "training",
-                Job::Eval => "evaluating",
-            };
-            say(format!(
-                "{}: {doing} in a child process (pid {}, log {})",
-                r.tag,
-                child.id(),
-                r.log.display()
-            ));
-            running.push(Running {
-                run: i,
-                job,
-                child,
-                started: Instant::now(),
-                progress: RunProgress::new(&r.dir),
-            });
-        }
-        if running.is_empty() {
+        children.pass_on_stop(&mut relay);
+        children.start(workers)?;
+        if children.running.is_empty() {
             break;
         }
         std::thread::sleep(std::time::Duration::from_millis(200));
         if last_progress.elapsed() >= progress {
             last_progress = Instant::now();
-            for c in running.iter_mut().filter(|c| c.job != Job::Eval) {
-                let r = &runs[c.run];
-                if let Some(line) = c.progress.line(&r.tag, r.steps) {
-                    say(line);
-                }
+            children.say_progress();
+        }
+        children.reap()?;
+    }
+    children.outcome()
+}
+
+/// What [`train_children`] keeps track of: the jobs waiting, the children running, the runs
+/// that failed.
+struct Children<'a> {
+    /// The runs.
+    runs: &'a [ChildRun],
+    /// This executable (`zoo`), what the children run.
+    exe: PathBuf,
+    /// Where the messages go.
+    say: &'a dyn Fn(String),
+    /// The jobs not started yet, next first.
+    queue: std::collections::VecDeque<(usize, Job)>,
+    /// The children running.
+    running: Vec<Running>,
+    /// `TAG (why)` of each run that failed or was stopped.
+    failed: Vec<String>,
+}
+
+impl<'a> Children<'a> {
+    /// Every run queued: its training, or its evaluation if it is trained.
+    fn new(runs: &'a [ChildRun], say: &'a dyn Fn(String)) -> Result<Self, ZooError> {
+        let exe = std::env::current_exe().map_err(|e| ZooError::io("current executable", e))?;
+        let queue = runs
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let job = match r.args {
+                    Some(_) => Job::Train { restarts: 0 },
+                    None => Job::Eval,
+                };
+                (i, job)
+            })
+            .collect();
+        Ok(Self {
+            runs,
+            exe,
+            say,
+            queue,
+            running: Vec::new(),
+            failed: Vec::new(),
+        })
+    }
+
+    /// After a SIGTERM / SIGINT to zoo compare: no new child, the running ones are asked to stop
+    /// (each after a checkpoint), and their runs resume on the next invocation.
+    fn pass_on_stop(&mut self, relay: &mut crate::signals::StopRelay) {
+        let children = self.running.iter().map(|c| (c.run, c.child.id()));
+        if relay.check(children, |i, pid| {
+            (self.say)(format!(
+                "{}: stop request passed on to its child process (pid {pid})",
+                self.runs[i].tag
+            ));
+        }) {
+            for (i, _) in self.queue.drain(..) {
+                self.failed.push(format!(
+                    "{} (not started: stopped by a signal)",
+                    self.runs[i].tag
+                ));
             }
         }
+    }
+
+    /// Starts queued jobs until `workers` children run or none is left.
+    fn start(&mut self, workers: usize) -> Result<(), ZooError> {
+        while self.running.len() < workers {
+            let Some((i, job)) = self.queue.pop_front() else {
+                break;
+            };
+            let child = self.spawn(i, job)?;
+            self.running.push(child);
+        }
+        Ok(())
+    }
+
+    /// Starts `job` for run `i` as a child process writing to the run's log.
+    fn spawn(&self, i: usize, job: Job) -> Result<Running, ZooError> {
+        let r = &self.runs[i];
+        if let Some(parent) = r.log.parent() {
+            std::fs::create_dir_all(parent).map_err(|e| ZooError::io(parent, e))?;
+        }
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&r.log)
+            .map_err(|e| ZooError::io(&r.log, e))?;
+        let err = log.try_clone().map_err(|e| ZooError::io(&r.log, e))?;
+        let args = match (job, &r.args) {
+            // A restart resumes the checkpoint the dead child left.
+            (Job::Train { restarts }, _)
+                if restarts > 0 && CheckpointDir::of_run(&r.dir).latest().is_ok() =>
+            {
+                resume_args(&r.dir)
+            }
+            (Job::Train { .. }, Some(args)) => args.clone(),
+            _ => r.eval_args.clone(),
+        };
+        let child = std::process::Command::new(&self.exe)
+            .args(&args)
+            .stdin(std::process::Stdio::null())
+            .stdout(log)
+            .stderr(err)
+            .spawn()
+            .map_err(|e| ZooError::io(&self.exe, e))?;
+        let doing = match job {
+            Job::Train { .. } => "training",
+            Job::Eval => "evaluating",
+        };
+        (self.say)(format!(
+            "{}: {doing} in a child process (pid {}, log {})",
+            r.tag,
+            child.id(),
+            r.log.display()
+        ));
+        Ok(Running {
+            run: i,
+            job,
+            child,
+            started: Instant::now(),
+            progress: RunProgress::new(&r.dir),
+        })
+    }
+
+    /// Each training child's env steps, rate and ETA.
+    fn say_progress(&mut self) {
+        for c in self.running.iter_mut().filter(|c| c.job != Job::Eval) {
+            let r = &self.runs[c.run];
+            if let Some(line) = c.progress.line(&r.tag, r.steps) {
+                (self.say)(line);
+            }
+        }
+    }
+
+    /// Handles every child that has exited since the last call.
+    fn reap(&mut self) -> Result<(), ZooError> {
         let mut k = 0;
-        while k < running.len() {
-            let Some(status) = running[k]
+        while k < self.running.len() {
+            let Some(status) = self.running[k]
                 .child
                 .try_wait()
-                .map_err(|e| ZooError::io(&exe, e))?
+                .map_err(|e| ZooError::io(&self.exe, e))?
             else {
                 k += 1;
                 continue;
@@ -276,69 +333,87 @@ fn train_children(
                 job,
                 started: t0,
                 ..
-            } = running.swap_remove(k);
-            let r = &runs[i];
+            } = self.running.swap_remove(k);
             let took = t0.elapsed().as_secs_f64();
-            let Job::Train { restarts } = job else {
-                if status.success() {
-                    say(format!(
-                        "{}: evaluated in {took:.0} s{}",
-                        r.tag,
-                        eval_summary(&r.dir)
-                    ));
-                } else if zoo_core::run::stop_requested() {
-                    say(format!("{}: evaluation stopped by a signal", r.tag));
-                    failed.push(format!("{} (evaluation stopped by a signal)", r.tag));
-                } else {
-                    say(format!(
-                        "{}: evaluation failed ({status}; see {}); it is evaluated again after \
-                         the training",
-                        r.tag,
-                        r.log.display()
-                    ));
-                }
-                continue;
-            };
-            if status.success() {
-                say(format!("{}: trained in {took:.0} s", r.tag));
-                // Its evaluation next, before any other run's training: results as they come.
-                queue.push_front((i, Job::Eval));
-            } else if matches!(status.code(), Some(130 | 143)) {
-                // Stopped by SIGINT / SIGTERM after a checkpoint: a person or a scheduler asked.
-                say(format!(
-                    "{}: stopped by a signal after a checkpoint; rerun zoo compare to resume it",
-                    r.tag
-                ));
-                failed.push(format!("{} (stopped by a signal)", r.tag));
-            } else if status.code() != Some(2) && restarts < 3 {
-                say(format!(
-                    "{}: exited abnormally ({status}); restart {} of 3 from its last checkpoint",
-                    r.tag,
-                    restarts + 1
-                ));
-                queue.push_front((
-                    i,
-                    Job::Train {
-                        restarts: restarts + 1,
-                    },
-                ));
-            } else {
-                say(format!(
-                    "{}: failed ({status}); see {}",
-                    r.tag,
-                    r.log.display()
-                ));
-                failed.push(format!("{} (log {})", r.tag, r.log.display()));
+            match job {
+                Job::Train { restarts } => self.trained(i, restarts, status, took),
+                Job::Eval => self.evaluated(i, status, took),
             }
         }
-    }
-    if failed.is_empty() {
         Ok(())
-    } else {
-        Err(ZooError::Other(format!(
-            "compare: runs failed: {}",
-            failed.join(", ")
-        )))
+    }
+
+    /// Run `i`'s evaluation child exited with `status` after `took` seconds.
+    fn evaluated(&mut self, i: usize, status: std::process::ExitStatus, took: f64) {
+        let r = &self.runs[i];
+        if status.success() {
+            (self.say)(format!(
+                "{}: evaluated in {took:.0} s{}",
+                r.tag,
+                eval_summary(&r.dir)
+            ));
+        } else if zoo_core::run::stop_requested() {
+            (self.say)(format!("{}: evaluation stopped by a signal", r.tag));
+            self.failed
+                .push(format!("{} (evaluation stopped by a signal)", r.tag));
+        } else {
+            (self.say)(format!(
+                "{}: evaluation failed ({status}; see {}); it is evaluated again after \
+                 the training",
+                r.tag,
+                r.log.display()
+            ));
+        }
+    }
+
+    /// Run `i`'s training child (after `restarts` restarts) exited with `status` after `took`
+    /// seconds: its evaluation next, a restart, or a failure.
+    fn trained(&mut self, i: usize, restarts: u32, status: std::process::ExitStatus, took: f64) {
+        let r = &self.runs[i];
+        if status.success() {
+            (self.say)(format!("{}: trained in {took:.0} s", r.tag));
+            // Its evaluation next, before any other run's training: results as they come.
+            self.queue.push_front((i, Job::Eval));
+        } else if matches!(status.code(), Some(130 | 143)) {
+            // Stopped by SIGINT / SIGTERM after a checkpoint: a person or a scheduler asked.
+            (self.say)(format!(
+                "{}: stopped by a signal after a checkpoint; rerun zoo compare to resume it",
+                r.tag
+            ));
+            self.failed.push(format!("{} (stopped by a signal)", r.tag));
+        } else if status.code() != Some(2) && restarts < 3 {
+            (self.say)(format!(
+                "{}: exited abnormally ({status}); restart {} of 3 from its last checkpoint",
+                r.tag,
+                restarts + 1
+            ));
+            self.queue.push_front((
+                i,
+                Job::Train {
+                    restarts: restarts + 1,
+                },
+            ));
+        } else {
+            (self.say)(format!(
+                "{}: failed ({status}); see {}",
+                r.tag,
+                r.log.display()
+            ));
+            self.failed
+                .push(format!("{} (log {})", r.tag, r.log.display()));
+        }
+    }
+
+    /// An error naming the runs that failed or were stopped, if any.
+    fn outcome(self) -> Result<(), ZooError> {
+        if self.failed.is_empty() {
+            Ok(())
+        } else {
+            Err(ZooError::Other(format!(
+                "compare: runs failed: {}",
+                self.failed.join(", ")
+            )))
+        }
     }
 }
 
