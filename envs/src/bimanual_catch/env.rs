@@ -100,6 +100,164 @@ struct Saved {
     physics: Vec<u8>,
 }
 
+/// The slots of the objects `env.objects` names, in their order (each slot once).
+fn enabled_slots(cfg: &CatchConfig, objects: &[ObjectDesc]) -> Result<Vec<usize>, ZooError> {
+    let mut enabled = Vec::new();
+    for name in &cfg.objects {
+        let Some(o) = objects.iter().find(|o| &o.name == name) else {
+            return Err(ConfigError::Invalid {
+                key: "env.objects".into(),
+                reason: format!(
+                    "unknown object `{name}`; objects: {}",
+                    objects
+                        .iter()
+                        .map(|o| o.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            }
+            .into());
+        };
+        if !enabled.contains(&o.slot) {
+            enabled.push(o.slot);
+        }
+    }
+    Ok(enabled)
+}
+
+/// The physics: the two arms of the configured (or built-in) URDFs and every object.
+fn build_sim(cfg: &CatchConfig, objects: &[ObjectDesc]) -> Result<CatchSim, ZooError> {
+    let (left, left_path) =
+        read_or_builtin(&cfg.urdf_left, LEFT_URDF, "urdf/ur3_allegro_left.urdf")?;
+    let (right, right_path) =
+        read_or_builtin(&cfg.urdf_right, RIGHT_URDF, "urdf/ur3_allegro_right.urdf")?;
+    CatchSim::new(&SceneSpec {
+        left_urdf: (&left, &left_path),
+        right_urdf: (&right, &right_path),
+        objects,
+        realistic_masses: cfg.masses == "realistic",
+        physics: cfg.physics.clone(),
+    })
+}
+
+/// The catcher's reward terms (built-in, then the plugins' of the env and, single-agent, of
+/// `bimanual-catch-sa`) and, multi-agent, the thrower's, weighted by the config.
+fn reward_sets(
+    cfg: &CatchConfig,
+    multi_agent: bool,
+    registry: &Registry,
+) -> Result<(RewardSet<CatchCtx>, Option<RewardSet<CatchCtx>>), ZooError> {
+    let mut terms = catcher_terms();
+    terms.extend(registry.reward_terms::<CatchCtx>(NAME)?);
+    if !multi_agent {
+        terms.extend(registry.reward_terms::<CatchCtx>(NAME_SA)?);
+    }
+    let catcher_rewards = RewardSet::from_weights(terms, &cfg.rewards, "env.rewards")?;
+    let thrower_rewards = if multi_agent {
+        Some(RewardSet::from_weights(
+            thrower_terms(),
+            &cfg.thrower_rewards,
+            "env.thrower_rewards",
+        )?)
+    } else {
+        None
+    };
+    Ok((catcher_rewards, thrower_rewards))
+}
+
+/// The env's spec: the catcher (observation of `cdim`) and, multi-agent, the thrower (the
+/// catcher's observation and alpha), the state, the limits and the `info` scalars.
+fn env_spec(cfg: &CatchConfig, multi_agent: bool, cdim: usize, info: Vec<InfoSpec>) -> EnvSpec {
+    let mut agents = vec![AgentSpec {
+        name: "catcher".into(),
+        observation: Space::unbounded(cdim),
+        action: Space::uniform_box(CATCHER_DOFS, -1.0, 1.0),
+        slots: Some(object_slots(cfg.obs_velocities)),
+    }];
+    if multi_agent {
+        agents.push(AgentSpec {
+            name: "thrower".into(),
+            observation: Space::unbounded(cdim + 1),
+            action: Space::uniform_box(6, -1.0, 1.0),
+            slots: Some(object_slots(cfg.obs_velocities)),
+        });
+    }
+    EnvSpec {
+        name: if multi_agent { NAME } else { NAME_SA }.into(),
+        state: Space::unbounded(if multi_agent { cdim + 1 } else { cdim }),
+        agents,
+        max_episode_steps: cfg.max_episode_steps,
+        info,
+        // The state is the thrower's observation (or the catcher's): the same object slots.
+        state_slots: Some(object_slots(cfg.obs_velocities)),
+    }
+}
+
+/// The `info` scalars: every reward term's sum, the two agents' rewards and alpha (multi-agent),
+/// success, the object and the fingertip contacts.
+fn info_specs(
+    catcher_rewards: &RewardSet<CatchCtx>,
+    thrower_rewards: Option<&RewardSet<CatchCtx>>,
+) -> Vec<InfoSpec> {
+    let mut info: Vec<InfoSpec> = catcher_rewards
+        .names()
+        .map(|n| InfoSpec::new(format!("reward/{n}"), Reduce::Sum, "reward"))
+        .collect();
+    if let Some(t) = thrower_rewards {
+        info.extend(
+            t.names()
+                .map(|n| InfoSpec::new(format!("reward/{n}"), Reduce::Sum, "reward")),
+        );
+        info.push(InfoSpec::new("r_catch", Reduce::Sum, "reward"));
+        info.push(InfoSpec::new("r_throw", Reduce::Sum, "reward"));
+        info.push(InfoSpec::new("alpha", Reduce::Last, "1"));
+    }
+    info.push(InfoSpec::new("success", Reduce::Last, "1"));
+    info.push(InfoSpec::new("object_id", Reduce::Last, "1"));
+    // Fingertip contact split by partner (diagnostics, not rewards): the fraction of the
+    // eight fingertips touching anything (what `finger_contact` pays for) and touching the
+    // thrown object, each a mean over the episode's steps.
+    info.push(InfoSpec::new("contact/tips_any", Reduce::Mean, "1"));
+    info.push(InfoSpec::new("contact/tips_object", Reduce::Mean, "1"));
+    info
+}
+
+/// The default pose in catcher joint order, rad: the arms at [`DEFAULT_ARMS_DEG`], the hands'
+/// joints at 0, each clamped to its joint's limits.
+fn default_pose_of(sim: &CatchSim) -> [f32; CATCHER_DOFS] {
+    let mut default_q = [0.0f32; CATCHER_DOFS];
+    for side in 0..2 {
+        for k in 0..6 {
+            default_q[side * ROBOT_DOFS + k] = DEFAULT_ARMS_DEG[side][k].to_radians();
+        }
+    }
+    let (lo, hi) = sim.position_limits();
+    for i in 0..CATCHER_DOFS {
+        default_q[i] = default_q[i].clamp(lo[i], hi[i]);
+    }
+    default_q
+}
+
+/// The reward terms' context before the first step: nothing moving, nothing touching.
+fn initial_ctx() -> CatchCtx {
+    CatchCtx {
+        object_id: 0,
+        object_pos: [0.0; 3],
+        object_quat: [0.0, 0.0, 0.0, 1.0],
+        object_linvel: [0.0; 3],
+        object_angvel: [0.0; 3],
+        left_grip: [0.0; 3],
+        right_grip: [0.0; 3],
+        goal: GOAL,
+        tip_contacts: [0; 2],
+        arm_contacts: [0; 2],
+        joint_velocities: [0.0; CATCHER_DOFS],
+        catcher_action: [0.0; CATCHER_DOFS],
+        thrower_action: [0.0; 6],
+        throwing_step: false,
+    }
+}
+
 impl BimanualCatch {
     /// Builds the two-agent (`multi_agent = true`, `bimanual-catch`) or single-agent
     /// (`bimanual-catch-sa`) env from its config.
@@ -111,126 +269,18 @@ impl BimanualCatch {
         cfg.validate()?;
         let (obj_text, obj_path) = read_or_builtin(&cfg.objects_file, OBJECTS, "objects.toml")?;
         let objects = parse_objects(&obj_text, &obj_path)?;
-        let mut enabled = Vec::new();
-        for name in &cfg.objects {
-            let Some(o) = objects.iter().find(|o| &o.name == name) else {
-                return Err(ConfigError::Invalid {
-                    key: "env.objects".into(),
-                    reason: format!(
-                        "unknown object `{name}`; objects: {}",
-                        objects
-                            .iter()
-                            .map(|o| o.name.as_str())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ),
-                }
-                .into());
-            };
-            if !enabled.contains(&o.slot) {
-                enabled.push(o.slot);
-            }
-        }
-        let (left, left_path) =
-            read_or_builtin(&cfg.urdf_left, LEFT_URDF, "urdf/ur3_allegro_left.urdf")?;
-        let (right, right_path) =
-            read_or_builtin(&cfg.urdf_right, RIGHT_URDF, "urdf/ur3_allegro_right.urdf")?;
-        let sim = CatchSim::new(&SceneSpec {
-            left_urdf: (&left, &left_path),
-            right_urdf: (&right, &right_path),
-            objects: &objects,
-            realistic_masses: cfg.masses == "realistic",
-            physics: cfg.physics.clone(),
-        })?;
-
-        let mut terms = catcher_terms();
-        terms.extend(registry.reward_terms::<CatchCtx>(NAME)?);
-        if !multi_agent {
-            terms.extend(registry.reward_terms::<CatchCtx>(NAME_SA)?);
-        }
-        let catcher_rewards = RewardSet::from_weights(terms, &cfg.rewards, "env.rewards")?;
-        let thrower_rewards = if multi_agent {
-            Some(RewardSet::from_weights(
-                thrower_terms(),
-                &cfg.thrower_rewards,
-                "env.thrower_rewards",
-            )?)
-        } else {
-            None
-        };
-
+        let enabled = enabled_slots(cfg, &objects)?;
+        let sim = build_sim(cfg, &objects)?;
+        let (catcher_rewards, thrower_rewards) = reward_sets(cfg, multi_agent, registry)?;
         let cdim = catcher_dim(cfg.obs_velocities, cfg.obs_active_object);
-        let mut agents = vec![AgentSpec {
-            name: "catcher".into(),
-            observation: Space::unbounded(cdim),
-            action: Space::uniform_box(CATCHER_DOFS, -1.0, 1.0),
-            slots: Some(object_slots(cfg.obs_velocities)),
-        }];
-        if multi_agent {
-            agents.push(AgentSpec {
-                name: "thrower".into(),
-                observation: Space::unbounded(cdim + 1),
-                action: Space::uniform_box(6, -1.0, 1.0),
-                slots: Some(object_slots(cfg.obs_velocities)),
-            });
-        }
-        let mut info: Vec<InfoSpec> = catcher_rewards
-            .names()
-            .map(|n| InfoSpec::new(format!("reward/{n}"), Reduce::Sum, "reward"))
-            .collect();
-        if let Some(t) = &thrower_rewards {
-            info.extend(
-                t.names()
-                    .map(|n| InfoSpec::new(format!("reward/{n}"), Reduce::Sum, "reward")),
-            );
-            info.push(InfoSpec::new("r_catch", Reduce::Sum, "reward"));
-            info.push(InfoSpec::new("r_throw", Reduce::Sum, "reward"));
-            info.push(InfoSpec::new("alpha", Reduce::Last, "1"));
-        }
-        info.push(InfoSpec::new("success", Reduce::Last, "1"));
-        info.push(InfoSpec::new("object_id", Reduce::Last, "1"));
-        // Fingertip contact split by partner (diagnostics, not rewards): the fraction of the
-        // eight fingertips touching anything (what `finger_contact` pays for) and touching the
-        // thrown object, each a mean over the episode's steps.
-        info.push(InfoSpec::new("contact/tips_any", Reduce::Mean, "1"));
-        info.push(InfoSpec::new("contact/tips_object", Reduce::Mean, "1"));
-        let spec = EnvSpec {
-            name: if multi_agent { NAME } else { NAME_SA }.into(),
-            state: Space::unbounded(if multi_agent { cdim + 1 } else { cdim }),
-            agents,
-            max_episode_steps: cfg.max_episode_steps,
-            info,
-            // The state is the thrower's observation (or the catcher's): the same object slots.
-            state_slots: Some(object_slots(cfg.obs_velocities)),
-        };
-
-        let mut default_q = [0.0f32; CATCHER_DOFS];
-        for side in 0..2 {
-            for k in 0..6 {
-                default_q[side * ROBOT_DOFS + k] = DEFAULT_ARMS_DEG[side][k].to_radians();
-            }
-        }
-        let (lo, hi) = sim.position_limits();
-        for i in 0..CATCHER_DOFS {
-            default_q[i] = default_q[i].clamp(lo[i], hi[i]);
-        }
+        let spec = env_spec(
+            cfg,
+            multi_agent,
+            cdim,
+            info_specs(&catcher_rewards, thrower_rewards.as_ref()),
+        );
+        let default_q = default_pose_of(&sim);
         let efforts = sim.efforts();
-        let ctx = CatchCtx {
-            object_id: 0,
-            object_pos: [0.0; 3],
-            object_quat: [0.0, 0.0, 0.0, 1.0],
-            object_linvel: [0.0; 3],
-            object_angvel: [0.0; 3],
-            left_grip: [0.0; 3],
-            right_grip: [0.0; 3],
-            goal: GOAL,
-            tip_contacts: [0; 2],
-            arm_contacts: [0; 2],
-            joint_velocities: [0.0; CATCHER_DOFS],
-            catcher_action: [0.0; CATCHER_DOFS],
-            thrower_action: [0.0; 6],
-            throwing_step: false,
-        };
         let mut env = Self {
             spec,
             alpha: cfg.alpha_at(0),
@@ -254,7 +304,7 @@ impl BimanualCatch {
                 iteration: 0,
             },
             tau: [0.0; CATCHER_DOFS],
-            ctx,
+            ctx: initial_ctx(),
         };
         env.start_episode();
         Ok(env)
