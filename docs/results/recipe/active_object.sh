@@ -11,18 +11,10 @@
 # usage: active_object.sh [TOTAL]   (TOTAL defaults to 40000000; rerun the same command to resume)
 # Ran runs/recipe/zoo-bin10, a copy of target/release/zoo with the option.
 set -e
-# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
-# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
-here=$(cd "$(dirname "$0")" && pwd)
-cd "$here/../../.."
-R=${RECIPE_RUNS:-runs/recipe}
+# Changes to the repository root; RECIPE_RUNS (the runs, default runs/recipe) and ZOO_BIN (the
+# binary, default target/release/zoo) as in common.sh, which also has the helpers used here.
+. "$(dirname "$0")/common.sh"
 total=${1:-40000000}
-Z=${ZOO_BIN:-target/release/zoo}
 dir=$R/active-object
-if [ -f "$dir/config.toml" ]; then
-  exec $Z train --resume "$dir" --steps "$total" --quiet >> "$dir.log" 2>&1
-fi
-exec $Z train --algo ppo --env bimanual-catch-sa --steps "$total" --seed 1 --quiet \
-  --set train.num_envs=64 --set 'ppo.hidden=[256, 128]' --set ppo.minibatch_size=512 \
-  --set ppo.init=orthogonal --set train.threads=0 --set train.checkpoint_every=20 \
-  --set train.eval_episodes=16 --set env.obs_active_object=true --out "$dir" >> "$dir.log" 2>&1
+resume_if_started --steps "$total"
+new_run --exec ppo "$total" 1 0 --set env.obs_active_object=true

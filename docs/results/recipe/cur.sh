@@ -25,32 +25,22 @@
 #   smaller STAGE1. ZOO_BIN: the binary, default target/release/zoo (the runs
 #   used runs/recipe/zoo-bin12, a copy at commit ae74094).
 set -e
-# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
-# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
-here=$(cd "$(dirname "$0")" && pwd)
-cd "$here/../../.."
-R=${RECIPE_RUNS:-runs/recipe}
+# Changes to the repository root; RECIPE_RUNS (the runs, default runs/recipe) and ZOO_BIN (the
+# binary, default target/release/zoo) as in common.sh, which also has the helpers used here.
+. "$(dirname "$0")/common.sh"
 name=$1
 shift
 stage1=${STAGE1:-12000000}
 total=${TOTAL:-40000000}
 threads=${THREADS:-0}
-Z=${ZOO_BIN:-target/release/zoo}
 dir=$R/$name
-all='["gymball", "bowling_ball", "cube", "board", "kettle", "bottle", "cup", "bucket", "pen", "pot", "scissors", "banana", "meat_can", "mug", "brick"]'
 if [ ! -f "$dir/config.toml" ]; then
-  $Z train --algo ppo --env bimanual-catch-sa --steps "$stage1" --seed "${SEED:-1}" --quiet \
-    --set train.num_envs=64 --set 'ppo.hidden=[256, 128]' --set ppo.minibatch_size=512 \
-    --set ppo.init=orthogonal --set train.threads="$threads" --set train.checkpoint_every=20 \
-    --set train.eval_episodes=16 --set 'env.objects=["brick"]' "$@" --out "$dir" >> "$dir.log" 2>&1
-elif grep -q '^objects = \["brick"\]$' "$dir/config.toml" \
-  && [ "$(tail -n 1 "$dir/metrics.csv" | cut -d, -f2)" -lt "$stage1" ]; then
+  new_run ppo "$stage1" "${SEED:-1}" "$threads" --set 'env.objects=["brick"]' "$@"
+elif grep -q '^objects = \["brick"\]$' "$dir/config.toml" && [ "$(last_step)" -lt "$stage1" ]; then
   # Interrupted in stage 1: finish it.
-  $Z train --resume "$dir" --steps "$stage1" --set train.threads="$threads" --quiet \
-    >> "$dir.log" 2>&1
+  zoo_train --resume "$dir" --steps "$stage1" --set train.threads="$threads" --quiet
 fi
 # Stage 2, or its resume (the same overrides again).
-echo "stage 2: all 15 objects from $(tail -n 1 "$dir/metrics.csv" | cut -d, -f2) env steps" \
-  >> "$dir.log"
-exec $Z train --resume "$dir" --steps "$total" --set "env.objects=$all" \
-  --set train.threads="$threads" --quiet >> "$dir.log" 2>&1
+echo "stage 2: all 15 objects from $(last_step) env steps" >> "$dir.log"
+zoo_train --exec --resume "$dir" --steps "$total" --set "env.objects=$all" \
+  --set train.threads="$threads" --quiet

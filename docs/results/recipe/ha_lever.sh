@@ -17,23 +17,14 @@
 #   binary, default target/release/zoo; the run used runs/recipe/zoo-bin14, a copy of
 #   target/release/zoo at commit c92de9a (the first with `happo.slot_pool`).
 set -e
-# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
-# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
-here=$(cd "$(dirname "$0")" && pwd)
-cd "$here/../../.."
-R=${RECIPE_RUNS:-runs/recipe}
+# Changes to the repository root; RECIPE_RUNS (the runs, default runs/recipe) and ZOO_BIN (the
+# binary, default target/release/zoo) as in common.sh, which also has the helpers used here.
+. "$(dirname "$0")/common.sh"
 name=$1
 shift
 total=${TOTAL:-40000000}
 threads=${THREADS:-0}
-Z=${ZOO_BIN:-target/release/zoo}
 dir=$R/$name
-if [ -f "$dir/config.toml" ]; then
-  exec $Z train --resume "$dir" --steps "$total" --set train.threads="$threads" --quiet \
-    >> "$dir.log" 2>&1
-fi
-exec $Z train --algo happo --env bimanual-catch --steps "$total" --seed "${SEED:-1}" --quiet \
-  --set train.num_envs=64 --set 'happo.hidden=[256, 128]' --set happo.minibatch_size=512 \
-  --set happo.init=orthogonal --set 'happo.slot_encoder=[64, 32]' --set env.alpha="${ALPHA:-0.7}" \
-  --set train.threads="$threads" --set train.checkpoint_every=20 --set train.eval_episodes=16 \
-  "$@" --out "$dir" >> "$dir.log" 2>&1
+resume_if_started --steps "$total" --set train.threads="$threads"
+new_run --exec happo "$total" "${SEED:-1}" "$threads" --set 'happo.slot_encoder=[64, 32]' \
+  --set env.alpha="${ALPHA:-0.7}" "$@"

@@ -8,19 +8,10 @@
 # usage: ha_slots.sh [TOTAL]   (TOTAL defaults to 40000000; rerun the same command to resume)
 # Ran runs/recipe/zoo-bin12, a copy of target/release/zoo taken when the run started.
 set -e
-# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
-# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
-here=$(cd "$(dirname "$0")" && pwd)
-cd "$here/../../.."
-R=${RECIPE_RUNS:-runs/recipe}
+# Changes to the repository root; RECIPE_RUNS (the runs, default runs/recipe) and ZOO_BIN (the
+# binary, default target/release/zoo) as in common.sh, which also has the helpers used here.
+. "$(dirname "$0")/common.sh"
 total=${1:-40000000}
-Z=${ZOO_BIN:-target/release/zoo}
 dir=$R/ha-slots
-if [ -f "$dir/config.toml" ]; then
-  exec $Z train --resume "$dir" --steps "$total" --quiet >> "$dir.log" 2>&1
-fi
-exec $Z train --algo happo --env bimanual-catch --steps "$total" --seed 1 --quiet \
-  --set train.num_envs=64 --set 'happo.hidden=[256, 128]' --set happo.minibatch_size=512 \
-  --set happo.init=orthogonal --set 'happo.slot_encoder=[64, 32]' --set env.alpha=0.7 \
-  --set train.threads=0 --set train.checkpoint_every=20 --set train.eval_episodes=16 \
-  --out "$dir" >> "$dir.log" 2>&1
+resume_if_started --steps "$total"
+new_run --exec happo "$total" 1 0 --set 'happo.slot_encoder=[64, 32]' --set env.alpha=0.7

@@ -23,24 +23,14 @@
 #   copy of target/release/zoo at commit ae74094 (the binary of the tenth and eleventh sittings).
 # kl_slots.sh (tenth sitting) is this script with seed 1 and `--set ppo.kl_threshold=KL`.
 set -e
-# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
-# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
-here=$(cd "$(dirname "$0")" && pwd)
-cd "$here/../../.."
-R=${RECIPE_RUNS:-runs/recipe}
+# Changes to the repository root; RECIPE_RUNS (the runs, default runs/recipe) and ZOO_BIN (the
+# binary, default target/release/zoo) as in common.sh, which also has the helpers used here.
+. "$(dirname "$0")/common.sh"
 name=$1
 shift
 total=${TOTAL:-40000000}
 threads=${THREADS:-1}
 seed=${SEED:-2}
-Z=${ZOO_BIN:-target/release/zoo}
 dir=$R/$name
-if [ -f "$dir/config.toml" ]; then
-  exec $Z train --resume "$dir" --steps "$total" --set train.threads="$threads" --quiet \
-    >> "$dir.log" 2>&1
-fi
-exec $Z train --algo ppo --env bimanual-catch-sa --steps "$total" --seed "$seed" --quiet \
-  --set train.num_envs=64 --set 'ppo.hidden=[256, 128]' --set ppo.minibatch_size=512 \
-  --set ppo.init=orthogonal --set 'ppo.slot_encoder=[64, 32]' \
-  --set train.threads="$threads" --set train.checkpoint_every=20 --set train.eval_episodes=16 \
-  "$@" --out "$dir" >> "$dir.log" 2>&1
+resume_if_started --steps "$total" --set train.threads="$threads"
+new_run --exec ppo "$total" "$seed" "$threads" --set 'ppo.slot_encoder=[64, 32]' "$@"

@@ -10,16 +10,9 @@
 # and the curve was flat since 4M; long_linear.sh continues a copy of that checkpoint.
 # Ran runs/recipe/zoo-bin7, a copy of target/release/zoo, so a rebuild does not move the binary.
 set -e
-# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
-# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
-here=$(cd "$(dirname "$0")" && pwd)
-cd "$here/../../.."
-R=${RECIPE_RUNS:-runs/recipe}
+# Changes to the repository root; RECIPE_RUNS (the runs, default runs/recipe) and ZOO_BIN (the
+# binary, default target/release/zoo) as in common.sh, which also has the helpers used here.
+. "$(dirname "$0")/common.sh"
 total=${1:-40000000}
-Z=${ZOO_BIN:-target/release/zoo}
-src=$R/r1-sa3-6M
 dir=$R/long-sa3
-# A copy of the source run: its config, metrics (so the curve continues) and latest checkpoint.
-"$here/copy_run.sh" "$src" "$dir"
-exec $Z train --resume "$dir" --steps "$total" --set train.threads=0 \
-  --set train.checkpoint_every=20 --quiet >> "$dir.log" 2>&1
+continue_copy "$R/r1-sa3-6M" "$total"

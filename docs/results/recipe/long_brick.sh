@@ -10,16 +10,9 @@
 # Ran runs/recipe/zoo-bin9, a copy of target/release/zoo at commit 16220e6, so a rebuild does
 # not move the binary. Snapshots for evaluations along the curve: snap.sh long-brick 2000.
 set -e
-# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
-# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
-here=$(cd "$(dirname "$0")" && pwd)
-cd "$here/../../.."
-R=${RECIPE_RUNS:-runs/recipe}
+# Changes to the repository root; RECIPE_RUNS (the runs, default runs/recipe) and ZOO_BIN (the
+# binary, default target/release/zoo) as in common.sh, which also has the helpers used here.
+. "$(dirname "$0")/common.sh"
 total=${1:-40000000}
-Z=${ZOO_BIN:-target/release/zoo}
-src=$R/q6-brick-only
 dir=$R/long-brick
-# A copy of the source run: its config, metrics (so the curve continues) and latest checkpoint.
-"$here/copy_run.sh" "$src" "$dir"
-exec $Z train --resume "$dir" --steps "$total" --set train.threads=0 \
-  --set train.checkpoint_every=20 --quiet >> "$dir.log" 2>&1
+continue_copy "$R/q6-brick-only" "$total"

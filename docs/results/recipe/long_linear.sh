@@ -11,17 +11,9 @@
 # Ran runs/recipe/zoo-bin8, a copy of target/release/zoo at commit 9eca7e1 or later: a
 # hyperparameter set on resume (ppo.lr here) applies only from that commit on.
 set -e
-# Folders are relative to the repository root (the script changes to it): RECIPE_RUNS, default
-# runs/recipe, holds the runs; ZOO_BIN, default target/release/zoo, is the binary.
-here=$(cd "$(dirname "$0")" && pwd)
-cd "$here/../../.."
-R=${RECIPE_RUNS:-runs/recipe}
+# Changes to the repository root; RECIPE_RUNS (the runs, default runs/recipe) and ZOO_BIN (the
+# binary, default target/release/zoo) as in common.sh, which also has the helpers used here.
+. "$(dirname "$0")/common.sh"
 total=${1:-35000000}
-Z=${ZOO_BIN:-target/release/zoo}
-src=$R/long-sa3
 dir=$R/long-sa3-lin
-# A copy of the source run: its config, metrics (so the curve continues) and latest checkpoint.
-"$here/copy_run.sh" "$src" "$dir"
-exec $Z train --resume "$dir" --steps "$total" --set train.threads=0 \
-  --set train.checkpoint_every=20 --set ppo.lr_schedule=linear --set ppo.lr=0.0003 \
-  --quiet >> "$dir.log" 2>&1
+continue_copy "$R/long-sa3" "$total" --set ppo.lr_schedule=linear --set ppo.lr=0.0003
