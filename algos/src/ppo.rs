@@ -6,289 +6,50 @@
 //!
 //! Defaults are the reference settings of the catch task (MISSION.md §11, from the reference
 //! code's rl_games config): they are the paper's numbers, not tuned for small problems; presets in
-//! `assets/presets/` adapt them per env (e.g. CartPole takes rl-baselines3-zoo's settings).
+//! `assets/presets/` adapt them per env (e.g. CartPole takes rl-baselines3-zoo's settings). The
+//! config lives in `ppo/config.rs`, the networks in `ppo/nets.rs`; what PPO shares with HAPPO and
+//! MAPPO in `scaffold.rs`.
+
+mod config;
+mod nets;
+#[cfg(test)]
+mod tests;
+
+pub use config::{Kernel, Network, PpoConfig};
+pub use nets::{PpoModel, SeparateNets};
 
 use crate::pieces::{
     KlEstimator, LrSchedule, PolicyLoss, PolicySamples, adaptive_lr, approx_kl, bounds_loss,
-    clip_fraction, clipped_surrogate, explained_variance, policy_kl, policy_loss_grads, value_loss,
-    value_loss_grads,
+    clip_fraction, clipped_surrogate, policy_kl, policy_loss_grads, value_loss, value_loss_grads,
+};
+use crate::scaffold::{
+    Advantages, Hyper, InputNorm, Trajectory, host1, host2, linear_frac, push_net, scalar,
+    slot_encoder, take_net, tensor1, tensor2,
 };
 use burn::module::Module;
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::{Device, Tensor};
+use nets::{FusedNets, StepBuffers};
 use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use std::time::Instant;
 use toml::Table;
+use zoo_core::algo::scaffold::{Means, gather, non_finite};
 use zoo_core::algo::{
     AlgoContext, Algorithm, IterStats, Scalar, check_hyperparam, unknown_hyperparam,
 };
-use zoo_core::buffer::{all_finite, gae, normalize_in_place};
+use zoo_core::buffer::all_finite;
 use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{from_table, table_of};
 use zoo_core::dist::{Alone, GradSync, Ranks, mean_f64};
-use zoo_core::nn::fused::{FusedMlp, Workspace};
+use zoo_core::nn::fused::Workspace;
 use zoo_core::nn::{
-    ActionDist, Activation, Actor, ActorConfig, ActorCritic, Adam, AdamState, Critic, CriticConfig,
-    FlatParams, Init, MlpConfig, RunningMeanStd, grads_of, load_params, params_of, sample_actions,
+    ActionDist, Adam, AdamState, FlatParams, RunningMeanStd, grads_of, load_params, params_of,
+    sample_actions,
 };
-use zoo_core::nn::{SlotEncoder, SlotPool, SlotWorkspace};
+use zoo_core::nn::{SlotEncoder, SlotWorkspace};
 use zoo_core::rng::{Rng, rng_for};
-use zoo_core::{AlgoPlugin, ConfigError, Space, VecEnv, ZooError, burn};
-
-/// PPO hyperparameters (the `[ppo]` section). Defaults: MISSION.md §11 (rl_games, catch task).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PpoConfig {
-    /// Rollout length per env per iteration (rl_games `horizon_length` 32).
-    pub horizon: usize,
-    /// Minibatch size in samples (rl_games `minibatch_size` 16384; capped at the batch size).
-    pub minibatch_size: usize,
-    /// Passes over each batch (rl_games `mini_epochs` 5).
-    pub epochs: usize,
-    /// Initial learning rate (5e-4).
-    pub lr: f64,
-    /// `adaptive` (rl_games KL rule), `linear` (to 0 over the budget) or `constant`.
-    pub lr_schedule: LrSchedule,
-    /// KL target of the adaptive schedule (0.008).
-    pub kl_threshold: f64,
-    /// The KL the adaptive schedule steps on: `analytic`, the exact KL(current || rollout) of the
-    /// two policies from their stored outputs (rl_games), or `k3`, CleanRL's sample estimator.
-    pub kl_estimator: KlEstimator,
-    /// Lower clamp of the adaptive schedule (1e-6).
-    pub lr_min: f64,
-    /// Upper clamp of the adaptive schedule (1e-2).
-    pub lr_max: f64,
-    /// Discount (0.99).
-    pub gamma: f64,
-    /// GAE lambda (0.95).
-    pub gae_lambda: f64,
-    /// Ratio clip epsilon (0.2), also the value clip.
-    pub clip: f64,
-    /// Clip the value update like the ratio (rl_games `clip_value`: true).
-    pub clip_value: bool,
-    /// Weight of the value loss `(v - R)²` (batch mean, clipped as `clip_value` says) in the
-    /// total loss (2.0: rl_games writes `0.5 · critic_coef · c_loss` with `critic_coef` 4, MISSION
-    /// §11). SB3's `vf_coef` multiplies the same squared error, so it carries over as is.
-    pub value_loss_weight: f64,
-    /// Entropy bonus weight (0).
-    pub entropy_coef: f64,
-    /// Bounds-loss weight on the Gaussian mean beyond ±`bound` (1e-4).
-    pub bounds_loss_coef: f64,
-    /// Bound of the bounds loss (1.1).
-    pub bound: f64,
-    /// Global gradient-norm clip (1.0; 0 disables).
-    pub max_grad_norm: f64,
-    /// Adam epsilon (PyTorch's 1e-8).
-    pub adam_eps: f64,
-    /// Running mean/std normalisation of observations (true).
-    pub normalize_obs: bool,
-    /// Clamp of normalised observations (±5).
-    pub obs_clip: f64,
-    /// Running mean/std normalisation of values (true).
-    pub normalize_value: bool,
-    /// Normalise advantages over the batch (true).
-    pub normalize_advantage: bool,
-    /// `shared`: one MLP trunk for the policy and the value function, with a linear head each
-    /// (rl_games `separate: False`, the reference's network, ≈1.1 M parameters on the catch task;
-    /// the value and policy gradients both reach the trunk); `separate`: an actor MLP and a critic
-    /// MLP of the same shape (SB3's and CleanRL's choice).
-    pub network: Network,
-    /// Hidden sizes of the trunk, or of the actor and of the critic ([1024, 512, 256]).
-    pub hidden: Vec<usize>,
-    /// Layer sizes of a slot encoder in front of the network, hidden sizes then the embedding
-    /// (`[]`, none, the default): one MLP shared by the entities the env declares in its
-    /// observation (`AgentSpec::slots`, e.g. the catch task's 15 objects), averaged over them,
-    /// with the other channels passed beside (Deep Sets; [`zoo_core::nn::slots`]). The slots'
-    /// channels are then normalised with statistics shared over the slots. The observation is
-    /// unchanged. With `network = "separate"` one encoder feeds both MLPs and takes both losses'
-    /// gradients. Needs the `fused` kernel.
-    #[serde(default)]
-    pub slot_encoder: Vec<usize>,
-    /// What the slot encoder averages over: `mean`, every slot (the default); `present`, the
-    /// entities the observation shows present ([`zoo_core::ObsSlots::absent`]: the catch task's
-    /// thrown object, its 14 parked ones left out), with the slots' channels normalised by the
-    /// statistics of the present entities alone ([`zoo_core::nn::slots`]).
-    #[serde(default)]
-    pub slot_pool: SlotPool,
-    /// Hidden activation (`elu`).
-    pub activation: Activation,
-    /// D2RL input concatenation (true).
-    pub d2rl: bool,
-    /// Weight initialisation (`torch_default`, as rl_games).
-    pub init: Init,
-    /// Initial log-std of the Gaussian policy (0).
-    pub log_std_init: f64,
-    /// How gradients are computed: `fused` (zoo's hand-derived MLP backward on BLAS, the fast
-    /// default) or `autodiff` (burn's autodiff on the chosen backend, the reference). Both give the
-    /// same update (tested).
-    pub kernel: Kernel,
-}
-
-/// PPO's network layout (see [`PpoConfig::network`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Network {
-    /// One trunk, a policy head and a value head.
-    Shared,
-    /// An actor MLP and a critic MLP.
-    Separate,
-}
-
-/// The gradient kernel of PPO's update (see [`PpoConfig::kernel`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Kernel {
-    /// Fused host MLP passes on BLAS.
-    Fused,
-    /// burn autodiff.
-    Autodiff,
-}
-
-impl Default for PpoConfig {
-    fn default() -> Self {
-        Self {
-            horizon: 32,
-            minibatch_size: 16384,
-            epochs: 5,
-            lr: 5e-4,
-            lr_schedule: LrSchedule::Adaptive,
-            kl_threshold: 0.008,
-            kl_estimator: KlEstimator::Analytic,
-            lr_min: 1e-6,
-            lr_max: 1e-2,
-            gamma: 0.99,
-            gae_lambda: 0.95,
-            clip: 0.2,
-            clip_value: true,
-            value_loss_weight: 2.0,
-            entropy_coef: 0.0,
-            bounds_loss_coef: 1e-4,
-            bound: 1.1,
-            max_grad_norm: 1.0,
-            adam_eps: 1e-8,
-            normalize_obs: true,
-            obs_clip: 5.0,
-            normalize_value: true,
-            normalize_advantage: true,
-            network: Network::Shared,
-            hidden: vec![1024, 512, 256],
-            slot_encoder: Vec::new(),
-            slot_pool: SlotPool::Mean,
-            activation: Activation::Elu,
-            d2rl: true,
-            init: Init::TorchDefault,
-            log_std_init: 0.0,
-            kernel: Kernel::Fused,
-        }
-    }
-}
-
-impl PpoConfig {
-    /// Checks ranges, naming the key at fault.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        let bad = |key: &str, reason: &str| {
-            Err(ConfigError::Invalid {
-                key: format!("ppo.{key}"),
-                reason: reason.into(),
-            })
-        };
-        if self.horizon == 0 {
-            return bad("horizon", "must be at least 1");
-        }
-        if self.minibatch_size == 0 {
-            return bad("minibatch_size", "must be at least 1");
-        }
-        if self.epochs == 0 {
-            return bad("epochs", "must be at least 1");
-        }
-        if !(self.lr.is_finite() && self.lr >= 0.0) {
-            return bad("lr", "must be a finite number >= 0");
-        }
-        if !(0.0..=1.0).contains(&self.gamma) {
-            return bad("gamma", "must lie in [0, 1]");
-        }
-        if !(0.0..=1.0).contains(&self.gae_lambda) {
-            return bad("gae_lambda", "must lie in [0, 1]");
-        }
-        if self.clip.is_nan() || self.clip <= 0.0 {
-            return bad("clip", "must be > 0");
-        }
-        if self.hidden.contains(&0) {
-            return bad("hidden", "layer sizes must be at least 1");
-        }
-        if self.slot_encoder.contains(&0) {
-            return bad("slot_encoder", "layer sizes must be at least 1");
-        }
-        if !self.slot_encoder.is_empty() && self.kernel != Kernel::Fused {
-            return bad(
-                "slot_encoder",
-                "needs `ppo.kernel = \"fused\"` (the autodiff kernel has no slot encoder)",
-            );
-        }
-        if self.slot_pool != SlotPool::Mean && self.slot_encoder.is_empty() {
-            return bad(
-                "slot_pool",
-                "pools a slot encoder's entities, and `ppo.slot_encoder` is `[]` (none)",
-            );
-        }
-        if !(self.value_loss_weight.is_finite() && self.value_loss_weight >= 0.0) {
-            return bad("value_loss_weight", "must be a finite number >= 0");
-        }
-        Ok(())
-    }
-}
-
-/// The trained networks, as burn modules (the autodiff reference path; see [`Network`]).
-#[derive(Module, Debug)]
-pub enum PpoModel {
-    /// A policy and a value network on the observation.
-    Separate(SeparateNets),
-    /// One trunk with a policy head and a value head.
-    Shared(ActorCritic),
-}
-
-/// A policy and a separate value network.
-#[derive(Module, Debug)]
-pub struct SeparateNets {
-    /// Policy.
-    pub actor: Actor,
-    /// Value function on the observation.
-    pub critic: Critic,
-}
-
-impl PpoModel {
-    /// The policy's outputs (Gaussian means or logits, `[batch, param_dim]`) and the values
-    /// `[batch]` on `obs`.
-    fn outputs_values(&self, obs: Tensor<2>) -> (Tensor<2>, Tensor<1>) {
-        match self {
-            PpoModel::Separate(m) => (m.actor.net.forward(obs.clone()), m.critic.forward(obs)),
-            PpoModel::Shared(m) => {
-                let y = m.net.forward(obs);
-                let [b, w] = y.dims();
-                (
-                    y.clone().slice([0..b, 0..w - 1]),
-                    y.slice([0..b, w - 1..w]).squeeze_dim::<1>(1),
-                )
-            }
-        }
-    }
-
-    /// The action distribution and the values on `obs`, for the loss.
-    fn dist_values(&self, obs: Tensor<2>) -> (ActionDist, Tensor<1>) {
-        match self {
-            PpoModel::Separate(m) => (m.actor.dist(obs.clone()), m.critic.forward(obs)),
-            PpoModel::Shared(m) => m.forward(obs),
-        }
-    }
-
-    /// The device the parameters live on.
-    fn device(&self) -> Device {
-        match self {
-            PpoModel::Separate(m) => m.actor.net.head.weight.val().device(),
-            PpoModel::Shared(m) => m.net.head.weight.val().device(),
-        }
-    }
-}
+use zoo_core::{AgentSpec, AlgoPlugin, Space, VecEnv, ZooError, burn};
 
 #[derive(Serialize, Deserialize)]
 struct PpoState {
@@ -301,132 +62,7 @@ struct PpoState {
     value_count: f64,
     /// The mutable hyperparameters (absent in checkpoints written before PBT existed).
     #[serde(default)]
-    hyper: Option<PpoHyper>,
-}
-
-/// The hyperparameters PBT may change, as saved in a checkpoint (the live learning rate is
-/// `PpoState::lr`; `lr_base` is the schedule's base).
-#[derive(Clone, Debug, Serialize, Deserialize)]
-struct PpoHyper {
-    lr_base: f64,
-    gamma: f64,
-    gae_lambda: f64,
-    clip: f64,
-    epochs: usize,
-    entropy_coef: f64,
-    kl_threshold: f64,
-}
-
-/// Host state of the fused kernels: the networks' shapes and their buffers. Parameters, in
-/// [`params_of`] order: the actor MLP (or the shared trunk with both heads, whose last output is
-/// the value), then the log-std when Gaussian, then the critic MLP when separate.
-#[derive(Clone, Debug)]
-struct FusedNets {
-    /// The actor MLP, or the whole shared network (outputs: the policy's, then the value).
-    actor: FusedMlp,
-    /// The critic MLP (`None` with a shared trunk).
-    critic: Option<FusedMlp>,
-    /// The slot encoder in front of both (`ppo.slot_encoder`); its parameters are the last
-    /// tensors, from `n_model`.
-    encoder: Option<SlotEncoder>,
-    /// Number of tensors of the burn model (all but the encoder's).
-    n_model: usize,
-    ws_enc: SlotWorkspace,
-    ws_actor: Workspace,
-    ws_critic: Workspace,
-    /// A minibatch step's buffers, reused: outputs, values, output gradients, parameter gradients.
-    step: StepBuffers,
-    /// Number of actor-MLP tensors; `params[n_actor]` is the log-std when Gaussian.
-    n_actor: usize,
-    /// The policy's outputs per sample (Gaussian means or logits).
-    param_dim: usize,
-}
-
-/// The buffers of one fused minibatch step, kept between steps so that a step allocates nothing.
-#[derive(Clone, Debug, Default)]
-struct StepBuffers {
-    out: Vec<f32>,
-    values: Vec<f32>,
-    d_out: Vec<f32>,
-    grads: FlatParams,
-    /// The loss gradient with respect to the encoder's output, from the actor and the critic.
-    d_enc: Vec<f32>,
-    d_enc_critic: Vec<f32>,
-}
-
-impl FusedNets {
-    /// Moves the buffers out (leaving empty ones) so a step can borrow them beside the parameters.
-    fn take_buffers(&mut self) -> FusedNets {
-        FusedNets {
-            actor: self.actor.clone(),
-            critic: self.critic.clone(),
-            encoder: self.encoder.clone(),
-            n_model: self.n_model,
-            ws_enc: std::mem::take(&mut self.ws_enc),
-            ws_actor: std::mem::take(&mut self.ws_actor),
-            ws_critic: std::mem::take(&mut self.ws_critic),
-            step: std::mem::take(&mut self.step),
-            n_actor: self.n_actor,
-            param_dim: self.param_dim,
-        }
-    }
-
-    /// Forward pass of the policy (and, when `values` is given, the value function) of `n` rows
-    /// of `x`: one trunk pass when shared. Writes the policy's outputs `[n][param_dim]` to `out`.
-    fn forward(
-        &mut self,
-        params: &FlatParams,
-        gaussian: bool,
-        x: &[f32],
-        n: usize,
-        out: &mut [f32],
-        values: Option<&mut [f32]>,
-    ) {
-        let p = self.param_dim;
-        let x = match &self.encoder {
-            Some(enc) => {
-                enc.forward(&params[self.n_model..], x, n, &mut self.ws_enc);
-                &self.ws_enc.y[..n * enc.d_output()]
-            }
-            None => x,
-        };
-        self.actor
-            .forward(&params[..self.n_actor], x, n, &mut self.ws_actor);
-        match &self.critic {
-            None => {
-                let y = &self.ws_actor.out[..n * (p + 1)];
-                split_columns(y, p, out, values);
-            }
-            Some(critic) => {
-                out.copy_from_slice(&self.ws_actor.out[..n * p]);
-                if let Some(v) = values {
-                    let c0 = self.n_actor + usize::from(gaussian);
-                    critic.forward(&params[c0..self.n_model], x, n, &mut self.ws_critic);
-                    v.copy_from_slice(&self.ws_critic.out[..n]);
-                }
-            }
-        }
-    }
-}
-
-/// `buf` resized to `len`, as a slice, when `len` is given.
-fn sized(buf: &mut Vec<f32>, len: Option<usize>) -> Option<&mut [f32]> {
-    len.map(|n| {
-        buf.resize(n, 0.0);
-        buf.as_mut_slice()
-    })
-}
-
-/// Splits rows of `p + 1` columns into the first `p` (to `out`) and the last (to `values`).
-fn split_columns(y: &[f32], p: usize, out: &mut [f32], values: Option<&mut [f32]>) {
-    for (row, o) in y.chunks_exact(p + 1).zip(out.chunks_exact_mut(p.max(1))) {
-        o[..p].copy_from_slice(&row[..p]);
-    }
-    if let Some(v) = values {
-        for (row, v) in y.chunks_exact(p + 1).zip(v.iter_mut()) {
-            *v = row[p];
-        }
-    }
+    hyper: Option<Hyper>,
 }
 
 /// Single-agent PPO.
@@ -443,15 +79,9 @@ pub struct Ppo {
     adam_state: AdamState,
     lr: f64,
     rng: Rng,
-    obs_rms: RunningMeanStd,
-    /// The statistics observations are normalised with: `obs_rms`, with the slot encoder's
-    /// channel groups pooled (see [`PpoConfig::slot_encoder`]).
-    obs_norm: RunningMeanStd,
-    /// The slot encoder's channel groups (empty without one).
-    obs_groups: Vec<Vec<usize>>,
-    /// With `slot_pool = "present"`: the statistics of the present entities' slot channels
-    /// (`slots.width()` channels), which the groups are normalised with.
-    slot_rms: Option<RunningMeanStd>,
+    /// The observation statistics, with the slot encoder's channel groups pooled (see
+    /// [`PpoConfig::slot_encoder`]).
+    obs: InputNorm,
     value_rms: RunningMeanStd,
     env_steps: u64,
     total_steps: u64,
@@ -462,33 +92,21 @@ pub struct Ppo {
     ranks: Ranks,
 }
 
-fn non_finite(quantity: &str, iteration: u64) -> ZooError {
-    ZooError::NonFinite {
-        quantity: quantity.into(),
-        iteration,
-    }
-}
-
-fn tensor1(v: Vec<f32>, device: &Device) -> Tensor<1> {
-    let n = v.len();
-    Tensor::from_data(TensorData::new(v, [n]), device)
-}
-
-fn tensor2(v: Vec<f32>, cols: usize, device: &Device) -> Tensor<2> {
-    let rows = v.len() / cols.max(1);
-    Tensor::from_data(TensorData::new(v, [rows, cols]), device)
-}
-
-fn host1(t: Tensor<1>) -> Vec<f32> {
-    t.into_data().try_to_vec::<f32>().expect("f32 tensor")
-}
-
-fn host2(t: Tensor<2>) -> Vec<f32> {
-    t.into_data().try_to_vec::<f32>().expect("f32 tensor")
-}
-
-fn scalar(t: Tensor<1>) -> f64 {
-    f64::from(host1(t)[0])
+/// One rollout's buffers, `[t][env]` (times the size of a sample).
+struct Rollout {
+    /// Normalised observations.
+    obs: Vec<f32>,
+    /// The raw observations, for the observation statistics.
+    raw_obs: Vec<f32>,
+    actions: Vec<f32>,
+    log_probs: Vec<f32>,
+    /// The rollout policy's outputs and log-std, for the analytic KL of the schedule.
+    outputs: Vec<f32>,
+    old_log_std: Vec<f32>,
+    /// Values, rewards, episode ends.
+    traj: Trajectory,
+    /// The values (normalised scale) of the observations after the last step.
+    last_values: Vec<f32>,
 }
 
 impl Ppo {
@@ -508,116 +126,28 @@ impl Ppo {
         }
         let agent = &ctx.spec.agents[0];
         let obs_dim = agent.observation.flat_dim();
-        let encoder = match (cfg.slot_encoder.split_last(), &agent.slots) {
-            (None, _) => None,
-            (Some(_), None) => {
-                return Err(ZooError::Incompatible(format!(
-                    "`ppo.slot_encoder` reads the entities an env declares in its observation, and env `{}` declares none for agent `{}`; leave `ppo.slot_encoder = []`",
-                    ctx.spec.name, agent.name
-                )));
-            }
-            (Some((&embed, hidden)), Some(slots)) => Some(
-                SlotEncoder::new(
-                    slots.clone(),
-                    obs_dim,
-                    hidden.to_vec(),
-                    embed,
-                    cfg.activation,
-                    cfg.slot_pool,
-                )
-                .map_err(|reason| {
-                    ZooError::Incompatible(format!(
-                        "`ppo.slot_encoder` on env `{}`: {reason}",
-                        ctx.spec.name
-                    ))
-                })?,
-            ),
-        };
-        // What the policy and value MLPs read: the encoder's output, or the observation.
-        let net_dim = encoder.as_ref().map_or(obs_dim, SlotEncoder::d_output);
+        let encoder = Self::encoder(&cfg, &ctx.spec.name, agent)?;
         let mut init_rng = rng_for(ctx.seed, "init", 0);
-        let actor_cfg = ActorConfig {
-            obs_dim: net_dim,
-            action: agent.action.clone(),
-            hidden: cfg.hidden.clone(),
-            activation: cfg.activation,
-            d2rl: cfg.d2rl,
-            init: cfg.init,
-            log_std_init: cfg.log_std_init as f32,
-        };
-        let model = match cfg.network {
-            Network::Shared => PpoModel::Shared(actor_cfg.init_shared(&ctx.device, &mut init_rng)),
-            Network::Separate => PpoModel::Separate(SeparateNets {
-                actor: actor_cfg.init(&ctx.device, &mut init_rng),
-                critic: CriticConfig {
-                    input_dim: net_dim,
-                    hidden: cfg.hidden.clone(),
-                    activation: cfg.activation,
-                    d2rl: cfg.d2rl,
-                    init: cfg.init,
-                }
-                .init(&ctx.device, &mut init_rng),
-            }),
-        };
-        let adam = Adam {
-            eps: cfg.adam_eps as f32,
-            max_grad_norm: cfg.max_grad_norm as f32,
-            ..Adam::default()
-        };
-        let mlp = |d_input: usize, d_output: usize| {
-            FusedMlp::of(&MlpConfig {
-                d_input,
-                hidden: cfg.hidden.clone(),
-                d_output,
-                activation: cfg.activation,
-                d2rl: cfg.d2rl,
-                init: cfg.init,
-                output_gain: 1.0,
-            })
-        };
-        let param_dim = agent.action.param_dim();
-        let actor = match cfg.network {
-            Network::Shared => mlp(net_dim, param_dim + 1),
-            Network::Separate => mlp(net_dim, param_dim),
-        };
-        let mut params = params_of(&model);
-        let n_model = params.len();
-        if let Some(enc) = &encoder {
+        let (model, mut params, fused) =
+            Self::networks(&cfg, agent, encoder, &ctx.device, &mut init_rng);
+        if let Some(enc) = &fused.encoder {
             params.extend(enc.init_params(cfg.init, &mut init_rng));
         }
-        let obs_groups = encoder
-            .as_ref()
-            .map_or_else(Vec::new, SlotEncoder::channel_groups);
-        let slot_rms = encoder
-            .as_ref()
-            .filter(|e| e.pool == SlotPool::Present)
-            .map(|e| RunningMeanStd::new(e.slots.width()));
-        let fused = FusedNets {
-            n_actor: actor.num_tensors(),
-            actor,
-            critic: (cfg.network == Network::Separate).then(|| mlp(net_dim, 1)),
-            encoder,
-            n_model,
-            ws_enc: SlotWorkspace::default(),
-            ws_actor: Workspace::default(),
-            ws_critic: Workspace::default(),
-            step: StepBuffers::default(),
-            param_dim,
-        };
         Ok(Self {
             params,
+            obs: InputNorm::new(obs_dim, fused.encoder.as_ref()),
             fused,
             infer: model.valid(),
             model,
-            adam,
+            adam: Adam {
+                eps: cfg.adam_eps as f32,
+                max_grad_norm: cfg.max_grad_norm as f32,
+                ..Adam::default()
+            },
             adam_state: AdamState::default(),
             ranks: std::sync::Arc::new(Alone),
             lr: cfg.lr,
             rng: rng_for(ctx.seed, "policy", 0),
-            obs_rms: RunningMeanStd::new(obs_dim),
-            obs_norm: RunningMeanStd::new(obs_dim),
-            obs_groups,
-            slot_rms,
             value_rms: RunningMeanStd::new(1),
             env_steps: 0,
             total_steps: ctx.total_steps,
@@ -629,37 +159,81 @@ impl Ppo {
         })
     }
 
+    /// The slot encoder `ppo.slot_encoder` asks for over `agent`'s observation (none for `[]`).
+    fn encoder(
+        cfg: &PpoConfig,
+        env: &str,
+        agent: &AgentSpec,
+    ) -> Result<Option<SlotEncoder>, ZooError> {
+        slot_encoder(
+            &cfg.slot_encoder,
+            agent.slots.as_ref(),
+            agent.observation.flat_dim(),
+            cfg.activation,
+            cfg.slot_pool,
+            || {
+                format!(
+                    "`ppo.slot_encoder` reads the entities an env declares in its observation, and env `{env}` declares none for agent `{}`; leave `ppo.slot_encoder = []`",
+                    agent.name
+                )
+            },
+            |reason| format!("`ppo.slot_encoder` on env `{env}`: {reason}"),
+        )
+    }
+
+    /// The burn model drawn from `rng`, its parameters (the master copy, without the encoder's)
+    /// and the fused kernels' state, behind `encoder`.
+    fn networks(
+        cfg: &PpoConfig,
+        agent: &AgentSpec,
+        encoder: Option<SlotEncoder>,
+        device: &Device,
+        rng: &mut Rng,
+    ) -> (PpoModel, FlatParams, FusedNets) {
+        // What the policy and value MLPs read: the encoder's output, or the observation.
+        let net_dim = encoder
+            .as_ref()
+            .map_or(agent.observation.flat_dim(), SlotEncoder::d_output);
+        let shape = cfg.shape();
+        let actor_cfg = shape.actor(net_dim, &agent.action, cfg.log_std_init as f32);
+        let model = match cfg.network {
+            Network::Shared => PpoModel::Shared(actor_cfg.init_shared(device, rng)),
+            Network::Separate => PpoModel::Separate(SeparateNets {
+                actor: actor_cfg.init(device, rng),
+                critic: shape.critic(net_dim).init(device, rng),
+            }),
+        };
+        let param_dim = agent.action.param_dim();
+        let actor = match cfg.network {
+            Network::Shared => shape.fused(net_dim, param_dim + 1),
+            Network::Separate => shape.fused(net_dim, param_dim),
+        };
+        let params = params_of(&model);
+        let fused = FusedNets {
+            n_actor: actor.num_tensors(),
+            actor,
+            critic: (cfg.network == Network::Separate).then(|| shape.fused(net_dim, 1)),
+            encoder,
+            n_model: params.len(),
+            ws_enc: SlotWorkspace::default(),
+            ws_actor: Workspace::default(),
+            ws_critic: Workspace::default(),
+            step: StepBuffers::default(),
+            param_dim,
+        };
+        (model, params, fused)
+    }
+
     fn norm_obs(&self, raw: &[f32]) -> Vec<f32> {
-        let mut x = raw.to_vec();
-        if self.cfg.normalize_obs {
-            self.obs_norm.normalize(&mut x, self.cfg.obs_clip as f32);
-        }
-        if let Some(enc) = &self.fused.encoder {
-            enc.zero_absent(raw, &mut x);
-        }
-        x
+        let clip = self.cfg.normalize_obs.then_some(self.cfg.obs_clip as f32);
+        self.obs.normalize(raw, clip, self.fused.encoder.as_ref())
     }
 
     /// Updates the observation statistics with the raw observations `raw` and recomputes the
     /// normalising ones.
     fn update_obs_stats(&mut self, raw: &[f32]) {
-        self.obs_rms.update_across(raw, self.ranks.as_ref());
-        if let (Some(rms), Some(enc)) = (&mut self.slot_rms, &self.fused.encoder) {
-            rms.update_across(&enc.present_rows(raw), self.ranks.as_ref());
-        }
-        self.refresh_obs_norm();
-    }
-
-    /// Recomputes the normalising statistics from `obs_rms` (and `slot_rms`) after they changed.
-    fn refresh_obs_norm(&mut self) {
-        self.obs_norm = if self.obs_groups.is_empty() {
-            self.obs_rms.clone()
-        } else {
-            self.obs_rms.pooled(&self.obs_groups)
-        };
-        if let Some(rms) = &self.slot_rms {
-            self.obs_norm.set_groups_from(&self.obs_groups, rms);
-        }
+        self.obs
+            .update(raw, self.fused.encoder.as_ref(), self.ranks.as_ref());
     }
 
     /// The policy's outputs on normalised observations (Gaussian means or logits,
@@ -725,13 +299,6 @@ impl Ppo {
             load_params(model, &self.params[..self.fused.n_model]).map_err(ZooError::Other)?;
         self.infer = self.model.valid();
         Ok(())
-    }
-
-    fn denorm_values(&self, v: &mut [f32]) {
-        if self.cfg.normalize_value {
-            v.iter_mut()
-                .for_each(|x| *x = self.value_rms.denormalize_scalar(*x));
-        }
     }
 }
 
@@ -910,11 +477,7 @@ impl Ppo {
 
     /// The fused kernel's minibatch step: the same loss as the autodiff path, differentiated by
     /// hand (per-sample gradients with respect to the policy outputs, log-std and values, then the
-    /// two MLPs' backward passes).
-    #[allow(
-        clippy::too_many_lines,
-        reason = "the loss and its gradient read top to bottom"
-    )]
+    /// networks' backward passes, [`FusedNets::backward`]).
     fn update_minibatch_fused(
         &mut self,
         batch: &Minibatch,
@@ -926,7 +489,6 @@ impl Ppo {
         let mut f = self.fused.take_buffers();
         let (n_actor, p) = (f.n_actor, f.param_dim);
         let gaussian = !self.discrete;
-        let c0 = n_actor + usize::from(gaussian);
         let mut sb = std::mem::take(&mut f.step);
         sb.out.resize(b * p, 0.0);
         sb.values.resize(b, 0.0);
@@ -969,87 +531,18 @@ impl Ppo {
             self.fused = f;
             return Err(non_finite("loss/total", iteration));
         }
-        // Every tensor's gradient is overwritten below (the MLPs' by their backward passes, the
-        // log-std's by its copy), so the reused buffers need sizing, not clearing.
         let mut grads = std::mem::take(&mut sb.grads);
-        grads.resize(self.params.len(), Vec::new());
-        for (g, v) in grads.iter_mut().zip(&self.params) {
-            g.resize(v.len(), 0.0);
-        }
-        {
-            let n_model = f.n_model;
-            let (g_model, g_enc) = grads.split_at_mut(n_model);
-            let (g_actor, rest) = g_model.split_at_mut(n_actor);
-            if gaussian {
-                rest[0].copy_from_slice(&pol.d_log_std);
-            }
-            // The MLPs read the encoder's output when there is one; they then also return the
-            // loss gradient with respect to it.
-            let d_net = f.encoder.as_ref().map(SlotEncoder::d_output);
-            let x_net: &[f32] = match d_net {
-                Some(d) => &f.ws_enc.y[..b * d],
-                None => &batch.obs,
-            };
-            let d_x_actor = sized(&mut sb.d_enc, d_net.map(|d| b * d));
-            let d_x_critic = sized(
-                &mut sb.d_enc_critic,
-                d_net.filter(|_| f.critic.is_some()).map(|d| b * d),
-            );
-            match &f.critic {
-                // Shared trunk: the policy's and the value's output gradients side by side, one
-                // backward pass, so both reach the trunk.
-                None => {
-                    let d_out = &mut sb.d_out;
-                    d_out.resize(b * (p + 1), 0.0);
-                    for ((row, d_pol), d_v) in d_out[..b * (p + 1)]
-                        .chunks_exact_mut(p + 1)
-                        .zip(pol.d_out.chunks_exact(p))
-                        .zip(&d_values)
-                    {
-                        row[..p].copy_from_slice(d_pol);
-                        row[p] = *d_v;
-                    }
-                    f.actor.backward_input(
-                        &self.params[..n_actor],
-                        x_net,
-                        b,
-                        &mut f.ws_actor,
-                        &d_out[..b * (p + 1)],
-                        g_actor,
-                        d_x_actor,
-                    );
-                }
-                Some(critic) => {
-                    f.actor.backward_input(
-                        &self.params[..n_actor],
-                        x_net,
-                        b,
-                        &mut f.ws_actor,
-                        &pol.d_out,
-                        g_actor,
-                        d_x_actor,
-                    );
-                    let has_critic_dx = d_x_critic.is_some();
-                    critic.backward_input(
-                        &self.params[c0..n_model],
-                        x_net,
-                        b,
-                        &mut f.ws_critic,
-                        &d_values,
-                        &mut rest[usize::from(gaussian)..],
-                        d_x_critic,
-                    );
-                    if has_critic_dx {
-                        for (a, c) in sb.d_enc.iter_mut().zip(&sb.d_enc_critic) {
-                            *a += c;
-                        }
-                    }
-                }
-            }
-            if let Some(enc) = &f.encoder {
-                enc.backward(&self.params[n_model..], b, &mut f.ws_enc, &sb.d_enc, g_enc);
-            }
-        }
+        f.step = sb;
+        f.backward(
+            &self.params,
+            gaussian,
+            &batch.obs,
+            b,
+            &pol.d_out,
+            &pol.d_log_std,
+            &d_values,
+            &mut grads,
+        );
         let finite = grads.iter().all(|g| all_finite(g));
         let grad_norm = finite.then(|| {
             self.adam.step(
@@ -1059,8 +552,7 @@ impl Ppo {
                 self.lr as f32,
             )
         });
-        sb.grads = grads;
-        f.step = sb;
+        f.step.grads = grads;
         self.fused = f;
         let Some(grad_norm) = grad_norm else {
             return Err(non_finite("gradient", iteration));
@@ -1076,167 +568,112 @@ impl Ppo {
             grad_norm: f64::from(grad_norm),
         })
     }
-}
 
-impl Algorithm for Ppo {
-    #[allow(
-        clippy::too_many_lines,
-        reason = "the whole update reads top to bottom, as in CleanRL"
-    )]
-    fn iterate(&mut self, envs: &mut VecEnv, iteration: u64) -> zoo_core::error::Result<IterStats> {
-        let cfg = self.cfg.clone();
-        let (n, t_len, od, ad) = (envs.len(), cfg.horizon, self.obs_dim, self.act_dim);
+    /// The rollout: `horizon` steps of every env with the current policy, with the values of the
+    /// observations (and of those truncated episodes were cut on, which they bootstrap from).
+    fn collect_rollout(
+        &mut self,
+        envs: &mut VecEnv,
+        iteration: u64,
+    ) -> zoo_core::error::Result<Rollout> {
+        let (n, t_len, od, ad) = (envs.len(), self.cfg.horizon, self.obs_dim, self.act_dim);
         let p = self.fused.param_dim;
         let batch = n * t_len;
-
-        // ---- Rollout: act with the current policy, [t][env] buffers. ----
-        let mut obs_buf = vec![0.0f32; batch * od];
-        let mut raw_obs = vec![0.0f32; batch * od];
-        let mut act_buf = vec![0.0f32; batch * ad];
-        let mut logp_buf = vec![0.0f32; batch];
-        // The rollout policy's outputs and log-std, for the analytic KL of the schedule.
-        let mut out_buf = vec![0.0f32; batch * p];
-        let old_log_std = self.log_std().map_or_else(Vec::new, <[f32]>::to_vec);
-        let mut val_buf = vec![0.0f32; batch];
-        let mut rew_buf = vec![0.0f32; batch];
-        let mut term_buf = vec![false; batch];
-        let mut trunc_buf = vec![false; batch];
-        let mut final_val = vec![0.0f32; batch];
-        let mut episodes = Vec::new();
+        let mut r = Rollout {
+            obs: vec![0.0; batch * od],
+            raw_obs: vec![0.0; batch * od],
+            actions: vec![0.0; batch * ad],
+            log_probs: vec![0.0; batch],
+            outputs: vec![0.0; batch * p],
+            old_log_std: self.log_std().map_or_else(Vec::new, <[f32]>::to_vec),
+            traj: Trajectory::new(n, t_len),
+            last_values: vec![0.0; n],
+        };
         for t in 0..t_len {
             let raw = envs.obs(0);
             if !all_finite(raw) {
                 return Err(non_finite("observation of agent 0", iteration));
             }
-            raw_obs[t * n * od..(t + 1) * n * od].copy_from_slice(raw);
+            r.raw_obs[t * n * od..(t + 1) * n * od].copy_from_slice(raw);
             let x = self.norm_obs(raw);
-            let acts = &mut act_buf[t * n * ad..(t + 1) * n * ad];
             self.act_norm(
                 &x,
                 n,
                 false,
-                acts,
-                &mut logp_buf[t * n..(t + 1) * n],
-                &mut out_buf[t * n * p..(t + 1) * n * p],
-                Some(&mut val_buf[t * n..(t + 1) * n]),
+                &mut r.actions[t * n * ad..(t + 1) * n * ad],
+                &mut r.log_probs[t * n..(t + 1) * n],
+                &mut r.outputs[t * n * p..(t + 1) * n * p],
+                Some(&mut r.traj.values[t * n..(t + 1) * n]),
             );
-            obs_buf[t * n * od..(t + 1) * n * od].copy_from_slice(&x);
-            envs.step(&[&act_buf[t * n * ad..(t + 1) * n * ad]]);
-            let r = envs.rewards(0);
-            if !all_finite(r) {
+            r.obs[t * n * od..(t + 1) * n * od].copy_from_slice(&x);
+            envs.step(&[&r.actions[t * n * ad..(t + 1) * n * ad]]);
+            let rew = envs.rewards(0);
+            if !all_finite(rew) {
                 return Err(non_finite("reward of agent 0", iteration));
             }
-            rew_buf[t * n..(t + 1) * n].copy_from_slice(r);
-            term_buf[t * n..(t + 1) * n].copy_from_slice(envs.terminated());
-            trunc_buf[t * n..(t + 1) * n].copy_from_slice(envs.truncated());
+            r.traj.rewards[t * n..(t + 1) * n].copy_from_slice(rew);
             // Truncated episodes bootstrap from the value of the observation they were cut on.
-            let cut: Vec<usize> = (0..n).filter(|&e| envs.truncated()[e]).collect();
+            let cut = Trajectory::cut(envs);
             if !cut.is_empty() {
-                let mut fo = Vec::with_capacity(cut.len() * od);
-                for &e in &cut {
-                    fo.extend_from_slice(&envs.final_obs(0)[e * od..(e + 1) * od]);
-                }
+                let fo = gather(envs.final_obs(0), od, &cut);
                 if !all_finite(&fo) {
                     return Err(non_finite("final observation of agent 0", iteration));
                 }
                 let fo = self.norm_obs(&fo);
                 let mut v = vec![0.0; cut.len()];
                 self.values_norm(&fo, cut.len(), &mut v);
-                for (k, &e) in cut.iter().enumerate() {
-                    final_val[t * n + e] = v[k];
-                }
+                r.traj.set_final_values(t, &cut, &v);
             }
-            episodes.extend(envs.drain_finished());
+            r.traj.end_step(t, envs);
         }
-        let mut last_val = vec![0.0f32; n];
         let x = self.norm_obs(envs.obs(0));
-        self.values_norm(&x, n, &mut last_val);
+        self.values_norm(&x, n, &mut r.last_values);
+        Ok(r)
+    }
 
-        // ---- Advantages: GAE on denormalised values. ----
-        let update_start = std::time::Instant::now();
-        self.denorm_values(&mut val_buf);
-        self.denorm_values(&mut final_val);
-        self.denorm_values(&mut last_val);
-        let mut adv = vec![0.0f32; batch];
-        let mut ret = vec![0.0f32; batch];
-        gae(
-            n,
-            &rew_buf,
-            &val_buf,
-            &term_buf,
-            &trunc_buf,
-            &final_val,
-            &last_val,
-            cfg.gamma as f32,
-            cfg.gae_lambda as f32,
-            &mut adv,
-            &mut ret,
-        );
-        let explained_var = explained_variance(&val_buf, &ret);
-        if cfg.normalize_value {
-            self.value_rms.update_across(&ret, self.ranks.as_ref());
-            ret.iter_mut()
-                .for_each(|r| *r = self.value_rms.normalize_scalar(*r));
-        }
-        // The rollout-time values for value clipping, on the same (updated) scale as the returns
-        // (as rl_games normalises both with the new statistics).
-        let old_values_norm: Vec<f32> = if cfg.normalize_value {
-            val_buf
-                .iter()
-                .map(|x| self.value_rms.normalize_scalar(*x))
-                .collect()
-        } else {
-            val_buf.clone()
-        };
-        if cfg.normalize_advantage {
-            normalize_in_place(&mut adv);
-        }
-        if cfg.normalize_obs {
-            self.update_obs_stats(&raw_obs);
-        }
-
-        // ---- Update: epochs of shuffled minibatches. ----
+    /// The update: epochs of shuffled minibatches, each epoch ending with the adaptive schedule's
+    /// step. Returns the means over the steps of (policy loss, value loss, entropy, bounds loss,
+    /// the schedule's KL, k3 KL, clip fraction, grad norm) and the last epoch's KL.
+    fn update_epochs(
+        &mut self,
+        r: &Rollout,
+        adv: &Advantages,
+        iteration: u64,
+    ) -> zoo_core::error::Result<([f64; 8], f64)> {
+        let cfg = self.cfg.clone();
+        let (od, ad, p) = (self.obs_dim, self.act_dim, self.fused.param_dim);
+        let batch = r.log_probs.len();
         let mb = cfg.minibatch_size.min(batch);
         let mut idx: Vec<usize> = (0..batch).collect();
-        let (mut pg_sum, mut v_sum, mut ent_sum, mut b_sum, mut cf_sum, mut gn_sum) =
-            (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-        let (mut kl_sum, mut k3_sum) = (0.0, 0.0);
-        let mut updates = 0usize;
-
+        let mut means = Means::<8>::default();
         let mut kl_epoch = 0.0;
         for _epoch in 0..cfg.epochs {
             idx.shuffle(&mut self.rng);
             let (mut kl_e, mut nb) = (0.0, 0usize);
             for chunk in idx.chunks(mb) {
-                let gather = |src: &[f32], d: usize| -> Vec<f32> {
-                    let mut out = Vec::with_capacity(chunk.len() * d);
-                    for &i in chunk {
-                        out.extend_from_slice(&src[i * d..(i + 1) * d]);
-                    }
-                    out
-                };
                 let batch = Minibatch {
-                    obs: gather(&obs_buf, od),
-                    actions: gather(&act_buf, ad),
-                    old_log_probs: gather(&logp_buf, 1),
-                    advantages: gather(&adv, 1),
-                    returns: gather(&ret, 1),
-                    old_values: gather(&old_values_norm, 1),
-                    old_outputs: gather(&out_buf, p),
-                    old_log_std: old_log_std.clone(),
+                    obs: gather(&r.obs, od, chunk),
+                    actions: gather(&r.actions, ad, chunk),
+                    old_log_probs: gather(&r.log_probs, 1, chunk),
+                    advantages: gather(&adv.advantages, 1, chunk),
+                    returns: gather(&adv.returns, 1, chunk),
+                    old_values: gather(&adv.old_values, 1, chunk),
+                    old_outputs: gather(&r.outputs, p, chunk),
+                    old_log_std: r.old_log_std.clone(),
                 };
                 let st = self.update_minibatch(&batch, iteration)?;
                 kl_e += st.kl;
                 nb += 1;
-                pg_sum += st.policy_loss;
-                v_sum += st.value_loss;
-                ent_sum += st.entropy;
-                b_sum += st.bounds_loss;
-                kl_sum += st.kl;
-                k3_sum += st.approx_kl;
-                cf_sum += st.clip_fraction;
-                gn_sum += st.grad_norm;
-                updates += 1;
+                means.add([
+                    st.policy_loss,
+                    st.value_loss,
+                    st.entropy,
+                    st.bounds_loss,
+                    st.kl,
+                    st.approx_kl,
+                    st.clip_fraction,
+                    st.grad_norm,
+                ]);
             }
             // Every rank adapts its learning rate to the ranks' mean KL: the same rate on each.
             kl_epoch = mean_f64(self.ranks.as_ref(), kl_e / nb.max(1) as f64);
@@ -1244,26 +681,28 @@ impl Algorithm for Ppo {
                 self.lr = adaptive_lr(self.lr, kl_epoch, cfg.kl_threshold, cfg.lr_min, cfg.lr_max);
             }
         }
-        // Every rank's steps (the schedule's budget is the whole run's).
-        self.env_steps += (batch * self.ranks.size()) as u64;
-        if cfg.lr_schedule == LrSchedule::Linear {
-            let frac = 1.0 - (self.env_steps as f64 / self.total_steps.max(1) as f64).min(1.0);
-            self.lr = cfg.lr * frac;
-        }
-        self.sync_model()?;
+        Ok((means.means(), kl_epoch))
+    }
 
-        let u = updates.max(1) as f64;
+    /// The iteration's scalars, from the update's means ([`Ppo::update_epochs`]).
+    fn log_scalars(
+        &self,
+        (means, kl_epoch): ([f64; 8], f64),
+        explained_var: f64,
+        update_start: Instant,
+    ) -> Vec<Scalar> {
+        let [pg, v, ent, b, kl, k3, cf, gn] = means;
         let mut scalars = vec![
-            Scalar::new("losses/policy_loss", "1", pg_sum / u),
-            Scalar::new("losses/value_loss", "1", v_sum / u),
-            Scalar::new("losses/entropy", "nats", ent_sum / u),
-            Scalar::new("losses/bounds_loss", "1", b_sum / u),
-            Scalar::new("losses/kl", "nats", kl_sum / u),
+            Scalar::new("losses/policy_loss", "1", pg),
+            Scalar::new("losses/value_loss", "1", v),
+            Scalar::new("losses/entropy", "nats", ent),
+            Scalar::new("losses/bounds_loss", "1", b),
+            Scalar::new("losses/kl", "nats", kl),
             Scalar::new("losses/kl_last_epoch", "nats", kl_epoch),
-            Scalar::new("losses/approx_kl", "nats", k3_sum / u),
-            Scalar::new("losses/clipfrac", "1", cf_sum / u),
+            Scalar::new("losses/approx_kl", "nats", k3),
+            Scalar::new("losses/clipfrac", "1", cf),
             Scalar::new("losses/explained_variance", "1", explained_var),
-            Scalar::new("losses/grad_norm", "1", gn_sum / u),
+            Scalar::new("losses/grad_norm", "1", gn),
             Scalar::new("charts/learning_rate", "1", self.lr),
             Scalar::new("time/update_s", "s", update_start.elapsed().as_secs_f64()),
         ];
@@ -1274,10 +713,41 @@ impl Algorithm for Ppo {
                 v.iter().map(|x| f64::from(x.exp())).sum::<f64>() / v.len() as f64,
             ));
         }
+        scalars
+    }
+}
+
+impl Algorithm for Ppo {
+    fn iterate(&mut self, envs: &mut VecEnv, iteration: u64) -> zoo_core::error::Result<IterStats> {
+        // ---- Rollout: act with the current policy, [t][env] buffers. ----
+        let mut rollout = self.collect_rollout(envs, iteration)?;
+        let batch = rollout.log_probs.len();
+
+        // ---- Advantages: GAE on denormalised values. ----
+        let update_start = Instant::now();
+        let last = std::mem::take(&mut rollout.last_values);
+        let adv = rollout.traj.advantages(
+            last,
+            self.cfg.advantage(),
+            &mut self.value_rms,
+            self.ranks.as_ref(),
+        );
+        if self.cfg.normalize_obs {
+            self.update_obs_stats(&rollout.raw_obs);
+        }
+
+        // ---- Update: epochs of shuffled minibatches. ----
+        let stats = self.update_epochs(&rollout, &adv, iteration)?;
+        // Every rank's steps (the schedule's budget is the whole run's).
+        self.env_steps += (batch * self.ranks.size()) as u64;
+        if self.cfg.lr_schedule == LrSchedule::Linear {
+            self.lr = self.cfg.lr * linear_frac(self.env_steps, self.total_steps);
+        }
+        self.sync_model()?;
         Ok(IterStats {
             env_steps: batch as u64,
-            scalars,
-            episodes,
+            scalars: self.log_scalars(stats, adv.explained_variance, update_start),
+            episodes: rollout.traj.episodes,
         })
     }
 
@@ -1299,22 +769,14 @@ impl Algorithm for Ppo {
     fn save(&self, dir: &Path) -> zoo_core::error::Result<()> {
         std::fs::create_dir_all(dir).map_err(|e| ZooError::io(dir, e))?;
         let mut arrays: Vec<(String, &[f32])> = Vec::new();
-        for (i, p) in self.params.iter().enumerate() {
-            arrays.push((format!("param{i}"), p));
-        }
-        for (i, m) in self.adam_state.m.iter().enumerate() {
-            arrays.push((format!("adam_m{i}"), m));
-        }
-        for (i, v) in self.adam_state.v.iter().enumerate() {
-            arrays.push((format!("adam_v{i}"), v));
-        }
+        push_net(&mut arrays, "", &self.params, &self.adam_state);
         // Normaliser statistics stay f64, in a JSON side file, so a resume is exact.
         write_arrays(&dir.join("weights.bin"), &arrays)?;
         write_json(
             &dir.join("normalizers.json"),
-            &(&self.obs_rms, &self.value_rms),
+            &(&self.obs.rms, &self.value_rms),
         )?;
-        if let Some(rms) = &self.slot_rms {
+        if let Some(rms) = &self.obs.slot_rms {
             write_json(&dir.join("slot_normalizer.json"), rms)?;
         }
         write_json(
@@ -1325,17 +787,9 @@ impl Algorithm for Ppo {
                 env_steps: self.env_steps,
                 adam_step: self.adam_state.step,
                 rng: self.rng.clone(),
-                obs_count: self.obs_rms.count,
+                obs_count: self.obs.rms.count,
                 value_count: self.value_rms.count,
-                hyper: Some(PpoHyper {
-                    lr_base: self.cfg.lr,
-                    gamma: self.cfg.gamma,
-                    gae_lambda: self.cfg.gae_lambda,
-                    clip: self.cfg.clip,
-                    epochs: self.cfg.epochs,
-                    entropy_coef: self.cfg.entropy_coef,
-                    kl_threshold: self.cfg.kl_threshold,
-                }),
+                hyper: Some(self.cfg.hyper()),
             },
         )
     }
@@ -1344,19 +798,7 @@ impl Algorithm for Ppo {
         let wpath = dir.join("weights.bin");
         let arrays = read_arrays(&wpath)?;
         let n_params = self.params.len();
-        let take = |prefix: &str| -> Vec<Vec<f32>> {
-            let mut v: Vec<(usize, Vec<f32>)> = arrays
-                .iter()
-                .filter_map(|(name, a)| {
-                    name.strip_prefix(prefix)
-                        .and_then(|i| i.parse().ok())
-                        .map(|i: usize| (i, a.clone()))
-                })
-                .collect();
-            v.sort_by_key(|(i, _)| *i);
-            v.into_iter().map(|(_, a)| a).collect()
-        };
-        let params = take("param");
+        let (params, m, v) = take_net(&arrays, "");
         if params.len() != n_params {
             return Err(ZooError::Checkpoint {
                 path: wpath,
@@ -1393,70 +835,25 @@ impl Algorithm for Ppo {
             });
         }
         self.adam_state = AdamState {
-            m: take("adam_m"),
-            v: take("adam_v"),
+            m,
+            v,
             step: state.adam_step,
         };
-        let path = dir.join("slot_normalizer.json");
-        if self.slot_rms.is_some() != path.exists() {
-            return Err(ZooError::Checkpoint {
-                path,
-                reason: format!(
-                    "a checkpoint of the other slot pooling (`ppo.slot_pool` is `{}` here, and this file is {}): resume with the run's own config",
-                    self.cfg.slot_pool.name(),
-                    if self.slot_rms.is_some() {
-                        "missing"
-                    } else {
-                        "present"
-                    }
-                ),
-            });
-        }
-        if let Some(rms) = &mut self.slot_rms {
-            let read: RunningMeanStd = read_json(&path)?;
-            if read.dim() != rms.dim() {
-                return Err(ZooError::Checkpoint {
-                    path,
-                    reason: format!(
-                        "holds statistics of {} slot channels, this env's slots have {}",
-                        read.dim(),
-                        rms.dim()
-                    ),
-                });
-            }
-            *rms = read;
-        }
-        self.obs_rms = obs_rms;
-        self.refresh_obs_norm();
+        self.load_slot_rms(dir)?;
+        self.obs.rms = obs_rms;
+        self.obs.refresh();
         self.value_rms = value_rms;
         self.lr = state.lr;
         self.env_steps = state.env_steps;
         self.rng = state.rng;
         if let Some(h) = state.hyper {
-            self.cfg.lr = h.lr_base;
-            self.cfg.gamma = h.gamma;
-            self.cfg.gae_lambda = h.gae_lambda;
-            self.cfg.clip = h.clip;
-            self.cfg.epochs = h.epochs;
-            self.cfg.entropy_coef = h.entropy_coef;
-            self.cfg.kl_threshold = h.kl_threshold;
+            self.cfg.set_hyper(&h);
         }
         self.sync_model()
     }
 
     fn hyperparams(&self) -> Vec<(String, f64)> {
-        [
-            ("lr", self.lr),
-            ("gamma", self.cfg.gamma),
-            ("gae_lambda", self.cfg.gae_lambda),
-            ("clip", self.cfg.clip),
-            ("epochs", self.cfg.epochs as f64),
-            ("entropy_coef", self.cfg.entropy_coef),
-            ("kl_threshold", self.cfg.kl_threshold),
-        ]
-        .into_iter()
-        .map(|(k, v)| (k.to_string(), v))
-        .collect()
+        self.cfg.hyper().list(self.lr, None)
     }
 
     fn distribute(&mut self, ranks: Ranks) -> zoo_core::error::Result<()> {
@@ -1486,22 +883,51 @@ impl Algorithm for Ppo {
 
     fn set_hyperparam(&mut self, name: &str, value: f64) -> zoo_core::error::Result<()> {
         check_hyperparam("ppo", name, value)?;
-        let c = &mut self.cfg;
-        match name {
-            "lr" => {
-                self.lr = value;
-                // The schedule's base moves with it, so the next iteration continues from `value`.
-                c.lr = c
-                    .lr_schedule
-                    .base_for(value, self.env_steps, self.total_steps);
+        let mut h = self.cfg.hyper();
+        let (schedule, steps, total) = (self.cfg.lr_schedule, self.env_steps, self.total_steps);
+        if !h.set(name, value, schedule, steps, total) {
+            return Err(unknown_hyperparam("ppo", name, &self.hyperparams()));
+        }
+        self.cfg.set_hyper(&h);
+        if name == "lr" {
+            self.lr = value;
+        }
+        Ok(())
+    }
+}
+
+impl Ppo {
+    /// Restores the present-entity statistics of `slot_pool = "present"` from `dir`, refusing a
+    /// checkpoint of the other pooling.
+    fn load_slot_rms(&mut self, dir: &Path) -> zoo_core::error::Result<()> {
+        let path = dir.join("slot_normalizer.json");
+        if self.obs.slot_rms.is_some() != path.exists() {
+            return Err(ZooError::Checkpoint {
+                path,
+                reason: format!(
+                    "a checkpoint of the other slot pooling (`ppo.slot_pool` is `{}` here, and this file is {}): resume with the run's own config",
+                    self.cfg.slot_pool.name(),
+                    if self.obs.slot_rms.is_some() {
+                        "missing"
+                    } else {
+                        "present"
+                    }
+                ),
+            });
+        }
+        if let Some(rms) = &mut self.obs.slot_rms {
+            let read: RunningMeanStd = read_json(&path)?;
+            if read.dim() != rms.dim() {
+                return Err(ZooError::Checkpoint {
+                    path,
+                    reason: format!(
+                        "holds statistics of {} slot channels, this env's slots have {}",
+                        read.dim(),
+                        rms.dim()
+                    ),
+                });
             }
-            "gamma" => c.gamma = value,
-            "gae_lambda" => c.gae_lambda = value,
-            "clip" => c.clip = value,
-            "epochs" => c.epochs = value.round() as usize,
-            "entropy_coef" => c.entropy_coef = value,
-            "kl_threshold" => c.kl_threshold = value,
-            _ => return Err(unknown_hyperparam("ppo", name, &self.hyperparams())),
+            *rms = read;
         }
         Ok(())
     }
@@ -1517,556 +943,4 @@ fn build(ctx: AlgoContext) -> zoo_core::error::Result<Box<dyn Algorithm>> {
 
 inventory::submit! {
     AlgoPlugin { name: "ppo", about: "PPO (rl_games-style: value clip, KL-adaptive lr, bounds loss, normalisers) for single-agent envs", default_config, build, network_memory: Some(crate::memory::ppo) }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use rand::{Rng as _, SeedableRng};
-    use zoo_core::{AgentSpec, EnvSpec};
-
-    /// The small test config: a loss with every term active, no gradient clipping.
-    fn test_cfg(kernel: Kernel) -> PpoConfig {
-        PpoConfig {
-            hidden: vec![16, 8],
-            kernel,
-            entropy_coef: 0.01,
-            bounds_loss_coef: 0.5,
-            bound: 0.1,
-            adam_eps: 1.0,
-            max_grad_norm: 0.0,
-            lr: 1e-2,
-            ..PpoConfig::default()
-        }
-    }
-
-    fn ppo(action: Space, kernel: Kernel) -> Ppo {
-        ppo_with(&test_cfg(kernel), action)
-    }
-
-    fn ppo_with(cfg: &PpoConfig, action: Space) -> Ppo {
-        ppo_on(cfg, "t", AgentSpec::new("a", Space::unbounded(5), action)).unwrap()
-    }
-
-    /// PPO with `cfg` on a one-agent spec named `name` whose agent is `agent` (the state is the
-    /// agent's observation space).
-    fn ppo_on(cfg: &PpoConfig, name: &str, agent: AgentSpec) -> Result<Ppo, ZooError> {
-        let spec = EnvSpec {
-            name: name.into(),
-            state: agent.observation.clone(),
-            agents: vec![agent],
-            max_episode_steps: 10,
-            info: vec![],
-            state_slots: None,
-        };
-        Ppo::new(AlgoContext {
-            spec,
-            config: table_of(cfg),
-            device: Device::default().autodiff(),
-            seed: 4,
-            num_envs: 1,
-            total_steps: 100,
-        })
-    }
-
-    /// The fused kernel's hand-derived gradients give the same update as burn's autodiff, for
-    /// both network layouts (a shared trunk takes both losses' gradients).
-    #[test]
-    fn fused_and_autodiff_updates_agree() {
-        for (action, network) in [
-            (Space::uniform_box(3, -1.0, 1.0), Network::Separate),
-            (Space::Discrete(4), Network::Separate),
-            (Space::uniform_box(3, -1.0, 1.0), Network::Shared),
-            (Space::Discrete(4), Network::Shared),
-        ] {
-            let cfg = |kernel| PpoConfig {
-                network,
-                ..test_cfg(kernel)
-            };
-            let (mut a, mut b) = (
-                ppo_with(&cfg(Kernel::Fused), action.clone()),
-                ppo_with(&cfg(Kernel::Autodiff), action.clone()),
-            );
-            assert_eq!(a.flat_params(), b.flat_params());
-            let batch = random_batch(&mut a, 64, 9);
-            let (sa, sb) = (
-                a.update_minibatch(&batch, 1).unwrap(),
-                b.update_minibatch(&batch, 1).unwrap(),
-            );
-            for (x, y, what) in [
-                (sa.policy_loss, sb.policy_loss, "policy"),
-                (sa.value_loss, sb.value_loss, "value"),
-                (sa.entropy, sb.entropy, "entropy"),
-                (sa.bounds_loss, sb.bounds_loss, "bounds"),
-                (sa.kl, sb.kl, "kl"),
-                (sa.grad_norm, sb.grad_norm, "grad norm"),
-            ] {
-                assert!(
-                    (x - y).abs() < 1e-4 * (1.0 + y.abs()),
-                    "{action:?} {network:?} {what}: {x} vs {y}"
-                );
-            }
-            assert!(sa.clip_fraction > 0.0, "the test batch exercises clipping");
-            let before = ppo_with(&cfg(Kernel::Fused), action.clone());
-            for (k, ((pa, pb), p0)) in a
-                .flat_params()
-                .iter()
-                .zip(b.flat_params())
-                .zip(before.flat_params())
-                .enumerate()
-            {
-                assert_ne!(pa, p0, "{action:?} {network:?}: tensor {k} moved");
-                for (x, y) in pa.iter().zip(pb) {
-                    assert!(
-                        (x - y).abs() < 2e-6,
-                        "{action:?} {network:?} tensor {k}: {x} vs {y}"
-                    );
-                }
-            }
-        }
-    }
-
-    /// A random minibatch of `n` samples acted on by `p`'s current policy, as if from an older
-    /// policy: old log-probs, outputs and log-std perturbed so that ratios and the KL differ from
-    /// 1 and 0.
-    fn random_batch(p: &mut Ppo, n: usize, seed: u64) -> Minibatch {
-        let mut rng = Rng::seed_from_u64(seed);
-        let obs: Vec<f32> = (0..n * p.obs_dim)
-            .map(|_| rng.random_range(-2.0..2.0))
-            .collect();
-        let mut acts = vec![0.0; n * p.act_dim];
-        let mut lp = vec![0.0; n];
-        let mut out = vec![0.0; n * p.fused.param_dim];
-        p.act_batch(&obs, n, &mut acts, &mut lp, &mut out);
-        let mut jitter = |v: &[f32], by: f32| -> Vec<f32> {
-            v.iter().map(|x| x + rng.random_range(-by..by)).collect()
-        };
-        let old_log_std = jitter(p.log_std().unwrap_or(&[]), 0.2);
-        Minibatch {
-            obs,
-            actions: acts,
-            old_log_probs: jitter(&lp, 0.4),
-            old_outputs: jitter(&out, 0.3),
-            old_log_std,
-            advantages: jitter(&vec![0.0; n], 1.0),
-            returns: jitter(&vec![0.0; n], 1.0),
-            old_values: jitter(&vec![0.0; n], 0.3),
-        }
-    }
-
-    /// PPO on a 12-channel observation declaring 3 entities (2 + 1 channels each, in two
-    /// blocks; entity `k` absent when its channel of the second block is `-1 - k`), with a slot
-    /// encoder `[6, 4]`.
-    fn ppo_slots(network: Network, action: Space) -> Result<Ppo, ZooError> {
-        ppo_slots_pooled(network, action, SlotPool::Mean)
-    }
-
-    /// [`ppo_slots`] with the encoder averaging as `pool` says.
-    fn ppo_slots_pooled(network: Network, action: Space, pool: SlotPool) -> Result<Ppo, ZooError> {
-        let slots = zoo_core::ObsSlots {
-            count: 3,
-            blocks: vec![
-                zoo_core::SlotBlock {
-                    offset: 2,
-                    width: 2,
-                },
-                zoo_core::SlotBlock {
-                    offset: 9,
-                    width: 1,
-                },
-            ],
-            absent: Some(zoo_core::SlotAbsence {
-                block: 1,
-                values: vec![-1.0, -2.0, -3.0],
-            }),
-        };
-        let cfg = PpoConfig {
-            network,
-            slot_encoder: vec![6, 4],
-            slot_pool: pool,
-            ..test_cfg(Kernel::Fused)
-        };
-        let agent = AgentSpec {
-            slots: Some(slots),
-            ..AgentSpec::new("a", Space::unbounded(12), action)
-        };
-        ppo_on(&cfg, "t", agent)
-    }
-
-    /// The total loss of `batch` at `params` (a step at learning rate 0, which moves nothing).
-    fn loss_at(p: &mut Ppo, params: &FlatParams, batch: &Minibatch) -> f64 {
-        p.params = params.clone();
-        p.lr = 0.0;
-        let st = p.update_minibatch(batch, 1).unwrap();
-        assert_eq!(&p.params, params, "a step at lr 0 moves nothing");
-        let c = &p.cfg;
-        st.policy_loss + c.value_loss_weight * st.value_loss - c.entropy_coef * st.entropy
-            + c.bounds_loss_coef * st.bounds_loss
-    }
-
-    /// With a slot encoder, the fused update's gradient (read back from one Adam step, which with
-    /// `adam_eps` 1 is `lr · g / (|g| + 1)` per entry) is the total loss's: the directional
-    /// derivative along it, by central differences, is `|g|²`, over every tensor and over the
-    /// encoder's alone (whose gradient arrives through the MLPs' input gradients), for both
-    /// network layouts.
-    #[test]
-    fn slot_encoder_gradients_are_the_losss() {
-        use zoo_core::nn::gradcheck::{first_step_gradient, squared_norm, step_along};
-        for (action, network) in [
-            (Space::uniform_box(3, -1.0, 1.0), Network::Shared),
-            (Space::uniform_box(3, -1.0, 1.0), Network::Separate),
-            (Space::Discrete(4), Network::Shared),
-        ] {
-            let mut a = ppo_slots(network, action.clone()).unwrap();
-            let n_model = a.fused.n_model;
-            assert_eq!(
-                a.params.len(),
-                n_model + 4,
-                "the encoder's 4 tensors come last"
-            );
-            let batch = random_batch(&mut a, 64, 9);
-            let theta0 = a.params.clone();
-            let lr = a.lr as f32;
-            a.update_minibatch(&batch, 1).unwrap();
-            let g = first_step_gradient(&theta0, &a.params, lr);
-            let mut probe = ppo_slots(network, action.clone()).unwrap();
-            for (what, from) in [("all tensors", 0), ("the encoder", n_model)] {
-                let tensors = |k: usize| k >= from;
-                let norm2 = squared_norm(&g, tensors);
-                assert!(norm2 > 1e-8, "{action:?} {network:?} {what}: a gradient");
-                let h = 1e-2 / norm2.sqrt();
-                let shifted = |sign: f64| step_along(&theta0, &g, sign * h, tensors);
-                let up = loss_at(&mut probe, &shifted(1.0), &batch);
-                let down = loss_at(&mut probe, &shifted(-1.0), &batch);
-                let fd = (up - down) / (2.0 * h);
-                assert!(
-                    (fd - norm2).abs() < 2e-2 * norm2,
-                    "{action:?} {network:?} {what}: directional derivative {fd} vs |g|² {norm2}"
-                );
-            }
-        }
-    }
-
-    /// A slot encoder needs an env that declares slots, and the fused kernel; the slot channels
-    /// are normalised with pooled statistics, the others with their own.
-    #[test]
-    fn slot_encoder_errors_and_normalisation() {
-        let cfg = PpoConfig {
-            slot_encoder: vec![8],
-            ..test_cfg(Kernel::Fused)
-        };
-        let plain = AgentSpec::new("a", Space::unbounded(5), Space::uniform_box(3, -1.0, 1.0));
-        let err = ppo_on(&cfg, "plain", plain)
-            .err()
-            .expect("no slots declared");
-        let msg = err.to_string();
-        assert!(
-            msg.contains("declares none") && msg.contains("`plain`"),
-            "{msg}"
-        );
-        let bad = PpoConfig {
-            slot_encoder: vec![8],
-            ..test_cfg(Kernel::Autodiff)
-        };
-        let msg = bad.validate().unwrap_err().to_string();
-        assert!(
-            msg.contains("ppo.slot_encoder") && msg.contains("fused"),
-            "{msg}"
-        );
-        let no_encoder = PpoConfig {
-            slot_pool: SlotPool::Present,
-            ..test_cfg(Kernel::Fused)
-        };
-        let msg = no_encoder.validate().unwrap_err().to_string();
-        assert!(
-            msg.contains("ppo.slot_pool") && msg.contains("`ppo.slot_encoder` is `[]`"),
-            "{msg}"
-        );
-
-        let mut p = ppo_slots(Network::Shared, Space::uniform_box(3, -1.0, 1.0)).unwrap();
-        let raw: Vec<f32> = (0..40 * 12).map(|i| ((i * 7) % 13) as f32).collect();
-        p.obs_rms.update(&raw);
-        p.refresh_obs_norm();
-        // Channel 2 is entity 0's first channel, 4 entity 1's and 6 entity 2's: one group.
-        assert_eq!(p.obs_norm.mean[2], p.obs_norm.mean[4]);
-        assert_eq!(p.obs_norm.mean[2], p.obs_norm.mean[6]);
-        assert_ne!(p.obs_rms.mean[2], p.obs_rms.mean[4]);
-        assert_eq!(
-            p.obs_norm.mean[0], p.obs_rms.mean[0],
-            "channel 0 is no slot's"
-        );
-    }
-
-    /// With `slot_pool = "present"` the slots' channels are normalised with the statistics of
-    /// the present entities alone, absent entities' channels reach the encoder as zeros, the
-    /// statistics survive a checkpoint, and an env without an absence rule is refused by name.
-    #[test]
-    fn present_pooling_normalises_with_the_present_entities() {
-        let mut p = ppo_slots_pooled(
-            Network::Shared,
-            Space::uniform_box(3, -1.0, 1.0),
-            SlotPool::Present,
-        )
-        .unwrap();
-        // 40 rows: entity 1 always absent (channel 10 = -2), entities 0 and 2 present with
-        // first channels 100 + i and 200 + i.
-        let mut raw = vec![0.5f32; 40 * 12];
-        for (i, row) in raw.chunks_exact_mut(12).enumerate() {
-            row[2] = 100.0 + i as f32;
-            row[4] = -50.0; // entity 1's first channel, at its parked value
-            row[6] = 200.0 + i as f32;
-            row[10] = -2.0;
-        }
-        p.update_obs_stats(&raw);
-        // Group 0 (channels 2, 4, 6) has the statistics of 100..=139 and 200..=239 together:
-        // mean 169.5 (less a hair: the statistics start from a tiny prior count); the parked
-        // entity's -50 is not among them.
-        for c in [2, 4, 6] {
-            assert!(
-                (p.obs_norm.mean[c] - 169.5).abs() < 1e-2,
-                "{}",
-                p.obs_norm.mean[c]
-            );
-        }
-        let x = p.norm_obs(&raw[..12]);
-        assert_eq!([x[4], x[5], x[10]], [0.0; 3], "entity 1's channels zeroed");
-        assert!(x[2] != 0.0 && x[6] != 0.0);
-
-        let dir = std::env::temp_dir().join(format!("zoo-present-{}", std::process::id()));
-        p.save(&dir).unwrap();
-        let mut q = ppo_slots_pooled(
-            Network::Shared,
-            Space::uniform_box(3, -1.0, 1.0),
-            SlotPool::Present,
-        )
-        .unwrap();
-        let mut mean = ppo_slots(Network::Shared, Space::uniform_box(3, -1.0, 1.0)).unwrap();
-        let msg = mean.load(&dir).unwrap_err().to_string();
-        assert!(
-            msg.contains("other slot pooling") && msg.contains("`mean` here"),
-            "{msg}"
-        );
-        q.load(&dir).unwrap();
-        // Bit for bit (serde_json's `float_roundtrip`: without it, an f64 read back could be one
-        // ulp off, as these statistics were, and a resumed run drifted from a straight one).
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&q.obs_norm.mean), bits(&p.obs_norm.mean));
-        assert_eq!(bits(&q.obs_norm.var), bits(&p.obs_norm.var));
-        std::fs::remove_dir_all(&dir).unwrap();
-
-        let cfg = PpoConfig {
-            slot_encoder: vec![6, 4],
-            slot_pool: SlotPool::Present,
-            ..test_cfg(Kernel::Fused)
-        };
-        let agent = AgentSpec {
-            slots: Some(zoo_core::ObsSlots {
-                count: 2,
-                blocks: vec![zoo_core::SlotBlock {
-                    offset: 0,
-                    width: 2,
-                }],
-                absent: None,
-            }),
-            ..AgentSpec::new("a", Space::unbounded(5), Space::uniform_box(3, -1.0, 1.0))
-        };
-        let msg = ppo_on(&cfg, "noabsence", agent).err().unwrap().to_string();
-        assert!(
-            msg.contains("ppo.slot_encoder") && msg.contains("declares when an entity is absent"),
-            "{msg}"
-        );
-    }
-
-    /// The schedule's KL of a minibatch is the analytic KL(current || rollout), worked out here
-    /// per sample from the closed forms (or the k3 estimate when so configured).
-    #[test]
-    fn minibatch_kl_is_the_analytic_kl() {
-        for (action, kernel) in [
-            (Space::uniform_box(3, -1.0, 1.0), Kernel::Fused),
-            (Space::uniform_box(3, -1.0, 1.0), Kernel::Autodiff),
-            (Space::Discrete(4), Kernel::Fused),
-            (Space::Discrete(4), Kernel::Autodiff),
-        ] {
-            let mut p = ppo(action.clone(), kernel);
-            let n = 16;
-            let batch = random_batch(&mut p, n, 5);
-            let d = p.fused.param_dim;
-            let mut cur = vec![0.0; n * d];
-            p.forward_host(&batch.obs, n, &mut cur, None);
-            let log_std = p.log_std().map(<[f32]>::to_vec);
-            let mut want = 0.0f64;
-            for i in 0..n {
-                let (c, o) = (
-                    &cur[i * d..(i + 1) * d],
-                    &batch.old_outputs[i * d..(i + 1) * d],
-                );
-                want += match &log_std {
-                    Some(ls) => (0..d)
-                        .map(|j| {
-                            let (s0, s1) = (
-                                f64::from(ls[j]).exp(),
-                                f64::from(batch.old_log_std[j]).exp(),
-                            );
-                            let dm = f64::from(o[j] - c[j]);
-                            (s1 / s0).ln() + (s0 * s0 + dm * dm) / (2.0 * s1 * s1) - 0.5
-                        })
-                        .sum::<f64>(),
-                    None => {
-                        let probs = |l: &[f32]| {
-                            let z: f64 = l.iter().map(|x| f64::from(*x).exp()).sum();
-                            l.iter()
-                                .map(|x| f64::from(*x).exp() / z)
-                                .collect::<Vec<_>>()
-                        };
-                        let (pc, po) = (probs(c), probs(o));
-                        pc.iter().zip(&po).map(|(a, b)| a * (a / b).ln()).sum()
-                    }
-                };
-            }
-            want /= n as f64;
-            let st = p.update_minibatch(&batch, 1).unwrap();
-            assert!(
-                (st.kl - want).abs() < 1e-5 * (1.0 + want),
-                "{action:?} {kernel:?}: {} vs {want}",
-                st.kl
-            );
-            assert!(
-                (st.kl - st.approx_kl).abs() > 1e-3,
-                "the two estimates differ on this batch"
-            );
-            let mut q = ppo_with(
-                &PpoConfig {
-                    kl_estimator: KlEstimator::K3,
-                    ..test_cfg(kernel)
-                },
-                action.clone(),
-            );
-            let batch = random_batch(&mut q, n, 5);
-            let st = q.update_minibatch(&batch, 1).unwrap();
-            assert_eq!(
-                st.kl, st.approx_kl,
-                "{action:?} {kernel:?}: k3 when configured"
-            );
-        }
-    }
-
-    /// The value loss enters the total loss with weight `value_loss_weight` (2.0 by default,
-    /// MISSION §11), not half of it: one Adam step with lr = eps = 1e4 moves a parameter by its
-    /// gradient `g` to a relative 1e-4 (`-lr·g / (|g| + eps)`), so the critic head's bias moves by
-    /// `-2.0 · mean(2 (v - R))` with the values computed here before the step.
-    #[test]
-    fn value_loss_weight_is_the_effective_weight() {
-        for (kernel, network) in [
-            (Kernel::Fused, Network::Separate),
-            (Kernel::Autodiff, Network::Separate),
-            (Kernel::Fused, Network::Shared),
-            (Kernel::Autodiff, Network::Shared),
-        ] {
-            let cfg = PpoConfig {
-                adam_eps: 1e4,
-                lr: 1e4,
-                clip_value: false,
-                network,
-                ..test_cfg(kernel)
-            };
-            assert_eq!(cfg.value_loss_weight, 2.0, "the default is MISSION's 2.0");
-            let mut p = ppo_with(&cfg, Space::uniform_box(3, -1.0, 1.0));
-            let n = 32;
-            let batch = random_batch(&mut p, n, 3);
-            let mut v = vec![0.0; n];
-            p.values_norm(&batch.obs, n, &mut v);
-            let mean_dv: f64 = v
-                .iter()
-                .zip(&batch.returns)
-                .map(|(v, r)| 2.0 * f64::from(v - r))
-                .sum::<f64>()
-                / n as f64;
-            let want = -2.0 * mean_dv;
-            // The value head's bias: the critic's last tensor, or the last output of the shared
-            // network's head bias.
-            let value_bias = |p: &Ppo| {
-                let (params, n_actor) = (p.flat_params(), p.fused.n_actor);
-                f64::from(match network {
-                    Network::Separate => params.last().unwrap()[0],
-                    Network::Shared => *params[n_actor - 1].last().unwrap(),
-                })
-            };
-            let before = value_bias(&p);
-            p.update_minibatch(&batch, 1).unwrap();
-            let moved = value_bias(&p) - before;
-            assert!(
-                (moved - want).abs() < 1e-3 * (1.0 + want.abs()),
-                "{kernel:?} {network:?}: the value bias moved {moved}, weight 2 gives {want}"
-            );
-        }
-    }
-
-    /// With a shared trunk the value loss moves the trunk; with separate networks it does not
-    /// touch the actor. One step with value_loss_weight 0 and 2 from the same start: the first
-    /// layer's weight differs between the two only when shared.
-    #[test]
-    fn value_gradient_reaches_a_shared_trunk_only() {
-        for network in [Network::Shared, Network::Separate] {
-            let step = |w: f64| {
-                let cfg = PpoConfig {
-                    network,
-                    value_loss_weight: w,
-                    ..test_cfg(Kernel::Fused)
-                };
-                let mut p = ppo_with(&cfg, Space::uniform_box(3, -1.0, 1.0));
-                let batch = random_batch(&mut p, 32, 7);
-                p.update_minibatch(&batch, 1).unwrap();
-                p.flat_params()[0].clone()
-            };
-            let (w0, w2) = (step(0.0), step(2.0));
-            match network {
-                Network::Shared => assert_ne!(w0, w2, "the value gradient reaches the trunk"),
-                Network::Separate => assert_eq!(w0, w2, "the actor does not see the value loss"),
-            }
-        }
-    }
-
-    /// Parameter counts of the catch task's networks (obs 253, 44 actions, [1024, 512, 256] ELU
-    /// D2RL): the shared trunk is the reference's ≈1.1 M, separate networks about twice that.
-    #[test]
-    fn catch_task_parameter_counts() {
-        let trunk = 253 * 1024 + 1024 + (1024 + 253) * 512 + 512 + (512 + 253) * 256 + 256;
-        let shared = trunk + 256 * 45 + 45 + 44;
-        let separate = (trunk + 256 * 44 + 44 + 44) + (trunk + 256 + 1);
-        assert_eq!((trunk, shared, separate), (1_110_528, 1_122_137, 2_232_665));
-        for (network, want) in [(Network::Shared, shared), (Network::Separate, separate)] {
-            let cfg = PpoConfig {
-                network,
-                ..PpoConfig::default()
-            };
-            let p = Ppo::new(AlgoContext {
-                spec: EnvSpec {
-                    name: "catch-shapes".into(),
-                    agents: vec![AgentSpec {
-                        name: "catcher".into(),
-                        observation: Space::unbounded(253),
-                        action: Space::uniform_box(44, -1.0, 1.0),
-                        slots: None,
-                    }],
-                    state: Space::unbounded(253),
-                    max_episode_steps: 150,
-                    info: vec![],
-                    state_slots: None,
-                },
-                config: table_of(&cfg),
-                device: Device::default().autodiff(),
-                seed: 0,
-                num_envs: 1,
-                total_steps: 1,
-            })
-            .unwrap();
-            let n: usize = p.flat_params().iter().map(Vec::len).sum();
-            assert_eq!(n, want, "{network:?}");
-            let burn = match &p.model {
-                PpoModel::Shared(m) => m.num_params(),
-                PpoModel::Separate(m) => m.num_params(),
-            };
-            assert_eq!(burn, want, "{network:?}: the burn module agrees");
-        }
-    }
 }

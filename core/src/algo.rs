@@ -1,4 +1,7 @@
-//! The algorithm trait the trainer drives, and what it reports.
+//! The algorithm trait the trainer drives, and what it reports; [`scaffold`]: the pieces every
+//! on-policy algorithm repeats around its update.
+
+pub mod scaffold;
 
 use crate::env::EnvSpec;
 use crate::error::Result;

@@ -8,6 +8,7 @@
 use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use zoo_core::algo::scaffold::{Means, NetShape, gather, indexed, named, non_finite};
 use zoo_core::algo::{
     AlgoContext, Algorithm, IterStats, Scalar, check_hyperparam, unknown_hyperparam,
 };
@@ -15,12 +16,12 @@ use zoo_core::buffer::{all_finite, gae, normalize_in_place};
 use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{from_table, table_of};
 use zoo_core::losses::{PolicyLoss, PolicySamples, approx_kl, policy_loss_grads, value_loss_grads};
-use zoo_core::nn::fused::{FusedMlp, FusedNet};
+use zoo_core::nn::fused::FusedNet;
 use zoo_core::nn::{
-    Activation, ActorConfig, Adam, AdamState, CriticConfig, FlatParams, Init, MlpConfig,
-    RunningMeanStd, params_of, sample_actions,
+    Activation, Adam, AdamState, FlatParams, Init, RunningMeanStd, params_of, sample_actions,
 };
 use zoo_core::rng::{Rng, rng_for};
+use zoo_core::vec_env::EpisodeStats;
 use zoo_core::{AlgoPlugin, VecEnv, ZooError};
 
 /// `[ippo]` hyperparameters (CleanRL-like defaults for small multi-agent problems).
@@ -87,16 +88,27 @@ pub struct Ippo {
     rng: Rng,
 }
 
-fn mlp(cfg: &IppoConfig, d_input: usize, d_output: usize) -> MlpConfig {
-    MlpConfig {
-        d_input,
-        hidden: cfg.hidden.clone(),
-        d_output,
-        activation: cfg.activation,
-        d2rl: false,
-        init: Init::Orthogonal,
-        output_gain: 1.0,
-    }
+/// One agent's rollout buffers, `[t][env]` (times the size of a sample).
+#[derive(Clone, Debug, Default)]
+struct AgentRollout {
+    /// Normalised observations.
+    obs: Vec<f32>,
+    /// Raw observations, for the observation statistics.
+    raw: Vec<f32>,
+    actions: Vec<f32>,
+    log_probs: Vec<f32>,
+    values: Vec<f32>,
+    rewards: Vec<f32>,
+    /// The values truncated episodes bootstrap from.
+    final_values: Vec<f32>,
+}
+
+/// One rollout: every agent's buffers, and the episode ends they share.
+struct Rollout {
+    agents: Vec<AgentRollout>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    episodes: Vec<EpisodeStats>,
 }
 
 impl Ippo {
@@ -104,34 +116,23 @@ impl Ippo {
     pub fn new(ctx: AlgoContext) -> Result<Self, ZooError> {
         let cfg: IppoConfig = from_table(&ctx.config, "ippo")?;
         let mut rng = rng_for(ctx.seed, "init", 0);
+        let shape = NetShape {
+            hidden: cfg.hidden.clone(),
+            activation: cfg.activation,
+            d2rl: false,
+            init: Init::Orthogonal,
+        };
         let learners = ctx
             .spec
             .agents
             .iter()
             .map(|a| {
                 let od = a.observation.flat_dim();
-                let actor = ActorConfig {
-                    obs_dim: od,
-                    action: a.action.clone(),
-                    hidden: cfg.hidden.clone(),
-                    activation: cfg.activation,
-                    d2rl: false,
-                    init: Init::Orthogonal,
-                    log_std_init: 0.0,
-                }
-                .init(&ctx.device, &mut rng);
-                let critic = CriticConfig {
-                    input_dim: od,
-                    hidden: cfg.hidden.clone(),
-                    activation: cfg.activation,
-                    d2rl: false,
-                    init: Init::Orthogonal,
-                }
-                .init(&ctx.device, &mut rng);
-                let net = |m: MlpConfig, params| FusedNet::new(FusedMlp::of(&m), params);
+                let actor = shape.actor(od, &a.action, 0.0).init(&ctx.device, &mut rng);
+                let critic = shape.critic(od).init(&ctx.device, &mut rng);
                 Learner {
-                    actor: net(mlp(&cfg, od, a.action.param_dim()), params_of(&actor)),
-                    critic: net(mlp(&cfg, od, 1), params_of(&critic)),
+                    actor: FusedNet::new(shape.fused(od, a.action.param_dim()), params_of(&actor)),
+                    critic: FusedNet::new(shape.fused(od, 1), params_of(&critic)),
                     rms: RunningMeanStd::new(od),
                 }
             })
@@ -154,49 +155,39 @@ impl Ippo {
         }
         x
     }
-}
 
-fn gather(src: &[f32], d: usize, idx: &[usize]) -> Vec<f32> {
-    idx.iter()
-        .flat_map(|&i| src[i * d..(i + 1) * d].iter().copied())
-        .collect()
-}
-
-impl Algorithm for Ippo {
-    fn iterate(&mut self, envs: &mut VecEnv, iteration: u64) -> zoo_core::error::Result<IterStats> {
-        let cfg = self.cfg.clone();
+    /// The rollout: `horizon` steps of every env, each agent acting with its actor and valued by
+    /// its critic on its own observation.
+    fn collect_rollout(
+        &mut self,
+        envs: &mut VecEnv,
+        iteration: u64,
+    ) -> zoo_core::error::Result<Rollout> {
         let (n, na) = (envs.len(), envs.spec().num_agents());
-        let batch = n * cfg.horizon;
-        let nf = |q: String| ZooError::NonFinite {
-            quantity: q,
-            iteration,
+        let batch = n * self.cfg.horizon;
+        let mut r = Rollout {
+            agents: vec![
+                AgentRollout {
+                    final_values: vec![0.0; batch],
+                    ..AgentRollout::default()
+                };
+                na
+            ],
+            terminated: Vec::with_capacity(batch),
+            truncated: Vec::with_capacity(batch),
+            episodes: Vec::new(),
         };
-        // Rollout: per agent [t][env] buffers.
-        let (mut obs, mut raw, mut acts, mut lps, mut vals, mut rews, mut fin) = (
-            vec![vec![]; na],
-            vec![vec![]; na],
-            vec![vec![]; na],
-            vec![vec![]; na],
-            vec![vec![]; na],
-            vec![vec![]; na],
-            vec![vec![0.0; batch]; na],
-        );
-        let (mut term, mut trunc, mut episodes) = (
-            Vec::with_capacity(batch),
-            Vec::with_capacity(batch),
-            Vec::new(),
-        );
         let dims: Vec<usize> = envs
             .spec()
             .agents
             .iter()
             .map(|a| a.action.flat_dim())
             .collect();
-        for t in 0..cfg.horizon {
+        for t in 0..self.cfg.horizon {
             let mut step_acts = Vec::with_capacity(na);
-            for a in 0..na {
+            for (a, ar) in r.agents.iter_mut().enumerate() {
                 if !all_finite(envs.obs(a)) {
-                    return Err(nf(format!("observation of agent {a}")));
+                    return Err(non_finite(format!("observation of agent {a}"), iteration));
                 }
                 let x = self.norm(a, envs.obs(a));
                 let l = &mut self.learners[a];
@@ -212,131 +203,137 @@ impl Algorithm for Ippo {
                     &mut act,
                     &mut lp,
                 );
-                vals[a].extend_from_slice(l.critic.forward(&x, n));
-                raw[a].extend_from_slice(envs.obs(a));
-                obs[a].extend(x);
-                acts[a].extend_from_slice(&act);
-                lps[a].extend(lp);
+                ar.values.extend_from_slice(l.critic.forward(&x, n));
+                ar.raw.extend_from_slice(envs.obs(a));
+                ar.obs.extend(x);
+                ar.actions.extend_from_slice(&act);
+                ar.log_probs.extend(lp);
                 step_acts.push(act);
             }
             let refs: Vec<&[f32]> = step_acts.iter().map(Vec::as_slice).collect();
             envs.step(&refs);
-            for a in 0..na {
+            for (a, ar) in r.agents.iter_mut().enumerate() {
                 if !all_finite(envs.rewards(a)) {
-                    return Err(nf(format!("reward of agent {a}")));
+                    return Err(non_finite(format!("reward of agent {a}"), iteration));
                 }
-                rews[a].extend_from_slice(envs.rewards(a));
+                ar.rewards.extend_from_slice(envs.rewards(a));
                 for e in (0..n).filter(|&e| envs.truncated()[e]) {
                     let od = envs.spec().agents[a].observation.flat_dim();
                     let x = self.norm(a, &envs.final_obs(a)[e * od..(e + 1) * od]);
-                    fin[a][t * n + e] = self.learners[a].critic.forward(&x, 1)[0];
+                    ar.final_values[t * n + e] = self.learners[a].critic.forward(&x, 1)[0];
                 }
             }
-            term.extend_from_slice(envs.terminated());
-            trunc.extend_from_slice(envs.truncated());
-            episodes.extend(envs.drain_finished());
+            r.terminated.extend_from_slice(envs.terminated());
+            r.truncated.extend_from_slice(envs.truncated());
+            r.episodes.extend(envs.drain_finished());
         }
-        // Per agent: GAE on its own reward and critic, then PPO epochs for actor and critic.
-        let mut scalars = Vec::new();
+        Ok(r)
+    }
+
+    /// Agent `a`'s update: GAE on its own reward and critic (bootstrapping from `last_obs`, the
+    /// raw observations after the rollout), then PPO epochs for its actor and critic, then its
+    /// observation statistics. Returns the means of (k3 KL, value loss).
+    fn update_agent(
+        &mut self,
+        a: usize,
+        r: &Rollout,
+        last_obs: &[f32],
+        iteration: u64,
+    ) -> zoo_core::error::Result<[f64; 2]> {
+        let cfg = self.cfg.clone();
+        let ar = &r.agents[a];
+        let batch = ar.log_probs.len();
+        let n = r.terminated.len() / cfg.horizon.max(1);
         let loss = PolicyLoss {
             clip: cfg.clip as f32,
             entropy_coef: cfg.entropy_coef as f32,
             bounds_coef: 0.0,
             bound: 1.0,
         };
-        for a in 0..na {
-            let x = self.norm(a, envs.obs(a));
-            let last = self.learners[a].critic.forward(&x, n).to_vec();
-            let (mut adv, mut ret) = (vec![0.0; batch], vec![0.0; batch]);
-            gae(
-                n,
-                &rews[a],
-                &vals[a],
-                &term,
-                &trunc,
-                &fin[a],
-                &last,
-                cfg.gamma as f32,
-                cfg.gae_lambda as f32,
-                &mut adv,
-                &mut ret,
-            );
-            normalize_in_place(&mut adv);
-            let (od, ad) = (obs[a].len() / batch, acts[a].len() / batch);
-            let mut idx: Vec<usize> = (0..batch).collect();
-            let (mut kl, mut vl, mut count) = (0.0, 0.0, 0usize);
-            for _ in 0..cfg.epochs {
-                idx.shuffle(&mut self.rng);
-                for chunk in idx.chunks(cfg.minibatch_size.clamp(1, batch)) {
-                    let (xo, xa) = (gather(&obs[a], od, chunk), gather(&acts[a], ad, chunk));
-                    let (olp, xadv) = (gather(&lps[a], 1, chunk), gather(&adv, 1, chunk));
-                    let l = &mut self.learners[a];
-                    let out = l.actor.forward(&xo, chunk.len()).to_vec();
-                    let k = l.actor.mlp.num_tensors();
-                    let samples = PolicySamples {
-                        actions: &xa,
-                        old_log_probs: &olp,
-                        advantages: &xadv,
-                        weights: None,
-                    };
-                    let g = policy_loss_grads(
-                        &out,
-                        l.actor.params.get(k).map(Vec::as_slice),
-                        l.actor.mlp.d_output,
-                        &samples,
-                        &loss,
-                    );
-                    let has_std = l.actor.params.len() > k;
-                    if l.actor
-                        .step(
-                            &self.adam,
-                            &xo,
-                            chunk.len(),
-                            &g.d_out,
-                            has_std.then_some(g.d_log_std.as_slice()),
-                            cfg.lr as f32,
-                        )
-                        .is_none()
-                    {
-                        return Err(nf(format!("gradient of actor {a}")));
-                    }
-                    let v = l.critic.forward(&xo, chunk.len()).to_vec();
-                    let (dv, lv) = value_loss_grads(
-                        &v,
-                        &gather(&vals[a], 1, chunk),
-                        &gather(&ret, 1, chunk),
-                        None,
-                        0.5,
-                    );
-                    if l.critic
-                        .step(&self.adam, &xo, chunk.len(), &dv, None, cfg.lr as f32)
-                        .is_none()
-                    {
-                        return Err(nf(format!("gradient of critic {a}")));
-                    }
-                    kl += approx_kl(&g.log_ratios);
-                    vl += lv;
-                    count += 1;
+        let x = self.norm(a, last_obs);
+        let last = self.learners[a].critic.forward(&x, n).to_vec();
+        let (mut adv, mut ret) = (vec![0.0; batch], vec![0.0; batch]);
+        gae(
+            n,
+            &ar.rewards,
+            &ar.values,
+            &r.terminated,
+            &r.truncated,
+            &ar.final_values,
+            &last,
+            cfg.gamma as f32,
+            cfg.gae_lambda as f32,
+            &mut adv,
+            &mut ret,
+        );
+        normalize_in_place(&mut adv);
+        let (od, ad) = (ar.obs.len() / batch, ar.actions.len() / batch);
+        let mut idx: Vec<usize> = (0..batch).collect();
+        let mut means = Means::<2>::default();
+        for _ in 0..cfg.epochs {
+            idx.shuffle(&mut self.rng);
+            for chunk in idx.chunks(cfg.minibatch_size.clamp(1, batch)) {
+                let (xo, xa) = (gather(&ar.obs, od, chunk), gather(&ar.actions, ad, chunk));
+                let (olp, xadv) = (gather(&ar.log_probs, 1, chunk), gather(&adv, 1, chunk));
+                let l = &mut self.learners[a];
+                let out = l.actor.forward(&xo, chunk.len()).to_vec();
+                let k = l.actor.mlp.num_tensors();
+                let samples = PolicySamples {
+                    actions: &xa,
+                    old_log_probs: &olp,
+                    advantages: &xadv,
+                    weights: None,
+                };
+                let g = policy_loss_grads(
+                    &out,
+                    l.actor.params.get(k).map(Vec::as_slice),
+                    l.actor.mlp.d_output,
+                    &samples,
+                    &loss,
+                );
+                let d_log_std = (l.actor.params.len() > k).then_some(g.d_log_std.as_slice());
+                let (b, lr) = (chunk.len(), cfg.lr as f32);
+                if l.actor
+                    .step(&self.adam, &xo, b, &g.d_out, d_log_std, lr)
+                    .is_none()
+                {
+                    return Err(non_finite(format!("gradient of actor {a}"), iteration));
                 }
+                let v = l.critic.forward(&xo, b).to_vec();
+                let (old_v, ret_mb) = (gather(&ar.values, 1, chunk), gather(&ret, 1, chunk));
+                let (dv, lv) = value_loss_grads(&v, &old_v, &ret_mb, None, 0.5);
+                if l.critic.step(&self.adam, &xo, b, &dv, None, lr).is_none() {
+                    return Err(non_finite(format!("gradient of critic {a}"), iteration));
+                }
+                means.add([approx_kl(&g.log_ratios), lv]);
             }
-            if cfg.normalize_obs {
-                self.learners[a].rms.update(&raw[a]);
-            }
+        }
+        if cfg.normalize_obs {
+            self.learners[a].rms.update(&ar.raw);
+        }
+        Ok(means.means())
+    }
+}
+
+impl Algorithm for Ippo {
+    fn iterate(&mut self, envs: &mut VecEnv, iteration: u64) -> zoo_core::error::Result<IterStats> {
+        // Rollout: per agent [t][env] buffers.
+        let r = self.collect_rollout(envs, iteration)?;
+        // Per agent: GAE on its own reward and critic, then PPO epochs for actor and critic.
+        let mut scalars = Vec::new();
+        for a in 0..r.agents.len() {
+            let [kl, vl] = self.update_agent(a, &r, envs.obs(a), iteration)?;
             scalars.push(Scalar::new(
                 format!("losses/approx_kl/agent{a}"),
                 "nats",
-                kl / count.max(1) as f64,
+                kl,
             ));
-            scalars.push(Scalar::new(
-                format!("losses/value_loss/agent{a}"),
-                "1",
-                vl / count.max(1) as f64,
-            ));
+            scalars.push(Scalar::new(format!("losses/value_loss/agent{a}"), "1", vl));
         }
         Ok(IterStats {
-            env_steps: batch as u64,
+            env_steps: r.terminated.len() as u64,
             scalars,
-            episodes,
+            episodes: r.episodes,
         })
     }
 
@@ -370,11 +367,7 @@ impl Algorithm for Ippo {
         for (a, l) in self.learners.iter().enumerate() {
             for (net, name) in [(&l.actor, "actor"), (&l.critic, "critic")] {
                 for (kind, list) in [("p", &net.params), ("m", &net.adam.m), ("v", &net.adam.v)] {
-                    arrays.extend(
-                        list.iter()
-                            .enumerate()
-                            .map(|(i, x)| (format!("{a}/{name}/{kind}{i}"), x.as_slice())),
-                    );
+                    arrays.extend(indexed(&format!("{a}/{name}/{kind}"), list));
                 }
             }
         }
@@ -458,17 +451,14 @@ impl Algorithm for Ippo {
 
     fn hyperparams(&self) -> Vec<(String, f64)> {
         let c = &self.cfg;
-        [
+        named(&[
             ("lr", c.lr),
             ("gamma", c.gamma),
             ("gae_lambda", c.gae_lambda),
             ("clip", c.clip),
             ("epochs", c.epochs as f64),
             ("entropy_coef", c.entropy_coef),
-        ]
-        .into_iter()
-        .map(|(k, v)| (k.to_string(), v))
-        .collect()
+        ])
     }
 
     fn set_hyperparam(&mut self, name: &str, value: f64) -> zoo_core::error::Result<()> {
