@@ -18,22 +18,22 @@
 //! reward when they share one, as in the bimanual catch). Gradients use zoo's fused MLP kernels.
 //! The config lives in `ma/config.rs`; what HAPPO and MAPPO share with PPO in `scaffold.rs`.
 
+mod checkpoint;
 mod config;
+mod nets;
 #[cfg(test)]
 mod tests;
 
 pub use config::MaConfig;
 
+use nets::Net;
+
 use crate::pieces::{
     KlEstimator, LrSchedule, PolicyLoss, PolicySamples, adaptive_lr, approx_kl, clip_fraction,
     log_probs, policy_kl, policy_loss_grads, value_loss_grads,
 };
-use crate::scaffold::{
-    Advantages, Hyper, InputNorm, Trajectory, invalid, linear_frac, push_net, same_shapes,
-    slot_encoder, take_net,
-};
+use crate::scaffold::{Advantages, Trajectory, invalid, linear_frac};
 use rand::seq::SliceRandom;
-use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::Instant;
 use zoo_core::algo::scaffold::{Means, gather, non_finite};
@@ -41,14 +41,11 @@ use zoo_core::algo::{
     AlgoContext, Algorithm, IterStats, Scalar, check_hyperparam, unknown_hyperparam,
 };
 use zoo_core::buffer::all_finite;
-use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::from_table;
-use zoo_core::dist::{Collective, GradSync, Ranks, mean_f64};
-use zoo_core::nn::fused::{FusedMlp, FusedNet};
-use zoo_core::nn::{Adam, AdamState, FlatParams, Init, RunningMeanStd, params_of, sample_actions};
-use zoo_core::nn::{SlotEncoder, SlotPool};
+use zoo_core::dist::{GradSync, Ranks, mean_f64};
+use zoo_core::nn::{Adam, FlatParams, RunningMeanStd, sample_actions};
 use zoo_core::rng::{Rng, rng_for};
-use zoo_core::{EnvSpec, ObsSlots, VecEnv, ZooError};
+use zoo_core::{EnvSpec, VecEnv, ZooError};
 
 /// Which multi-agent update.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -103,52 +100,6 @@ impl Factor {
             .sum::<f64>()
             / n;
         (mean, var.sqrt())
-    }
-}
-
-/// A network with its learning rate and input normaliser.
-#[derive(Clone, Debug)]
-struct Net {
-    /// Shape, flat parameters (MLP tensors, then the log-std for a Gaussian actor), Adam, buffers.
-    f: FusedNet,
-    lr: f64,
-    /// The input statistics, with the slot encoder's channel groups pooled.
-    input: InputNorm,
-}
-
-impl Net {
-    /// A network reading `d_raw` channels: `mlp` with `params`, behind `encoder` if given (its
-    /// parameters drawn from `rng`).
-    fn new(
-        mlp: FusedMlp,
-        params: FlatParams,
-        encoder: Option<SlotEncoder>,
-        init: Init,
-        rng: &mut Rng,
-        lr: f64,
-        d_raw: usize,
-    ) -> Self {
-        let input = InputNorm::new(d_raw, encoder.as_ref());
-        let mut f = FusedNet::new(mlp, params);
-        if let Some(enc) = encoder {
-            let p = enc.init_params(init, rng);
-            f = f.with_encoder(enc, p);
-        }
-        Self { f, lr, input }
-    }
-
-    /// Updates the input statistics with the raw inputs `raw` (every rank's, in a distributed
-    /// run) and recomputes the normalising ones.
-    fn update_stats(&mut self, raw: &[f32], ranks: &dyn Collective) {
-        self.input.update(raw, self.f.encoder.as_ref(), ranks);
-    }
-
-    fn forward(&mut self, x: &[f32], n: usize) -> &[f32] {
-        self.f.forward(x, n)
-    }
-
-    fn log_std(&self) -> Option<&[f32]> {
-        self.f.log_std()
     }
 }
 
@@ -220,27 +171,6 @@ pub struct MultiAgentPpo {
     ranks: Ranks,
 }
 
-#[derive(Serialize, Deserialize)]
-struct SavedState {
-    format: u32,
-    actor_lrs: Vec<f64>,
-    critic_lr: f64,
-    actor_steps: Vec<u64>,
-    critic_step: u64,
-    env_steps: u64,
-    rng: Rng,
-    actor_rms: Vec<RunningMeanStd>,
-    state_rms: RunningMeanStd,
-    value_rms: RunningMeanStd,
-    /// With `slot_pool = "present"`, each actor's and the critic's present-entity statistics
-    /// (absent in checkpoints of mean pooling).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    slot_rms: Option<(Vec<Option<RunningMeanStd>>, Option<RunningMeanStd>)>,
-    /// The mutable hyperparameters (absent in checkpoints written before PBT existed).
-    #[serde(default)]
-    hyper: Option<Hyper>,
-}
-
 /// One rollout's buffers, `[t][env]` (times the size of a sample).
 struct Rollout {
     /// Each agent's observations, actions and the rollout policy's outputs.
@@ -299,9 +229,9 @@ impl MultiAgentPpo {
             ctx.spec.num_agents()
         };
         let actors: Vec<Net> = (0..n_actors)
-            .map(|a| Self::actor(&cfg, section, &ctx, a, &mut init_rng))
+            .map(|a| Net::actor(&cfg, section, &ctx, a, &mut init_rng))
             .collect::<Result<_, ZooError>>()?;
-        let critic = Self::critic(&cfg, section, &ctx, &mut init_rng)?;
+        let critic = Net::critic(&cfg, section, &ctx, &mut init_rng)?;
         Ok(Self {
             variant,
             actor_of: (0..ctx.spec.num_agents())
@@ -322,89 +252,6 @@ impl MultiAgentPpo {
             spec: ctx.spec,
             cfg,
         })
-    }
-
-    /// The slot encoder `{section}.slot_encoder` asks for over `what` (`dim` channels, `slots`).
-    fn encoder(
-        cfg: &MaConfig,
-        section: &str,
-        env: &str,
-        what: &str,
-        slots: Option<&ObsSlots>,
-        dim: usize,
-    ) -> Result<Option<SlotEncoder>, ZooError> {
-        slot_encoder(
-            &cfg.slot_encoder,
-            slots,
-            dim,
-            cfg.activation,
-            cfg.slot_pool,
-            || {
-                format!(
-                    "`{section}.slot_encoder` reads the entities an env declares, and env `{env}` declares none in {what}; leave `{section}.slot_encoder = []`"
-                )
-            },
-            |reason| format!("`{section}.slot_encoder` on env `{env}`, {what}: {reason}"),
-        )
-    }
-
-    /// Agent `a`'s actor, drawn from `rng`.
-    fn actor(
-        cfg: &MaConfig,
-        section: &str,
-        ctx: &AlgoContext,
-        a: usize,
-        rng: &mut Rng,
-    ) -> Result<Net, ZooError> {
-        let agent = &ctx.spec.agents[a];
-        let od = agent.observation.flat_dim();
-        let what = format!("agent `{}`'s observation", agent.name);
-        let enc = Self::encoder(
-            cfg,
-            section,
-            &ctx.spec.name,
-            &what,
-            agent.slots.as_ref(),
-            od,
-        )?;
-        let d_in = enc.as_ref().map_or(od, SlotEncoder::d_output);
-        let shape = cfg.shape();
-        let actor = shape
-            .actor(d_in, &agent.action, cfg.log_std_init as f32)
-            .init(&ctx.device, rng);
-        Ok(Net::new(
-            shape.fused(d_in, agent.action.param_dim()),
-            params_of(&actor),
-            enc,
-            cfg.init,
-            rng,
-            cfg.lr,
-            od,
-        ))
-    }
-
-    /// The centralised critic on the global state, drawn from `rng`.
-    fn critic(
-        cfg: &MaConfig,
-        section: &str,
-        ctx: &AlgoContext,
-        rng: &mut Rng,
-    ) -> Result<Net, ZooError> {
-        let sd = ctx.spec.state.flat_dim();
-        let slots = ctx.spec.state_slots.as_ref();
-        let enc = Self::encoder(cfg, section, &ctx.spec.name, "the state", slots, sd)?;
-        let d_in = enc.as_ref().map_or(sd, SlotEncoder::d_output);
-        let shape = cfg.shape();
-        let critic = shape.critic(d_in).init(&ctx.device, rng);
-        Ok(Net::new(
-            shape.fused(d_in, 1),
-            params_of(&critic),
-            enc,
-            cfg.init,
-            rng,
-            cfg.critic_lr,
-            sd,
-        ))
     }
 
     /// `raw` normalised for `net` (with absent entities zeroed for a `present` slot encoder).
@@ -851,72 +698,11 @@ impl Algorithm for MultiAgentPpo {
     }
 
     fn save(&self, dir: &Path) -> zoo_core::error::Result<()> {
-        std::fs::create_dir_all(dir).map_err(|e| ZooError::io(dir, e))?;
-        let mut arrays: Vec<(String, &[f32])> = Vec::new();
-        for (name, net) in self.nets() {
-            push_net(&mut arrays, &format!("{name}/"), &net.f.params, &net.f.adam);
-        }
-        write_arrays(&dir.join("weights.bin"), &arrays)?;
-        let slot_rms = |n: &Net| n.input.slot_rms.clone();
-        write_json(
-            &dir.join("state.json"),
-            &SavedState {
-                format: 1,
-                actor_lrs: self.actors.iter().map(|a| a.lr).collect(),
-                critic_lr: self.critic.lr,
-                actor_steps: self.actors.iter().map(|a| a.f.adam.step).collect(),
-                critic_step: self.critic.f.adam.step,
-                env_steps: self.env_steps,
-                rng: self.rng.clone(),
-                actor_rms: self.actors.iter().map(|a| a.input.rms.clone()).collect(),
-                state_rms: self.critic.input.rms.clone(),
-                value_rms: self.value_rms.clone(),
-                slot_rms: (self.cfg.slot_pool == SlotPool::Present).then(|| {
-                    (
-                        self.actors.iter().map(slot_rms).collect(),
-                        slot_rms(&self.critic),
-                    )
-                }),
-                hyper: Some(self.cfg.hyper()),
-            },
-        )
+        self.write_checkpoint(dir)
     }
 
     fn load(&mut self, dir: &Path) -> zoo_core::error::Result<()> {
-        let wpath = dir.join("weights.bin");
-        let arrays = read_arrays(&wpath)?;
-        let state: SavedState = read_json(&dir.join("state.json"))?;
-        if state.actor_lrs.len() != self.actors.len() {
-            return Err(ZooError::Checkpoint {
-                path: dir.join("state.json"),
-                reason: format!(
-                    "holds {} actors, this run has {}",
-                    state.actor_lrs.len(),
-                    self.actors.len()
-                ),
-            });
-        }
-        let names: Vec<String> = self.nets().map(|(name, _)| name).collect();
-        for (k, name) in names.iter().enumerate() {
-            let (params, m, v) = take_net(&arrays, &format!("{name}/"));
-            let net = if k < self.actors.len() {
-                &mut self.actors[k]
-            } else {
-                &mut self.critic
-            };
-            if !same_shapes(&params, &net.f.params) {
-                return Err(ZooError::Checkpoint {
-                    path: wpath,
-                    reason: format!(
-                        "`{name}` has other shapes than this run's network (different [{}] config?)",
-                        self.variant.section()
-                    ),
-                });
-            }
-            net.f.params = params;
-            net.f.adam = AdamState { m, v, step: 0 };
-        }
-        self.restore_state(state, &dir.join("state.json"))
+        self.read_checkpoint(dir)
     }
 
     /// `lr` is the actors' learning rate: one value for all actors (setting it sets every
@@ -963,64 +749,6 @@ impl Algorithm for MultiAgentPpo {
             "lr" => self.actors.iter_mut().for_each(|a| a.lr = value),
             "critic_lr" => self.critic.lr = value,
             _ => {}
-        }
-        Ok(())
-    }
-}
-
-impl MultiAgentPpo {
-    /// The networks by their checkpoint names: `actor0`, `actor1`, ..., then `critic`.
-    fn nets(&self) -> impl Iterator<Item = (String, &Net)> {
-        self.actors
-            .iter()
-            .enumerate()
-            .map(|(i, a)| (format!("actor{i}"), a))
-            .chain([("critic".to_string(), &self.critic)])
-    }
-
-    /// Restores what a checkpoint's `state.json` (at `path`) holds beside the weights: learning
-    /// rates, optimiser steps, normalisers, the RNG and the mutable hyperparameters.
-    fn restore_state(&mut self, state: SavedState, path: &Path) -> zoo_core::error::Result<()> {
-        let (actor_slot_rms, critic_slot_rms) = match state.slot_rms {
-            Some((a, c)) if a.len() == self.actors.len() => (a, c),
-            _ => (vec![None; self.actors.len()], None),
-        };
-        let mismatch = |net: &Net, saved: &Option<RunningMeanStd>| {
-            net.input.slot_rms.as_ref().map(RunningMeanStd::dim)
-                != saved.as_ref().map(RunningMeanStd::dim)
-        };
-        if self
-            .actors
-            .iter()
-            .zip(&actor_slot_rms)
-            .any(|(a, s)| mismatch(a, s))
-            || mismatch(&self.critic, &critic_slot_rms)
-        {
-            return Err(ZooError::Checkpoint {
-                path: path.to_path_buf(),
-                reason: format!(
-                    "its present-entity slot statistics do not match this network's (`slot_pool` is `{}` here: a checkpoint of the other pooling?)",
-                    self.cfg.slot_pool.name()
-                ),
-            });
-        }
-        for (i, a) in self.actors.iter_mut().enumerate() {
-            a.lr = state.actor_lrs[i];
-            a.f.adam.step = state.actor_steps[i];
-            a.input.rms = state.actor_rms[i].clone();
-            a.input.slot_rms.clone_from(&actor_slot_rms[i]);
-            a.input.refresh();
-        }
-        self.critic.lr = state.critic_lr;
-        self.critic.f.adam.step = state.critic_step;
-        self.critic.input.rms = state.state_rms;
-        self.critic.input.slot_rms = critic_slot_rms;
-        self.critic.input.refresh();
-        self.value_rms = state.value_rms;
-        self.env_steps = state.env_steps;
-        self.rng = state.rng;
-        if let Some(h) = state.hyper {
-            self.cfg.set_hyper(&h);
         }
         Ok(())
     }

@@ -10,6 +10,8 @@
 //! config lives in `ppo/config.rs`, the networks in `ppo/nets.rs`; what PPO shares with HAPPO and
 //! MAPPO in `scaffold.rs`.
 
+mod autodiff;
+mod checkpoint;
 mod config;
 mod nets;
 #[cfg(test)]
@@ -19,18 +21,16 @@ pub use config::{Kernel, Network, PpoConfig};
 pub use nets::{PpoModel, SeparateNets};
 
 use crate::pieces::{
-    KlEstimator, LrSchedule, PolicyLoss, PolicySamples, adaptive_lr, approx_kl, bounds_loss,
-    clip_fraction, clipped_surrogate, policy_kl, policy_loss_grads, value_loss, value_loss_grads,
+    KlEstimator, LrSchedule, PolicyLoss, PolicySamples, adaptive_lr, approx_kl, clip_fraction,
+    policy_kl, policy_loss_grads, value_loss_grads,
 };
 use crate::scaffold::{
-    Advantages, Hyper, InputNorm, Trajectory, host1, host2, linear_frac, push_net, scalar,
-    slot_encoder, take_net, tensor1, tensor2,
+    Advantages, InputNorm, Trajectory, host1, host2, linear_frac, slot_encoder, tensor2,
 };
 use burn::module::Module;
-use burn::tensor::{Device, Tensor};
+use burn::tensor::Device;
 use nets::{FusedNets, StepBuffers};
 use rand::seq::SliceRandom;
-use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::Instant;
 use toml::Table;
@@ -39,31 +39,15 @@ use zoo_core::algo::{
     AlgoContext, Algorithm, IterStats, Scalar, check_hyperparam, unknown_hyperparam,
 };
 use zoo_core::buffer::all_finite;
-use zoo_core::checkpoint::{read_arrays, read_json, write_arrays, write_json};
 use zoo_core::config::{from_table, table_of};
 use zoo_core::dist::{Alone, GradSync, Ranks, mean_f64};
 use zoo_core::nn::fused::Workspace;
 use zoo_core::nn::{
-    ActionDist, Adam, AdamState, FlatParams, RunningMeanStd, grads_of, load_params, params_of,
-    sample_actions,
+    Adam, AdamState, FlatParams, RunningMeanStd, load_params, params_of, sample_actions,
 };
 use zoo_core::nn::{SlotEncoder, SlotWorkspace};
 use zoo_core::rng::{Rng, rng_for};
 use zoo_core::{AgentSpec, AlgoPlugin, Space, VecEnv, ZooError, burn};
-
-#[derive(Serialize, Deserialize)]
-struct PpoState {
-    format: u32,
-    lr: f64,
-    env_steps: u64,
-    adam_step: u64,
-    rng: Rng,
-    obs_count: f64,
-    value_count: f64,
-    /// The mutable hyperparameters (absent in checkpoints written before PBT existed).
-    #[serde(default)]
-    hyper: Option<Hyper>,
-}
 
 /// Single-agent PPO.
 pub struct Ppo {
@@ -383,78 +367,6 @@ impl Ppo {
         }
     }
 
-    fn update_minibatch_autodiff(
-        &mut self,
-        batch: &Minibatch,
-        iteration: u64,
-    ) -> zoo_core::error::Result<MinibatchStats> {
-        let cfg = &self.cfg;
-        let clip = cfg.clip as f32;
-        let dev = &self.device;
-        let obs = tensor2(batch.obs.clone(), self.obs_dim, dev);
-        let acts = tensor2(batch.actions.clone(), self.act_dim, dev);
-        let old_logp = tensor1(batch.old_log_probs.clone(), dev);
-        let advantages = tensor1(batch.advantages.clone(), dev);
-        let returns = tensor1(batch.returns.clone(), dev);
-        let old_v = tensor1(batch.old_values.clone(), dev);
-
-        // One trunk pass for both when shared: both losses' gradients then reach the trunk.
-        let (dist, values) = self.model.dist_values(obs);
-        let logp = dist.log_prob(acts);
-        let log_ratio = logp - old_logp;
-        let ratio = log_ratio.clone().exp();
-        let pg_loss = clipped_surrogate(ratio, advantages, clip).mean();
-        let v_loss = value_loss(values, old_v, returns, cfg.clip_value.then_some(clip)).mean();
-        let entropy = dist.entropy().mean();
-        let b_loss = match (dist.mean(), self.discrete) {
-            (Some(m), false) if cfg.bounds_loss_coef != 0.0 => {
-                bounds_loss(m.clone(), cfg.bound as f32).mean()
-            }
-            _ => Tensor::<1>::zeros([1], dev),
-        };
-        let loss = pg_loss.clone() + v_loss.clone().mul_scalar(cfg.value_loss_weight)
-            - entropy.clone().mul_scalar(cfg.entropy_coef)
-            + b_loss.clone().mul_scalar(cfg.bounds_loss_coef);
-        if !scalar(loss.clone().detach()).is_finite() {
-            return Err(non_finite("loss/total", iteration));
-        }
-        let out_host = host2(
-            match &dist {
-                ActionDist::Gaussian { mean, .. } => mean.clone(),
-                ActionDist::Categorical { log_probs } => log_probs.clone(),
-            }
-            .detach()
-            .inner(),
-        );
-        let kl = batch.kl(
-            cfg.kl_estimator,
-            &out_host,
-            (!self.discrete).then(|| self.params[self.fused.n_actor].as_slice()),
-            &host1(log_ratio.clone().detach().inner()),
-        );
-        let grads = loss.backward();
-        let g = grads_of(&self.model, &grads);
-        if !g.iter().all(|v| all_finite(v)) {
-            return Err(non_finite("gradient", iteration));
-        }
-        let grad_norm = self
-            .adam
-            .step(&mut self.adam_state, &mut self.params, &g, self.lr as f32);
-        let model = std::mem::replace(&mut self.model, self.infer.clone());
-        self.model = load_params(model, &self.params).map_err(ZooError::Other)?;
-        let lr_host = host1(log_ratio.detach().inner());
-        Ok(MinibatchStats {
-            policy_loss: scalar(pg_loss.detach()),
-            value_loss: scalar(v_loss.detach()),
-            entropy: scalar(entropy.detach()),
-            bounds_loss: scalar(b_loss.detach()),
-            kl,
-            approx_kl: approx_kl(&lr_host),
-            clip_fraction: clip_fraction(&lr_host, clip),
-            grad_norm: f64::from(grad_norm),
-        })
-    }
-
     /// The master parameters, in [`params_of`] order.
     #[must_use]
     pub fn flat_params(&self) -> &FlatParams {
@@ -767,89 +679,11 @@ impl Algorithm for Ppo {
     }
 
     fn save(&self, dir: &Path) -> zoo_core::error::Result<()> {
-        std::fs::create_dir_all(dir).map_err(|e| ZooError::io(dir, e))?;
-        let mut arrays: Vec<(String, &[f32])> = Vec::new();
-        push_net(&mut arrays, "", &self.params, &self.adam_state);
-        // Normaliser statistics stay f64, in a JSON side file, so a resume is exact.
-        write_arrays(&dir.join("weights.bin"), &arrays)?;
-        write_json(
-            &dir.join("normalizers.json"),
-            &(&self.obs.rms, &self.value_rms),
-        )?;
-        if let Some(rms) = &self.obs.slot_rms {
-            write_json(&dir.join("slot_normalizer.json"), rms)?;
-        }
-        write_json(
-            &dir.join("state.json"),
-            &PpoState {
-                format: 1,
-                lr: self.lr,
-                env_steps: self.env_steps,
-                adam_step: self.adam_state.step,
-                rng: self.rng.clone(),
-                obs_count: self.obs.rms.count,
-                value_count: self.value_rms.count,
-                hyper: Some(self.cfg.hyper()),
-            },
-        )
+        self.write_checkpoint(dir)
     }
 
     fn load(&mut self, dir: &Path) -> zoo_core::error::Result<()> {
-        let wpath = dir.join("weights.bin");
-        let arrays = read_arrays(&wpath)?;
-        let n_params = self.params.len();
-        let (params, m, v) = take_net(&arrays, "");
-        if params.len() != n_params {
-            return Err(ZooError::Checkpoint {
-                path: wpath,
-                reason: format!(
-                    "holds {} parameter tensors, this network has {n_params} (different [ppo] network config? `ppo.network` is `{}` and `ppo.slot_encoder` is {:?} here; checkpoints written before `ppo.network` existed are `separate`)",
-                    params.len(),
-                    match self.cfg.network {
-                        Network::Shared => "shared",
-                        Network::Separate => "separate",
-                    },
-                    self.cfg.slot_encoder
-                ),
-            });
-        }
-        if let Some((k, _)) = params
-            .iter()
-            .zip(&self.params)
-            .enumerate()
-            .find(|(_, (a, b))| a.len() != b.len())
-        {
-            return Err(ZooError::Checkpoint {
-                path: wpath,
-                reason: format!("parameter tensor {k} has another size than this network's"),
-            });
-        }
-        self.params = params;
-        let state: PpoState = read_json(&dir.join("state.json"))?;
-        let (obs_rms, value_rms): (RunningMeanStd, RunningMeanStd) =
-            read_json(&dir.join("normalizers.json"))?;
-        if obs_rms.dim() != self.obs_dim {
-            return Err(ZooError::Checkpoint {
-                path: dir.join("normalizers.json"),
-                reason: "observation size differs from the env's".into(),
-            });
-        }
-        self.adam_state = AdamState {
-            m,
-            v,
-            step: state.adam_step,
-        };
-        self.load_slot_rms(dir)?;
-        self.obs.rms = obs_rms;
-        self.obs.refresh();
-        self.value_rms = value_rms;
-        self.lr = state.lr;
-        self.env_steps = state.env_steps;
-        self.rng = state.rng;
-        if let Some(h) = state.hyper {
-            self.cfg.set_hyper(&h);
-        }
-        self.sync_model()
+        self.read_checkpoint(dir)
     }
 
     fn hyperparams(&self) -> Vec<(String, f64)> {
@@ -891,43 +725,6 @@ impl Algorithm for Ppo {
         self.cfg.set_hyper(&h);
         if name == "lr" {
             self.lr = value;
-        }
-        Ok(())
-    }
-}
-
-impl Ppo {
-    /// Restores the present-entity statistics of `slot_pool = "present"` from `dir`, refusing a
-    /// checkpoint of the other pooling.
-    fn load_slot_rms(&mut self, dir: &Path) -> zoo_core::error::Result<()> {
-        let path = dir.join("slot_normalizer.json");
-        if self.obs.slot_rms.is_some() != path.exists() {
-            return Err(ZooError::Checkpoint {
-                path,
-                reason: format!(
-                    "a checkpoint of the other slot pooling (`ppo.slot_pool` is `{}` here, and this file is {}): resume with the run's own config",
-                    self.cfg.slot_pool.name(),
-                    if self.obs.slot_rms.is_some() {
-                        "missing"
-                    } else {
-                        "present"
-                    }
-                ),
-            });
-        }
-        if let Some(rms) = &mut self.obs.slot_rms {
-            let read: RunningMeanStd = read_json(&path)?;
-            if read.dim() != rms.dim() {
-                return Err(ZooError::Checkpoint {
-                    path,
-                    reason: format!(
-                        "holds statistics of {} slot channels, this env's slots have {}",
-                        read.dim(),
-                        rms.dim()
-                    ),
-                });
-            }
-            *rms = read;
         }
         Ok(())
     }
