@@ -181,8 +181,6 @@ struct Rollout {
     raw_state: Vec<f32>,
     /// The critic's values, team rewards, episode ends.
     traj: Trajectory,
-    /// The values (normalised scale) of the states after the last step.
-    last_values: Vec<f32>,
 }
 
 /// Refuses parameter sharing where it cannot work: with HAPPO, or agents of different spaces.
@@ -535,7 +533,6 @@ impl MultiAgentPpo {
             state: Vec::with_capacity(batch * sd),
             raw_state: Vec::with_capacity(batch * sd),
             traj: Trajectory::new(n, t_len),
-            last_values: Vec::new(),
         };
         let mut acts: Vec<Vec<f32>> = self
             .spec
@@ -545,7 +542,7 @@ impl MultiAgentPpo {
             .collect();
         let mut lp = vec![0.0f32; n];
         for t in 0..t_len {
-            for a in 0..na {
+            for (a, (act, b)) in acts.iter_mut().zip(&mut r.bufs).enumerate() {
                 let raw = envs.obs(a);
                 if !all_finite(raw) {
                     return Err(non_finite(
@@ -560,11 +557,10 @@ impl MultiAgentPpo {
                 actor.f.forward(&x, n);
                 let log_std = actor.f.log_std();
                 let out = &actor.f.ws.out[..n * p];
-                sample_actions(out, log_std, n, false, &mut self.rng, &mut acts[a], &mut lp);
-                let b = &mut r.bufs[a];
+                sample_actions(out, log_std, n, false, &mut self.rng, act, &mut lp);
                 b.raw_obs.extend_from_slice(raw);
                 b.obs.extend_from_slice(&x);
-                b.actions.extend_from_slice(&acts[a]);
+                b.actions.extend_from_slice(act);
                 b.log_probs.extend_from_slice(&lp);
                 b.outputs.extend_from_slice(out);
             }
@@ -596,7 +592,7 @@ impl MultiAgentPpo {
             }
             r.traj.end_step(t, envs);
         }
-        r.last_values = self.values(envs.state(), n);
+        r.traj.last_values = self.values(envs.state(), n);
         Ok(r)
     }
 
@@ -623,9 +619,7 @@ impl Algorithm for MultiAgentPpo {
 
         // ---- Advantages: GAE on the team reward with the centralised critic. ----
         let update_start = Instant::now();
-        let last = std::mem::take(&mut r.last_values);
         let adv = r.traj.advantages(
-            last,
             self.cfg.advantage(),
             &mut self.value_rms,
             self.ranks.as_ref(),

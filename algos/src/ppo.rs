@@ -89,8 +89,6 @@ struct Rollout {
     old_log_std: Vec<f32>,
     /// Values, rewards, episode ends.
     traj: Trajectory,
-    /// The values (normalised scale) of the observations after the last step.
-    last_values: Vec<f32>,
 }
 
 impl Ppo {
@@ -499,7 +497,6 @@ impl Ppo {
             outputs: vec![0.0; batch * p],
             old_log_std: self.log_std().map_or_else(Vec::new, <[f32]>::to_vec),
             traj: Trajectory::new(n, t_len),
-            last_values: vec![0.0; n],
         };
         for t in 0..t_len {
             let raw = envs.obs(0);
@@ -539,7 +536,7 @@ impl Ppo {
             r.traj.end_step(t, envs);
         }
         let x = self.norm_obs(envs.obs(0));
-        self.values_norm(&x, n, &mut r.last_values);
+        self.values_norm(&x, n, &mut r.traj.last_values);
         Ok(r)
     }
 
@@ -637,9 +634,7 @@ impl Algorithm for Ppo {
 
         // ---- Advantages: GAE on denormalised values. ----
         let update_start = Instant::now();
-        let last = std::mem::take(&mut rollout.last_values);
         let adv = rollout.traj.advantages(
-            last,
             self.cfg.advantage(),
             &mut self.value_rms,
             self.ranks.as_ref(),

@@ -113,7 +113,7 @@ pub(crate) struct Advantages {
 
 /// A rollout's per-step quantities of the one value stream, `[t][env]`: values (normalised
 /// scale while collecting), rewards, episode ends, the values truncated episodes bootstrap from,
-/// and the episodes that finished.
+/// the values after the last step, and the episodes that finished.
 #[derive(Clone, Debug)]
 pub(crate) struct Trajectory {
     n: usize,
@@ -122,6 +122,8 @@ pub(crate) struct Trajectory {
     terminated: Vec<bool>,
     truncated: Vec<bool>,
     pub(crate) final_values: Vec<f32>,
+    /// The values of the observations (or states) after the last step, `[env]`.
+    pub(crate) last_values: Vec<f32>,
     pub(crate) episodes: Vec<EpisodeStats>,
 }
 
@@ -136,6 +138,7 @@ impl Trajectory {
             terminated: vec![false; batch],
             truncated: vec![false; batch],
             final_values: vec![0.0; batch],
+            last_values: vec![0.0; n],
             episodes: Vec::new(),
         }
     }
@@ -160,19 +163,21 @@ impl Trajectory {
         self.episodes.extend(envs.drain_finished());
     }
 
-    /// GAE with truncation bootstrap on denormalised values (`last`: the values after the last
-    /// step), then, as configured, the value normaliser updated with the returns (every rank's)
+    /// GAE with truncation bootstrap on denormalised values, then, as configured, the value normaliser updated with the returns (every rank's)
     /// and the returns and rollout values put on its scale (as rl_games normalises both with the
     /// new statistics), and the advantages normalised.
     pub(crate) fn advantages(
         &mut self,
-        mut last: Vec<f32>,
         cfg: AdvantageCfg,
         value_rms: &mut RunningMeanStd,
         ranks: &dyn Collective,
     ) -> Advantages {
         if cfg.normalize_value {
-            for v in [&mut self.values, &mut self.final_values, &mut last] {
+            for v in [
+                &mut self.values,
+                &mut self.final_values,
+                &mut self.last_values,
+            ] {
                 v.iter_mut()
                     .for_each(|x| *x = value_rms.denormalize_scalar(*x));
             }
@@ -187,7 +192,7 @@ impl Trajectory {
             &self.terminated,
             &self.truncated,
             &self.final_values,
-            &last,
+            &self.last_values,
             cfg.gamma as f32,
             cfg.gae_lambda as f32,
             &mut adv,

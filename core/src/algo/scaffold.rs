@@ -163,10 +163,9 @@ mod tests {
     #[test]
     fn indexed_round_trip() {
         let t = vec![vec![1.0], vec![2.0, 3.0]];
-        let mut arrays: Vec<(String, Vec<f32>)> = indexed("a/p", &t)
-            .map(|(k, v)| (k, v.to_vec()))
-            .rev()
-            .collect();
+        let mut arrays: Vec<(String, Vec<f32>)> =
+            indexed("a/p", &t).map(|(k, v)| (k, v.to_vec())).collect();
+        arrays.reverse();
         arrays.push(("a/px".into(), vec![9.0]));
         assert_eq!(arrays[0].0, "a/p1");
         assert_eq!(take_indexed(&arrays, "a/p"), t);
