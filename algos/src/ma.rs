@@ -32,7 +32,7 @@ use crate::pieces::{
     KlEstimator, LrSchedule, PolicyLoss, PolicySamples, adaptive_lr, approx_kl, clip_fraction,
     log_probs, policy_kl, policy_loss_grads, value_loss_grads,
 };
-use crate::scaffold::{Advantages, Trajectory, invalid, linear_frac};
+use crate::scaffold::{Advantages, Trajectory, broadcast_net, invalid, linear_frac};
 use rand::seq::SliceRandom;
 use std::path::Path;
 use std::time::Instant;
@@ -715,15 +715,7 @@ impl Algorithm for MultiAgentPpo {
             .iter_mut()
             .chain(std::iter::once(&mut self.critic))
         {
-            let f = &mut net.f;
-            for p in f
-                .params
-                .iter_mut()
-                .chain(&mut f.adam.m)
-                .chain(&mut f.adam.v)
-            {
-                ranks.broadcast_f32(p);
-            }
+            broadcast_net(ranks.as_ref(), &mut net.f.params, &mut net.f.adam);
         }
         self.adam.sync = GradSync::over(ranks.clone());
         self.ranks = ranks;

@@ -25,7 +25,8 @@ use crate::pieces::{
     policy_kl, policy_loss_grads, value_loss_grads,
 };
 use crate::scaffold::{
-    Advantages, InputNorm, Trajectory, host1, host2, linear_frac, slot_encoder, tensor2,
+    Advantages, InputNorm, Trajectory, broadcast_net, host1, host2, linear_frac, slot_encoder,
+    tensor2,
 };
 use burn::module::Module;
 use burn::tensor::Device;
@@ -688,17 +689,7 @@ impl Algorithm for Ppo {
     fn distribute(&mut self, ranks: Ranks) -> zoo_core::error::Result<()> {
         // Rank 0's parameters and optimiser state on every rank (a resume loaded the same ones
         // everywhere already; a fresh start may have drawn them from another seed).
-        for p in self.params.iter_mut() {
-            ranks.broadcast_f32(p);
-        }
-        for m in self
-            .adam_state
-            .m
-            .iter_mut()
-            .chain(self.adam_state.v.iter_mut())
-        {
-            ranks.broadcast_f32(m);
-        }
+        broadcast_net(ranks.as_ref(), &mut self.params, &mut self.adam_state);
         if ranks.rank() > 0 {
             // Its own action-sampling stream (the minibatch order may match: it shuffles its own
             // data).

@@ -322,6 +322,14 @@ pub(crate) fn take_net(
     )
 }
 
+/// Rank 0's copy of a network's tensors and Adam moments on every rank (in that order: the
+/// tensors, then `m`, then `v`), what `Algorithm::distribute` starts with.
+pub(crate) fn broadcast_net(ranks: &dyn Collective, params: &mut FlatParams, adam: &mut AdamState) {
+    for p in params.iter_mut().chain(&mut adam.m).chain(&mut adam.v) {
+        ranks.broadcast_f32(p);
+    }
+}
+
 /// Whether `loaded` has the tensor count and sizes of `params`.
 pub(crate) fn same_shapes(loaded: &FlatParams, params: &FlatParams) -> bool {
     loaded.len() == params.len() && loaded.iter().zip(params).all(|(a, b)| a.len() == b.len())
