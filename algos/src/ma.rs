@@ -252,6 +252,18 @@ impl MultiAgentPpo {
         })
     }
 
+    /// The flat parameters of agent `agent`'s actor (MLP tensors, then the log-std if Gaussian).
+    #[must_use]
+    pub fn actor_params(&self, agent: usize) -> &FlatParams {
+        &self.actors[self.actor_of[agent]].f.params
+    }
+
+    /// The flat parameters of the critic.
+    #[must_use]
+    pub fn critic_params(&self) -> &FlatParams {
+        &self.critic.f.params
+    }
+
     /// `raw` normalised for `net` (with absent entities zeroed for a `present` slot encoder).
     fn normalize(&self, net: &Net, raw: &[f32]) -> Vec<f32> {
         let clip = self.cfg.normalize_obs.then_some(self.cfg.obs_clip as f32);
@@ -261,6 +273,103 @@ impl MultiAgentPpo {
     fn values(&mut self, raw_state: &[f32], n: usize) -> Vec<f32> {
         let x = self.normalize(&self.critic, raw_state);
         self.critic.forward(&x, n).to_vec()
+    }
+}
+
+/// The steps of an iteration, in the order [`MultiAgentPpo::iterate`] takes them: the rollout,
+/// then (after the advantages) the actors, HAPPO's or MAPPO's way, then the critic.
+impl MultiAgentPpo {
+    /// The rollout: `horizon` steps of every env, each agent acting with its actor on its own
+    /// observation, the critic valuing the global state (and the states truncated episodes were
+    /// cut on, which they bootstrap from), the team reward the agents' mean.
+    fn collect_rollout(
+        &mut self,
+        envs: &mut VecEnv,
+        iteration: u64,
+    ) -> zoo_core::error::Result<Rollout> {
+        let (n, t_len, na) = (envs.len(), self.cfg.horizon, self.spec.num_agents());
+        let batch = n * t_len;
+        let sd = self.spec.state.flat_dim();
+        let mut r = Rollout {
+            bufs: (0..na).map(|a| self.agent_buf(a, batch)).collect(),
+            state: Vec::with_capacity(batch * sd),
+            raw_state: Vec::with_capacity(batch * sd),
+            traj: Trajectory::new(n, t_len),
+        };
+        let mut acts: Vec<Vec<f32>> = self
+            .spec
+            .agents
+            .iter()
+            .map(|a| vec![0.0; n * a.action.flat_dim()])
+            .collect();
+        let mut lp = vec![0.0f32; n];
+        for t in 0..t_len {
+            for (a, (act, b)) in acts.iter_mut().zip(&mut r.bufs).enumerate() {
+                let raw = envs.obs(a);
+                if !all_finite(raw) {
+                    return Err(non_finite(
+                        format!("observation of agent {a} (`{}`)", self.spec.agents[a].name),
+                        iteration,
+                    ));
+                }
+                let net = self.actor_of[a];
+                let x = self.normalize(&self.actors[net], raw);
+                let actor = &mut self.actors[net];
+                let p = actor.f.mlp.d_output;
+                actor.f.forward(&x, n);
+                let log_std = actor.f.log_std();
+                let out = &actor.f.ws.out[..n * p];
+                sample_actions(out, log_std, n, false, &mut self.rng, act, &mut lp);
+                b.raw_obs.extend_from_slice(raw);
+                b.obs.extend_from_slice(&x);
+                b.actions.extend_from_slice(act);
+                b.log_probs.extend_from_slice(&lp);
+                b.outputs.extend_from_slice(out);
+            }
+            let s = envs.state().to_vec();
+            if !all_finite(&s) {
+                return Err(non_finite("global state", iteration));
+            }
+            let v = self.values(&s, n);
+            r.traj.values[t * n..(t + 1) * n].copy_from_slice(&v);
+            r.state.extend_from_slice(&self.normalize(&self.critic, &s));
+            r.raw_state.extend_from_slice(&s);
+            let refs: Vec<&[f32]> = acts.iter().map(Vec::as_slice).collect();
+            envs.step(&refs);
+            for e in 0..n {
+                let rew: f32 = (0..na).map(|a| envs.rewards(a)[e]).sum::<f32>() / na as f32;
+                if !rew.is_finite() {
+                    return Err(non_finite("reward", iteration));
+                }
+                r.traj.rewards[t * n + e] = rew;
+            }
+            let cut = Trajectory::cut(envs);
+            if !cut.is_empty() {
+                let fs = gather(envs.final_state(), sd, &cut);
+                if !all_finite(&fs) {
+                    return Err(non_finite("final global state", iteration));
+                }
+                let fv = self.values(&fs, cut.len());
+                r.traj.set_final_values(t, &cut, &fv);
+            }
+            r.traj.end_step(t, envs);
+        }
+        r.traj.last_values = self.values(envs.state(), n);
+        Ok(r)
+    }
+
+    /// Empty rollout buffers of agent `a` for `batch` samples, with its actor's log-std now.
+    fn agent_buf(&self, a: usize, batch: usize) -> AgentBuf {
+        let net = &self.actors[self.actor_of[a]];
+        let agent = &self.spec.agents[a];
+        let mut b = AgentBuf::with_capacity(
+            batch,
+            agent.observation.flat_dim(),
+            agent.action.flat_dim(),
+            net.f.mlp.d_output,
+        );
+        b.log_std = net.log_std().map_or_else(Vec::new, <[f32]>::to_vec);
+        b
     }
 
     /// Epochs of minibatch updates of actor `net` on its agents' samples `s`, weighted by
@@ -403,18 +512,6 @@ impl MultiAgentPpo {
         Ok(used)
     }
 
-    /// The flat parameters of agent `agent`'s actor (MLP tensors, then the log-std if Gaussian).
-    #[must_use]
-    pub fn actor_params(&self, agent: usize) -> &FlatParams {
-        &self.actors[self.actor_of[agent]].f.params
-    }
-
-    /// The flat parameters of the critic.
-    #[must_use]
-    pub fn critic_params(&self) -> &FlatParams {
-        &self.critic.f.params
-    }
-
     /// Log-probabilities of `actions` under actor `net` now, over a whole batch.
     fn current_log_probs(
         &mut self,
@@ -428,9 +525,7 @@ impl MultiAgentPpo {
         let out = actor.forward(obs, n).to_vec();
         log_probs(&out, actor.log_std(), p, actions)
     }
-}
 
-impl MultiAgentPpo {
     /// MAPPO's actor phase: every actor updated against the same old joint policy, on the
     /// samples of the agents it acts for, with no factor.
     fn mappo_actors(
@@ -515,99 +610,6 @@ impl MultiAgentPpo {
             }
         }
         Ok(means.means())
-    }
-
-    /// The rollout: `horizon` steps of every env, each agent acting with its actor on its own
-    /// observation, the critic valuing the global state (and the states truncated episodes were
-    /// cut on, which they bootstrap from), the team reward the agents' mean.
-    fn collect_rollout(
-        &mut self,
-        envs: &mut VecEnv,
-        iteration: u64,
-    ) -> zoo_core::error::Result<Rollout> {
-        let (n, t_len, na) = (envs.len(), self.cfg.horizon, self.spec.num_agents());
-        let batch = n * t_len;
-        let sd = self.spec.state.flat_dim();
-        let mut r = Rollout {
-            bufs: (0..na).map(|a| self.agent_buf(a, batch)).collect(),
-            state: Vec::with_capacity(batch * sd),
-            raw_state: Vec::with_capacity(batch * sd),
-            traj: Trajectory::new(n, t_len),
-        };
-        let mut acts: Vec<Vec<f32>> = self
-            .spec
-            .agents
-            .iter()
-            .map(|a| vec![0.0; n * a.action.flat_dim()])
-            .collect();
-        let mut lp = vec![0.0f32; n];
-        for t in 0..t_len {
-            for (a, (act, b)) in acts.iter_mut().zip(&mut r.bufs).enumerate() {
-                let raw = envs.obs(a);
-                if !all_finite(raw) {
-                    return Err(non_finite(
-                        format!("observation of agent {a} (`{}`)", self.spec.agents[a].name),
-                        iteration,
-                    ));
-                }
-                let net = self.actor_of[a];
-                let x = self.normalize(&self.actors[net], raw);
-                let actor = &mut self.actors[net];
-                let p = actor.f.mlp.d_output;
-                actor.f.forward(&x, n);
-                let log_std = actor.f.log_std();
-                let out = &actor.f.ws.out[..n * p];
-                sample_actions(out, log_std, n, false, &mut self.rng, act, &mut lp);
-                b.raw_obs.extend_from_slice(raw);
-                b.obs.extend_from_slice(&x);
-                b.actions.extend_from_slice(act);
-                b.log_probs.extend_from_slice(&lp);
-                b.outputs.extend_from_slice(out);
-            }
-            let s = envs.state().to_vec();
-            if !all_finite(&s) {
-                return Err(non_finite("global state", iteration));
-            }
-            let v = self.values(&s, n);
-            r.traj.values[t * n..(t + 1) * n].copy_from_slice(&v);
-            r.state.extend_from_slice(&self.normalize(&self.critic, &s));
-            r.raw_state.extend_from_slice(&s);
-            let refs: Vec<&[f32]> = acts.iter().map(Vec::as_slice).collect();
-            envs.step(&refs);
-            for e in 0..n {
-                let rew: f32 = (0..na).map(|a| envs.rewards(a)[e]).sum::<f32>() / na as f32;
-                if !rew.is_finite() {
-                    return Err(non_finite("reward", iteration));
-                }
-                r.traj.rewards[t * n + e] = rew;
-            }
-            let cut = Trajectory::cut(envs);
-            if !cut.is_empty() {
-                let fs = gather(envs.final_state(), sd, &cut);
-                if !all_finite(&fs) {
-                    return Err(non_finite("final global state", iteration));
-                }
-                let fv = self.values(&fs, cut.len());
-                r.traj.set_final_values(t, &cut, &fv);
-            }
-            r.traj.end_step(t, envs);
-        }
-        r.traj.last_values = self.values(envs.state(), n);
-        Ok(r)
-    }
-
-    /// Empty rollout buffers of agent `a` for `batch` samples, with its actor's log-std now.
-    fn agent_buf(&self, a: usize, batch: usize) -> AgentBuf {
-        let net = &self.actors[self.actor_of[a]];
-        let agent = &self.spec.agents[a];
-        let mut b = AgentBuf::with_capacity(
-            batch,
-            agent.observation.flat_dim(),
-            agent.action.flat_dim(),
-            net.f.mlp.d_output,
-        );
-        b.log_std = net.log_std().map_or_else(Vec::new, <[f32]>::to_vec);
-        b
     }
 }
 

@@ -283,6 +283,26 @@ impl Ppo {
         self.infer = self.model.valid();
         Ok(())
     }
+
+    /// The master parameters, in [`params_of`] order.
+    #[must_use]
+    pub fn flat_params(&self) -> &FlatParams {
+        &self.params
+    }
+
+    /// Acts with the rollout policy on a host batch of normalised observations (what a rollout
+    /// step costs), writing actions and log-probabilities.
+    /// `outputs` receives the policy's outputs (`[n][param_dim]`: Gaussian means or logits).
+    pub fn act_batch(
+        &mut self,
+        obs: &[f32],
+        n: usize,
+        actions: &mut [f32],
+        log_probs: &mut [f32],
+        outputs: &mut [f32],
+    ) {
+        self.act_norm(obs, n, false, actions, log_probs, outputs, None);
+    }
 }
 
 /// One minibatch of a PPO update, host buffers `[sample][dim]`.
@@ -352,134 +372,9 @@ pub struct MinibatchStats {
     pub grad_norm: f64,
 }
 
+/// The steps of an iteration, in the order [`Ppo::iterate`] takes them: the rollout, then (after
+/// the advantages) the epochs of minibatch steps, then the scalars.
 impl Ppo {
-    /// One gradient step on `batch`: forward, PPO loss, backward, Adam on the master parameters.
-    /// With the `fused` kernel the burn modules are rebuilt from them at the end of the iteration.
-    pub fn update_minibatch(
-        &mut self,
-        batch: &Minibatch,
-        iteration: u64,
-    ) -> zoo_core::error::Result<MinibatchStats> {
-        match self.cfg.kernel {
-            Kernel::Fused => self.update_minibatch_fused(batch, iteration),
-            Kernel::Autodiff => self.update_minibatch_autodiff(batch, iteration),
-        }
-    }
-
-    /// The master parameters, in [`params_of`] order.
-    #[must_use]
-    pub fn flat_params(&self) -> &FlatParams {
-        &self.params
-    }
-
-    /// Acts with the rollout policy on a host batch of normalised observations (what a rollout
-    /// step costs), writing actions and log-probabilities.
-    /// `outputs` receives the policy's outputs (`[n][param_dim]`: Gaussian means or logits).
-    pub fn act_batch(
-        &mut self,
-        obs: &[f32],
-        n: usize,
-        actions: &mut [f32],
-        log_probs: &mut [f32],
-        outputs: &mut [f32],
-    ) {
-        self.act_norm(obs, n, false, actions, log_probs, outputs, None);
-    }
-
-    /// The fused kernel's minibatch step: the same loss as the autodiff path, differentiated by
-    /// hand (per-sample gradients with respect to the policy outputs, log-std and values, then the
-    /// networks' backward passes, [`FusedNets::backward`]).
-    fn update_minibatch_fused(
-        &mut self,
-        batch: &Minibatch,
-        iteration: u64,
-    ) -> zoo_core::error::Result<MinibatchStats> {
-        let cfg = &self.cfg;
-        let b = batch.old_log_probs.len();
-        let clip = cfg.clip as f32;
-        let mut f = self.fused.take_buffers();
-        let (n_actor, p) = (f.n_actor, f.param_dim);
-        let gaussian = !self.discrete;
-        let mut sb = std::mem::take(&mut f.step);
-        sb.out.resize(b * p, 0.0);
-        sb.values.resize(b, 0.0);
-        f.forward(
-            &self.params,
-            gaussian,
-            &batch.obs,
-            b,
-            &mut sb.out,
-            Some(&mut sb.values),
-        );
-        let (out, values) = (sb.out.as_slice(), sb.values.as_slice());
-        let log_std = gaussian.then(|| self.params[n_actor].as_slice());
-        let samples = PolicySamples {
-            actions: &batch.actions,
-            old_log_probs: &batch.old_log_probs,
-            advantages: &batch.advantages,
-            weights: None,
-        };
-        let loss_cfg = PolicyLoss {
-            clip,
-            entropy_coef: cfg.entropy_coef as f32,
-            bounds_coef: cfg.bounds_loss_coef as f32,
-            bound: cfg.bound as f32,
-        };
-        let pol = policy_loss_grads(out, log_std, p, &samples, &loss_cfg);
-        let kl = batch.kl(cfg.kl_estimator, out, log_std, &pol.log_ratios);
-        let vc = cfg.value_loss_weight as f32;
-        let (d_values, vl) = value_loss_grads(
-            values,
-            &batch.old_values,
-            &batch.returns,
-            cfg.clip_value.then_some(clip),
-            vc,
-        );
-        let total = pol.policy_loss + f64::from(vc) * vl - cfg.entropy_coef * pol.entropy
-            + cfg.bounds_loss_coef * pol.bounds_loss;
-        if !total.is_finite() {
-            f.step = sb;
-            self.fused = f;
-            return Err(non_finite("loss/total", iteration));
-        }
-        let mut grads = std::mem::take(&mut sb.grads);
-        f.step = sb;
-        f.backward(
-            &self.params,
-            gaussian,
-            &batch.obs,
-            b,
-            &pol.d_out,
-            &pol.d_log_std,
-            &d_values,
-            &mut grads,
-        );
-        let finite = grads.iter().all(|g| all_finite(g));
-        let grad_norm = finite.then(|| {
-            self.adam.step(
-                &mut self.adam_state,
-                &mut self.params,
-                &grads,
-                self.lr as f32,
-            )
-        });
-        f.step.grads = grads;
-        self.fused = f;
-        let Some(grad_norm) = grad_norm else {
-            return Err(non_finite("gradient", iteration));
-        };
-        Ok(MinibatchStats {
-            policy_loss: pol.policy_loss,
-            value_loss: vl,
-            entropy: pol.entropy,
-            bounds_loss: pol.bounds_loss,
-            kl,
-            approx_kl: approx_kl(&pol.log_ratios),
-            clip_fraction: clip_fraction(&pol.log_ratios, clip),
-            grad_norm: f64::from(grad_norm),
-        })
-    }
-
     /// The rollout: `horizon` steps of every env with the current policy, with the values of the
     /// observations (and of those truncated episodes were cut on, which they bootstrap from).
     fn collect_rollout(
@@ -592,6 +487,113 @@ impl Ppo {
             }
         }
         Ok((means.means(), kl_epoch))
+    }
+
+    /// One gradient step on `batch`: forward, PPO loss, backward, Adam on the master parameters.
+    /// With the `fused` kernel the burn modules are rebuilt from them at the end of the iteration.
+    pub fn update_minibatch(
+        &mut self,
+        batch: &Minibatch,
+        iteration: u64,
+    ) -> zoo_core::error::Result<MinibatchStats> {
+        match self.cfg.kernel {
+            Kernel::Fused => self.update_minibatch_fused(batch, iteration),
+            Kernel::Autodiff => self.update_minibatch_autodiff(batch, iteration),
+        }
+    }
+
+    /// The fused kernel's minibatch step: the same loss as the autodiff path, differentiated by
+    /// hand (per-sample gradients with respect to the policy outputs, log-std and values, then the
+    /// networks' backward passes, [`FusedNets::backward`]).
+    fn update_minibatch_fused(
+        &mut self,
+        batch: &Minibatch,
+        iteration: u64,
+    ) -> zoo_core::error::Result<MinibatchStats> {
+        let cfg = &self.cfg;
+        let b = batch.old_log_probs.len();
+        let clip = cfg.clip as f32;
+        let mut f = self.fused.take_buffers();
+        let (n_actor, p) = (f.n_actor, f.param_dim);
+        let gaussian = !self.discrete;
+        let mut sb = std::mem::take(&mut f.step);
+        sb.out.resize(b * p, 0.0);
+        sb.values.resize(b, 0.0);
+        f.forward(
+            &self.params,
+            gaussian,
+            &batch.obs,
+            b,
+            &mut sb.out,
+            Some(&mut sb.values),
+        );
+        let (out, values) = (sb.out.as_slice(), sb.values.as_slice());
+        let log_std = gaussian.then(|| self.params[n_actor].as_slice());
+        let samples = PolicySamples {
+            actions: &batch.actions,
+            old_log_probs: &batch.old_log_probs,
+            advantages: &batch.advantages,
+            weights: None,
+        };
+        let loss_cfg = PolicyLoss {
+            clip,
+            entropy_coef: cfg.entropy_coef as f32,
+            bounds_coef: cfg.bounds_loss_coef as f32,
+            bound: cfg.bound as f32,
+        };
+        let pol = policy_loss_grads(out, log_std, p, &samples, &loss_cfg);
+        let kl = batch.kl(cfg.kl_estimator, out, log_std, &pol.log_ratios);
+        let vc = cfg.value_loss_weight as f32;
+        let (d_values, vl) = value_loss_grads(
+            values,
+            &batch.old_values,
+            &batch.returns,
+            cfg.clip_value.then_some(clip),
+            vc,
+        );
+        let total = pol.policy_loss + f64::from(vc) * vl - cfg.entropy_coef * pol.entropy
+            + cfg.bounds_loss_coef * pol.bounds_loss;
+        if !total.is_finite() {
+            f.step = sb;
+            self.fused = f;
+            return Err(non_finite("loss/total", iteration));
+        }
+        let mut grads = std::mem::take(&mut sb.grads);
+        f.step = sb;
+        f.backward(
+            &self.params,
+            gaussian,
+            &batch.obs,
+            b,
+            &pol.d_out,
+            &pol.d_log_std,
+            &d_values,
+            &mut grads,
+        );
+        let finite = grads.iter().all(|g| all_finite(g));
+        let grad_norm = finite.then(|| {
+            self.adam.step(
+                &mut self.adam_state,
+                &mut self.params,
+                &grads,
+                self.lr as f32,
+            )
+        });
+        f.step.grads = grads;
+        self.fused = f;
+        let Some(grad_norm) = grad_norm else {
+            return Err(non_finite("gradient", iteration));
+        };
+        Ok(MinibatchStats {
+            policy_loss: pol.policy_loss,
+            value_loss: vl,
+            entropy: pol.entropy,
+            bounds_loss: pol.bounds_loss,
+            kl,
+            approx_kl: approx_kl(&pol.log_ratios),
+            clip_fraction: clip_fraction(&pol.log_ratios, clip),
+            grad_norm: f64::from(grad_norm),
+        })
     }
 
     /// The iteration's scalars, from the update's means ([`Ppo::update_epochs`]).
