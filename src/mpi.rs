@@ -11,14 +11,21 @@ use mpi::collective::SystemOperation;
 use mpi::environment::Universe;
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::{Communicator, CommunicatorCollectives, Destination, Root, Source};
+use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 use zoo_core::ZooError;
 use zoo_core::dist::{Collective, Ranks};
 
+/// The tag of [`Collective::gather_bytes`]'s messages.
+const TAG_GATHER: i32 = 1;
+/// The tag of [`Collective::announce_finished`]'s messages (one `u64`, the iteration).
+const TAG_FINISHED: i32 = 2;
+
 /// The MPI world of this process.
 struct World {
-    /// Serialises every MPI call (MPI runs as `MPI_THREAD_SERIALIZED`).
-    lock: Mutex<()>,
+    /// Serialises every MPI call (MPI runs as `MPI_THREAD_SERIALIZED`); holds the other ranks'
+    /// finished rollouts received so far, by iteration.
+    lock: Mutex<BTreeMap<u64, usize>>,
     world: SimpleCommunicator,
     rank: usize,
     size: usize,
@@ -82,15 +89,43 @@ impl Collective for World {
     fn gather_bytes(&self, mine: &[u8]) -> Vec<Vec<u8>> {
         let _g = self.lock.lock().unwrap_or_else(|e| e.into_inner());
         if self.rank != 0 {
-            self.root().send(mine);
+            self.root().send_with_tag(mine, TAG_GATHER);
             return Vec::new();
         }
         let mut all = vec![mine.to_vec()];
         for r in 1..self.size {
-            let (bytes, _) = self.world.process_at_rank(r as i32).receive_vec::<u8>();
+            let (bytes, _) = self
+                .world
+                .process_at_rank(r as i32)
+                .receive_vec_with_tag::<u8>(TAG_GATHER);
             all.push(bytes);
         }
         all
+    }
+    fn announce_finished(&self, iteration: u64) {
+        let _g = self.lock.lock().unwrap_or_else(|e| e.into_inner());
+        // One u64 per other rank: below every MPI library's eager limit, so the send returns
+        // without waiting for a matching receive.
+        for r in (0..self.size).filter(|&r| r != self.rank) {
+            self.world
+                .process_at_rank(r as i32)
+                .send_with_tag(&iteration, TAG_FINISHED);
+        }
+    }
+    fn finished(&self, iteration: u64) -> usize {
+        let mut counts = self.lock.lock().unwrap_or_else(|e| e.into_inner());
+        while let Some((msg, _)) = self
+            .world
+            .any_process()
+            .immediate_matched_probe_with_tag(TAG_FINISHED)
+        {
+            let (it, _) = msg.matched_receive::<u64>();
+            *counts.entry(it).or_default() += 1;
+        }
+        // Announcements of earlier iterations (from ranks that finished after this one's last
+        // look) are done with.
+        counts.retain(|&it, _| it >= iteration);
+        counts.get(&iteration).copied().unwrap_or(0)
     }
 }
 
@@ -109,7 +144,7 @@ pub fn world() -> Result<Ranks, ZooError> {
     let world = universe.world();
     let (rank, size) = (world.rank() as usize, world.size() as usize);
     Ok(Arc::new(World {
-        lock: Mutex::new(()),
+        lock: Mutex::new(BTreeMap::new()),
         world,
         rank,
         size,

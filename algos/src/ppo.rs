@@ -41,7 +41,7 @@ use zoo_core::algo::{
 };
 use zoo_core::buffer::all_finite;
 use zoo_core::config::{from_table, table_of};
-use zoo_core::dist::{Alone, GradSync, Ranks, mean_f64};
+use zoo_core::dist::{Alone, GradSync, Preemption, Ranks, mean_f64, split_even};
 use zoo_core::nn::fused::Workspace;
 use zoo_core::nn::{
     Adam, AdamState, FlatParams, RunningMeanStd, load_params, params_of, sample_actions,
@@ -75,6 +75,8 @@ pub struct Ppo {
     discrete: bool,
     /// The processes of the run ([`Algorithm::distribute`]; one by default).
     ranks: Ranks,
+    /// DD-PPO's preemption of stragglers ([`PpoConfig::sync_frac`]).
+    preemption: Preemption,
 }
 
 /// One rollout's buffers, `[t][env]` (times the size of a sample).
@@ -90,6 +92,23 @@ struct Rollout {
     old_log_std: Vec<f32>,
     /// Values, rewards, episode ends.
     traj: Trajectory,
+    /// Steps taken per env (`horizon`, or fewer when a straggler preemption ended it early).
+    steps: usize,
+}
+
+impl Rollout {
+    /// Keeps the first `steps` steps of each of `n` envs (observations of `od`, actions of `ad`,
+    /// policy outputs of `p` numbers).
+    fn truncate(&mut self, steps: usize, n: usize, (od, ad, p): (usize, usize, usize)) {
+        let len = steps * n;
+        self.obs.truncate(len * od);
+        self.raw_obs.truncate(len * od);
+        self.actions.truncate(len * ad);
+        self.log_probs.truncate(len);
+        self.outputs.truncate(len * p);
+        self.traj.truncate(steps);
+        self.steps = steps;
+    }
 }
 
 impl Ppo {
@@ -129,6 +148,9 @@ impl Ppo {
             },
             adam_state: AdamState::default(),
             ranks: std::sync::Arc::new(Alone),
+            preemption: Preemption {
+                sync_frac: cfg.sync_frac,
+            },
             lr: cfg.lr,
             rng: rng_for(ctx.seed, "policy", 0),
             value_rms: RunningMeanStd::new(1),
@@ -393,8 +415,18 @@ impl Ppo {
             outputs: vec![0.0; batch * p],
             old_log_std: self.log_std().map_or_else(Vec::new, <[f32]>::to_vec),
             traj: Trajectory::new(n, t_len),
+            steps: t_len,
         };
+        // DD-PPO's preemption: at least enough steps for one sample per minibatch.
+        let min_steps = self.minibatches(batch).div_ceil(n);
         for t in 0..t_len {
+            if self
+                .preemption
+                .stop(self.ranks.as_ref(), iteration, t, t_len, min_steps)
+            {
+                r.truncate(t, n, (od, ad, p));
+                break;
+            }
             let raw = envs.obs(0);
             if !all_finite(raw) {
                 return Err(non_finite("observation of agent 0", iteration));
@@ -431,9 +463,18 @@ impl Ppo {
             }
             r.traj.end_step(t, envs);
         }
+        if self.preemption.active(self.ranks.as_ref()) {
+            self.ranks.announce_finished(iteration);
+        }
         let x = self.norm_obs(envs.obs(0));
         self.values_norm(&x, n, &mut r.traj.last_values);
         Ok(r)
+    }
+
+    /// How many minibatches an update cuts a full batch of `full` samples into (the last one
+    /// shorter where `minibatch_size` does not divide it).
+    fn minibatches(&self, full: usize) -> usize {
+        full.div_ceil(self.cfg.minibatch_size.min(full).max(1))
     }
 
     /// The update: epochs of shuffled minibatches, each epoch ending with the adaptive schedule's
@@ -449,13 +490,25 @@ impl Ppo {
         let (od, ad, p) = (self.obs_dim, self.act_dim, self.fused.param_dim);
         let batch = r.log_probs.len();
         let mb = cfg.minibatch_size.min(batch);
+        // The minibatches' index ranges; under DD-PPO's preemption every rank cuts its batch
+        // (shorter when preempted) into as many as a full batch has, so that every rank takes
+        // the same number of gradient steps.
+        let parts: Vec<std::ops::Range<usize>> = if self.preemption.active(self.ranks.as_ref()) {
+            let full = batch / r.steps.max(1) * cfg.horizon;
+            split_even(batch, self.minibatches(full))
+        } else {
+            (0..batch)
+                .step_by(mb)
+                .map(|s| s..(s + mb).min(batch))
+                .collect()
+        };
         let mut idx: Vec<usize> = (0..batch).collect();
         let mut means = Means::<8>::default();
         let mut kl_epoch = 0.0;
         for _epoch in 0..cfg.epochs {
             idx.shuffle(&mut self.rng);
             let (mut kl_e, mut nb) = (0.0, 0usize);
-            for chunk in idx.chunks(mb) {
+            for chunk in parts.iter().map(|p| &idx[p.clone()]) {
                 let batch = Minibatch {
                     obs: gather(&r.obs, od, chunk),
                     actions: gather(&r.actions, ad, chunk),
@@ -648,15 +701,31 @@ impl Algorithm for Ppo {
 
         // ---- Update: epochs of shuffled minibatches. ----
         let stats = self.update_epochs(&rollout, &adv, iteration)?;
-        // Every rank's steps (the schedule's budget is the whole run's).
-        self.env_steps += (batch * self.ranks.size()) as u64;
+        // Every rank's steps (the schedule's budget is the whole run's; preempted ranks took
+        // fewer).
+        self.env_steps += if self.preemption.active(self.ranks.as_ref()) {
+            let mut all = [batch as f64];
+            self.ranks.sum_f64(&mut all);
+            all[0] as u64
+        } else {
+            (batch * self.ranks.size()) as u64
+        };
         if self.cfg.lr_schedule == LrSchedule::Linear {
             self.lr = self.cfg.lr * linear_frac(self.env_steps, self.total_steps);
         }
         self.sync_model()?;
+        let mut scalars = self.log_scalars(stats, adv.explained_variance, update_start);
+        if self.preemption.active(self.ranks.as_ref()) {
+            // The ranks' mean (the trainer averages every scalar over them).
+            scalars.push(Scalar::new(
+                "dist/rollout_fraction",
+                "1",
+                rollout.steps as f64 / self.cfg.horizon as f64,
+            ));
+        }
         Ok(IterStats {
             env_steps: batch as u64,
-            scalars: self.log_scalars(stats, adv.explained_variance, update_start),
+            scalars,
             episodes: rollout.traj.episodes,
         })
     }

@@ -143,6 +143,16 @@ impl Trajectory {
         }
     }
 
+    /// Keeps the first `steps` steps (a rollout a straggler preemption ended early).
+    pub(crate) fn truncate(&mut self, steps: usize) {
+        let len = steps * self.n;
+        self.values.truncate(len);
+        self.rewards.truncate(len);
+        self.terminated.truncate(len);
+        self.truncated.truncate(len);
+        self.final_values.truncate(len);
+    }
+
     /// The envs whose episode was cut by a time limit at the step just taken.
     pub(crate) fn cut(envs: &VecEnv) -> Vec<usize> {
         (0..envs.len()).filter(|&e| envs.truncated()[e]).collect()

@@ -30,6 +30,63 @@ pub trait Collective: Send + Sync {
     fn broadcast_f32(&self, buf: &mut [f32]);
     /// Every rank's bytes, in rank order, at rank 0; the other ranks get an empty list.
     fn gather_bytes(&self, mine: &[u8]) -> Vec<Vec<u8>>;
+
+    /// Tells the other ranks, without waiting for them, that this rank finished the rollout of
+    /// `iteration` (DD-PPO's preemption of stragglers, [`Preemption`]). One process: nothing.
+    fn announce_finished(&self, iteration: u64) {
+        let _ = iteration;
+    }
+
+    /// How many other ranks have said so far that they finished the rollout of `iteration`
+    /// ([`Collective::announce_finished`]), without waiting. One process: 0.
+    fn finished(&self, iteration: u64) -> usize {
+        let _ = iteration;
+        0
+    }
+}
+
+/// DD-PPO's preemption of stragglers (Wijmans et al. 2020; habitat-lab's `sync_frac`): in a run
+/// over several processes, a rank ends its rollout early once at least `sync_frac` of the ranks
+/// have finished theirs, but never before a quarter of its steps (habitat-lab's
+/// `SHORT_ROLLOUT_THRESHOLD`). Every minibatch step waits for the slowest rank, so without it the
+/// ranks go at the pace of the slowest one; with it, a rank whose envs step slowly (contact-rich
+/// states, a loaded node) contributes a shorter rollout instead. `sync_frac = 1` never preempts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Preemption {
+    /// The fraction of the ranks whose finished rollouts end the others' (habitat-lab: 0.6).
+    pub sync_frac: f64,
+}
+
+impl Preemption {
+    /// Whether a rank of `ranks` preempts at all: several processes and `sync_frac < 1`.
+    #[must_use]
+    pub fn active(&self, ranks: &dyn Collective) -> bool {
+        ranks.size() > 1 && self.sync_frac < 1.0
+    }
+
+    /// Whether this rank ends the rollout of `iteration` before its step `t` of `horizon`: at
+    /// least `min_steps` (and a quarter of `horizon`) taken, and `sync_frac` of the ranks done.
+    #[must_use]
+    pub fn stop(
+        &self,
+        ranks: &dyn Collective,
+        iteration: u64,
+        t: usize,
+        horizon: usize,
+        min_steps: usize,
+    ) -> bool {
+        self.active(ranks)
+            && t >= horizon.div_ceil(4).max(min_steps).max(1)
+            && ranks.finished(iteration) as f64 >= self.sync_frac * ranks.size() as f64
+    }
+}
+
+/// `0..len` cut into `k` consecutive ranges of nearly equal length (the first `len % k` one
+/// longer), for a minibatch count that agrees across ranks whose batches differ in size.
+#[must_use]
+pub fn split_even(len: usize, k: usize) -> Vec<std::ops::Range<usize>> {
+    let k = k.max(1);
+    (0..k).map(|i| i * len / k..(i + 1) * len / k).collect()
 }
 
 /// A run in one process: every collective is the identity.
@@ -144,6 +201,64 @@ mod tests {
         fn gather_bytes(&self, mine: &[u8]) -> Vec<Vec<u8>> {
             vec![mine.to_vec(), mine.to_vec()]
         }
+    }
+
+    #[test]
+    fn split_even_cuts_every_sample_into_k_ranges() {
+        for (len, k) in [(10, 4), (12, 4), (3, 1), (1000, 7)] {
+            let parts = split_even(len, k);
+            assert_eq!(parts.len(), k);
+            assert_eq!(parts[0].start, 0);
+            assert_eq!(parts[k - 1].end, len);
+            for w in parts.windows(2) {
+                assert_eq!(w[0].end, w[1].start);
+            }
+            let (lo, hi) = (len / k, len.div_ceil(k));
+            assert!(
+                parts.iter().all(|r| (lo..=hi).contains(&r.len())),
+                "{parts:?}"
+            );
+        }
+    }
+
+    /// Two ranks, the other one's finished rollouts counted by hand.
+    struct Pair(std::sync::atomic::AtomicUsize);
+    impl Collective for Pair {
+        fn rank(&self) -> usize {
+            0
+        }
+        fn size(&self) -> usize {
+            2
+        }
+        fn sum_f32(&self, _: &mut [f32]) {}
+        fn sum_f64(&self, _: &mut [f64]) {}
+        fn all_gather_f64(&self, mine: &[f64]) -> Vec<f64> {
+            mine.to_vec()
+        }
+        fn broadcast_f32(&self, _: &mut [f32]) {}
+        fn gather_bytes(&self, _: &[u8]) -> Vec<Vec<u8>> {
+            Vec::new()
+        }
+        fn finished(&self, _: u64) -> usize {
+            self.0.load(std::sync::atomic::Ordering::Relaxed)
+        }
+    }
+
+    #[test]
+    fn preemption_waits_for_a_quarter_of_the_steps_and_sync_frac_of_the_ranks() {
+        let two = Pair(std::sync::atomic::AtomicUsize::new(0));
+        let p = Preemption { sync_frac: 0.5 };
+        assert!(p.active(&two) && !p.active(&Alone));
+        assert!(!Preemption { sync_frac: 1.0 }.active(&two));
+        // Nobody else done: never.
+        assert!(!p.stop(&two, 1, 31, 32, 0));
+        two.0.store(1, std::sync::atomic::Ordering::Relaxed);
+        // One of two done (0.5): from step 8 of 32 on, or later when min_steps says so.
+        assert!(!p.stop(&two, 1, 7, 32, 0));
+        assert!(p.stop(&two, 1, 8, 32, 0));
+        assert!(!p.stop(&two, 1, 8, 32, 9));
+        // sync_frac 0.6 of two ranks needs 1.2 ranks: one is not enough.
+        assert!(!Preemption { sync_frac: 0.6 }.stop(&two, 1, 31, 32, 0));
     }
 
     #[test]

@@ -97,6 +97,18 @@ pub struct PpoConfig {
     /// default) or `autodiff` (burn's autodiff on the chosen backend, the reference). Both give the
     /// same update (tested).
     pub kernel: Kernel,
+    /// In a run over several processes (DD-PPO, `docs/src/distributed.md`): a rank ends its
+    /// rollout early once this fraction of the ranks have finished theirs, and never before a
+    /// quarter of `horizon` (habitat-lab's `sync_frac`, whose default is 0.6; DD-PPO's preemption
+    /// of stragglers). Every rank then cuts its batch into as many minibatches as a full batch
+    /// has. 1 (the default) never preempts: every rank collects `horizon` steps, and a
+    /// deterministic run is reproducible bit for bit. No effect in one process.
+    #[serde(default = "one")]
+    pub sync_frac: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// PPO's network layout (see [`PpoConfig::network`]).
@@ -154,6 +166,7 @@ impl Default for PpoConfig {
             init: Init::TorchDefault,
             log_std_init: 0.0,
             kernel: Kernel::Fused,
+            sync_frac: 1.0,
         }
     }
 }
@@ -180,6 +193,9 @@ impl PpoConfig {
         }
         if self.clip.is_nan() || self.clip <= 0.0 {
             return bad("clip", "must be > 0");
+        }
+        if !(self.sync_frac > 0.0 && self.sync_frac <= 1.0) {
+            return bad("sync_frac", "must lie in (0, 1]");
         }
         check_layers("ppo", "hidden", &self.hidden)?;
         check_layers("ppo", "slot_encoder", &self.slot_encoder)?;
