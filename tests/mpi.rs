@@ -449,12 +449,12 @@ impl Drop for Hog {
     }
 }
 
-/// DD-PPO's preemption of stragglers (`ppo.sync_frac`): rank 0 has core 0 to itself, rank 1
-/// shares core 1 with a busy loop and steps its catch envs at about half rank 0's pace. With
-/// `sync_frac = 0.5`, rank 1 ends its rollouts once rank 0 has finished its own (the logged mean
-/// rollout fraction falls below 1), both ranks still take the same number of gradient steps on
-/// batches of different sizes, and they end with the same parameters; the run's env steps count
-/// what the ranks really took.
+/// DD-PPO's preemption of stragglers (`sync_frac`), for PPO, HAPPO and MAPPO: rank 0 has core 0
+/// to itself, rank 1 shares core 1 with a busy loop and steps its catch envs at about half rank
+/// 0's pace. With `sync_frac = 0.5`, rank 1 ends its rollouts once rank 0 has finished its own
+/// (the logged mean rollout fraction falls below 1), both ranks still take the same number of
+/// gradient steps on batches of different sizes (HAPPO in the same agent order), and they end
+/// with the same parameters; the run's env steps count what the ranks really took.
 #[test]
 fn a_straggling_rank_is_preempted_and_the_ranks_stay_identical() {
     if std::thread::available_parallelism().map_or(1, usize::from) < 2 {
@@ -462,72 +462,83 @@ fn a_straggling_rank_is_preempted_and_the_ranks_stay_identical() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let run = dir.path().join("run");
     let _hog = Hog(Command::new("taskset")
         .args(["-c", "1", "sh", "-c", "while :; do :; done"])
         .spawn()
         .unwrap());
-    let args = [
-        "train",
-        "--algo",
-        "ppo",
-        "--env",
-        "bimanual-catch-sa",
-        "--steps",
-        "4096",
-        "--quiet",
-        "--set",
-        "train.num_envs=4",
-        "--set",
-        "train.threads=1",
-        "--set",
-        "train.eval_episodes=0",
-        "--set",
-        "ppo.hidden=[32, 32]",
-        "--set",
-        "ppo.minibatch_size=32",
-        "--set",
-        "ppo.sync_frac=0.5",
-        "--out",
-        s(&run),
-    ];
-    let zoo = env!("CARGO_BIN_EXE_zoo");
-    let mut c = Command::new("mpirun");
-    c.args(["--oversubscribe", "-np", "1", "taskset", "-c", "0", zoo])
-        .args(args)
-        .args([":", "-np", "1", "taskset", "-c", "1", zoo])
-        .args(args)
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1");
-    let o = c.output().unwrap();
-    let out = text(&o);
-    assert!(o.status.success(), "{out}");
-    assert_identical(&out, 2);
-    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
-    let header: Vec<&str> = metrics.lines().next().unwrap().split(',').collect();
-    let col = header
-        .iter()
-        .position(|h| *h == "dist/rollout_fraction")
-        .unwrap_or_else(|| panic!("no dist/rollout_fraction column: {header:?}"));
-    let fractions: Vec<f64> = metrics
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
-        .collect();
-    eprintln!("mean rollout fraction per iteration: {fractions:?}");
-    assert!(
-        fractions.iter().all(|f| (0.625..=1.0).contains(f)),
-        "a rank stopped before a quarter of its steps: {fractions:?}"
-    );
-    assert!(
-        fractions.iter().any(|f| *f < 1.0),
-        "the straggling rank was never preempted: {fractions:?}"
-    );
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
-    let steps = summary["env_steps"].as_u64().unwrap();
-    assert!(
-        (4096..4096 + 256).contains(&steps),
-        "env steps {steps}: not the ranks' real steps"
-    );
+    for (algo, env) in [
+        ("ppo", "bimanual-catch-sa"),
+        ("happo", "bimanual-catch"),
+        ("mappo", "bimanual-catch"),
+    ] {
+        let run = dir.path().join(algo);
+        let (hidden, mb, frac) = (
+            format!("{algo}.hidden=[32, 32]"),
+            format!("{algo}.minibatch_size=32"),
+            format!("{algo}.sync_frac=0.5"),
+        );
+        let args = [
+            "train",
+            "--algo",
+            algo,
+            "--env",
+            env,
+            "--steps",
+            "4096",
+            "--quiet",
+            "--set",
+            "train.num_envs=4",
+            "--set",
+            "train.threads=1",
+            "--set",
+            "train.eval_episodes=0",
+            "--set",
+            &hidden,
+            "--set",
+            &mb,
+            "--set",
+            &frac,
+            "--out",
+            s(&run),
+        ];
+        let zoo = env!("CARGO_BIN_EXE_zoo");
+        let mut c = Command::new("mpirun");
+        c.args(["--oversubscribe", "-np", "1", "taskset", "-c", "0", zoo])
+            .args(args)
+            .args([":", "-np", "1", "taskset", "-c", "1", zoo])
+            .args(args)
+            .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+            .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1");
+        let o = c.output().unwrap();
+        let out = text(&o);
+        assert!(o.status.success(), "{algo}: {out}");
+        assert_identical(&out, 2);
+        let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+        let header: Vec<&str> = metrics.lines().next().unwrap().split(',').collect();
+        let col = header
+            .iter()
+            .position(|h| *h == "dist/rollout_fraction")
+            .unwrap_or_else(|| panic!("{algo}: no dist/rollout_fraction column: {header:?}"));
+        let fractions: Vec<f64> = metrics
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
+            .collect();
+        eprintln!("{algo}: mean rollout fraction per iteration: {fractions:?}");
+        assert!(
+            fractions.iter().all(|f| (0.625..=1.0).contains(f)),
+            "{algo}: a rank stopped before a quarter of its steps: {fractions:?}"
+        );
+        assert!(
+            fractions.iter().any(|f| *f < 1.0),
+            "{algo}: the straggling rank was never preempted: {fractions:?}"
+        );
+        let summary: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
+        let steps = summary["env_steps"].as_u64().unwrap();
+        assert!(
+            (4096..4096 + 256).contains(&steps),
+            "{algo}: env steps {steps}: not the ranks' real steps"
+        );
+    }
 }

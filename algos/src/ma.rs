@@ -42,7 +42,7 @@ use zoo_core::algo::{
 };
 use zoo_core::buffer::all_finite;
 use zoo_core::config::from_table;
-use zoo_core::dist::{GradSync, Ranks, mean_f64};
+use zoo_core::dist::{GradSync, Preemption, Ranks, mean_f64, split_even};
 use zoo_core::nn::{Adam, FlatParams, RunningMeanStd, sample_actions};
 use zoo_core::rng::{Rng, rng_for};
 use zoo_core::{EnvSpec, VecEnv, ZooError};
@@ -169,6 +169,13 @@ pub struct MultiAgentPpo {
     total_steps: u64,
     /// The processes of the run ([`Algorithm::distribute`]; one by default).
     ranks: Ranks,
+    /// DD-PPO's preemption of stragglers ([`MaConfig::sync_frac`]).
+    preemption: Preemption,
+    /// Under preemption, this rank's own stream for action samples and minibatch shuffles
+    /// (`rng` then draws HAPPO's agent order alone, the same on every rank).
+    own_rng: Option<Rng>,
+    /// Steps per env of the last rollout (`horizon`, or fewer when preempted).
+    rollout_steps: usize,
 }
 
 /// One rollout's buffers, `[t][env]` (times the size of a sample).
@@ -244,6 +251,11 @@ impl MultiAgentPpo {
                 ..Adam::default()
             },
             rng: rng_for(ctx.seed, "policy", 0),
+            preemption: Preemption {
+                sync_frac: cfg.sync_frac,
+            },
+            own_rng: None,
+            rollout_steps: cfg.horizon,
             env_steps: 0,
             total_steps: ctx.total_steps,
             ranks: std::sync::Arc::new(zoo_core::dist::Alone),
@@ -303,7 +315,19 @@ impl MultiAgentPpo {
             .map(|a| vec![0.0; n * a.action.flat_dim()])
             .collect();
         let mut lp = vec![0.0f32; n];
+        // DD-PPO's preemption: at least enough steps for one sample per minibatch.
+        let minibatches = batch.div_ceil(self.cfg.minibatch_size.min(batch).max(1));
+        let min_steps = minibatches.div_ceil(n);
+        self.rollout_steps = t_len;
         for t in 0..t_len {
+            if self
+                .preemption
+                .stop(self.ranks.as_ref(), iteration, t, t_len, min_steps)
+            {
+                r.traj.truncate(t);
+                self.rollout_steps = t;
+                break;
+            }
             for (a, (act, b)) in acts.iter_mut().zip(&mut r.bufs).enumerate() {
                 let raw = envs.obs(a);
                 if !all_finite(raw) {
@@ -319,7 +343,8 @@ impl MultiAgentPpo {
                 actor.f.forward(&x, n);
                 let log_std = actor.f.log_std();
                 let out = &actor.f.ws.out[..n * p];
-                sample_actions(out, log_std, n, false, &mut self.rng, act, &mut lp);
+                let rng = self.own_rng.as_mut().unwrap_or(&mut self.rng);
+                sample_actions(out, log_std, n, false, rng, act, &mut lp);
                 b.raw_obs.extend_from_slice(raw);
                 b.obs.extend_from_slice(&x);
                 b.actions.extend_from_slice(act);
@@ -354,8 +379,23 @@ impl MultiAgentPpo {
             }
             r.traj.end_step(t, envs);
         }
+        if self.preemption.active(self.ranks.as_ref()) {
+            self.ranks.announce_finished(iteration);
+        }
         r.traj.last_values = self.values(envs.state(), n);
         Ok(r)
+    }
+
+    /// The minibatches' index ranges over `len` samples of the last rollout: cut at
+    /// `minibatch_size`, or under DD-PPO's preemption into as many nearly equal parts as a full
+    /// rollout's samples make, so that every rank takes the same gradient steps.
+    fn minibatch_ranges(&self, len: usize) -> Vec<std::ops::Range<usize>> {
+        if self.preemption.active(self.ranks.as_ref()) {
+            let full = len / self.rollout_steps.max(1) * self.cfg.horizon;
+            return split_even(len, full.div_ceil(self.cfg.minibatch_size.min(full).max(1)));
+        }
+        let mb = self.cfg.minibatch_size.min(len).max(1);
+        (0..len).step_by(mb).map(|s| s..(s + mb).min(len)).collect()
     }
 
     /// Empty rollout buffers of agent `a` for `batch` samples, with its actor's log-std now.
@@ -392,13 +432,13 @@ impl MultiAgentPpo {
             bounds_coef: cfg.bounds_loss_coef as f32,
             bound: cfg.bound as f32,
         };
-        let mb = cfg.minibatch_size.min(n);
+        let parts = self.minibatch_ranges(n);
         let mut idx: Vec<usize> = (0..n).collect();
         let mut means = Means::<6>::default();
         for _ in 0..cfg.epochs {
-            idx.shuffle(&mut self.rng);
+            idx.shuffle(self.own_rng.as_mut().unwrap_or(&mut self.rng));
             let (mut kl_e, mut nb) = (0.0, 0usize);
-            for chunk in idx.chunks(mb) {
+            for chunk in parts.iter().map(|p| &idx[p.clone()]) {
                 let x = gather(s.obs, od, chunk);
                 let a = gather(s.actions, ad, chunk);
                 let olp = gather(s.old_log_probs, 1, chunk);
@@ -582,12 +622,12 @@ impl MultiAgentPpo {
         let cfg = self.cfg.clone();
         let sd = self.spec.state.flat_dim();
         let batch = adv.returns.len();
-        let mb = cfg.minibatch_size.min(batch);
+        let parts = self.minibatch_ranges(batch);
         let mut idx: Vec<usize> = (0..batch).collect();
         let mut means = Means::<2>::default();
         for _ in 0..cfg.critic_epochs {
-            idx.shuffle(&mut self.rng);
-            for chunk in idx.chunks(mb) {
+            idx.shuffle(self.own_rng.as_mut().unwrap_or(&mut self.rng));
+            for chunk in parts.iter().map(|p| &idx[p.clone()]) {
                 let x = gather(state, sd, chunk);
                 let v = self.critic.forward(&x, chunk.len()).to_vec();
                 let (d_v, loss) = value_loss_grads(
@@ -647,7 +687,21 @@ impl Algorithm for MultiAgentPpo {
 
         // ---- Critic: once per iteration, after the actors. ----
         let [value_loss, grad_norm] = self.update_critic(&r.state, &adv, iteration)?;
-        self.env_steps += (batch * self.ranks.size()) as u64;
+        self.env_steps += if self.preemption.active(self.ranks.as_ref()) {
+            // Every rank's real steps (preempted ranks took fewer).
+            let mut all = [batch as f64];
+            self.ranks.sum_f64(&mut all);
+            all[0] as u64
+        } else {
+            (batch * self.ranks.size()) as u64
+        };
+        if self.preemption.active(self.ranks.as_ref()) {
+            scalars.push(Scalar::new(
+                "dist/rollout_fraction",
+                "1",
+                self.rollout_steps as f64 / self.cfg.horizon as f64,
+            ));
+        }
         if self.cfg.lr_schedule == LrSchedule::Linear {
             let frac = linear_frac(self.env_steps, self.total_steps);
             let (lr, critic_lr) = (self.cfg.lr, self.cfg.critic_lr);
@@ -719,8 +773,30 @@ impl Algorithm for MultiAgentPpo {
         {
             broadcast_net(ranks.as_ref(), &mut net.f.params, &mut net.f.adam);
         }
+        if self.preemption.active(ranks.as_ref()) {
+            // Drawn on every rank alike, so the shared stream stays the same everywhere.
+            let seed = rand::Rng::random::<u64>(&mut self.rng);
+            self.own_rng = Some(rng_for(seed, "rank", ranks.rank() as u64));
+        }
         self.adam.sync = GradSync::over(ranks.clone());
         self.ranks = ranks;
+        Ok(())
+    }
+
+    /// Under preemption, a rank's own action-sampling and shuffling stream.
+    fn rank_state(&self) -> Option<Vec<u8>> {
+        self.own_rng
+            .as_ref()
+            .map(|r| serde_json::to_vec(r).expect("an RNG serialises"))
+    }
+
+    fn load_rank_state(&mut self, bytes: &[u8]) -> zoo_core::error::Result<()> {
+        self.own_rng = Some(serde_json::from_slice(bytes).map_err(|e| {
+            ZooError::Other(format!(
+                "a rank's {} state (its RNG stream) is malformed: {e}",
+                self.variant.section()
+            ))
+        })?);
         Ok(())
     }
 

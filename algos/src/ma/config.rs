@@ -3,6 +3,7 @@
 use crate::pieces::{KlEstimator, LrSchedule};
 use crate::scaffold::{
     AdvantageCfg, Hyper, check_counts, check_layers, check_slot_pool, check_value_loss_weight,
+    invalid,
 };
 use serde::{Deserialize, Serialize};
 use zoo_core::ConfigError;
@@ -89,6 +90,17 @@ pub struct MaConfig {
     pub fixed_order: bool,
     /// MAPPO: one actor shared by all agents (false; refused when agents' spaces differ).
     pub share_params: bool,
+    /// In a run over several processes (DD-PPO): a rank ends its rollout early once this
+    /// fraction of the ranks have finished theirs, never before a quarter of `horizon`, as PPO's
+    /// `sync_frac` (habitat-lab's, default there 0.6). The ranks then draw their actions and
+    /// minibatch shuffles from streams of their own and only HAPPO's agent order from the shared
+    /// one. 1 (the default) never preempts. No effect in one process.
+    #[serde(default = "one")]
+    pub sync_frac: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl Default for MaConfig {
@@ -128,6 +140,7 @@ impl Default for MaConfig {
             log_std_init: 0.0,
             fixed_order: false,
             share_params: false,
+            sync_frac: 1.0,
         }
     }
 }
@@ -145,6 +158,9 @@ impl MaConfig {
                 ("critic_epochs", self.critic_epochs),
             ],
         )?;
+        if !(self.sync_frac > 0.0 && self.sync_frac <= 1.0) {
+            return Err(invalid(section, "sync_frac", "must lie in (0, 1]"));
+        }
         check_layers(section, "hidden", &self.hidden)?;
         check_slot_pool(section, self.slot_pool, &self.slot_encoder)?;
         check_value_loss_weight(section, self.value_loss_weight)
