@@ -787,7 +787,7 @@ fn restore(
         algo.distribute(ranks.clone())?;
         if let Some((dir, _)) = resume_from {
             let file = dir.join(algo_rank_state_file(rank));
-            if rank > 0 && file.exists() {
+            if file.exists() {
                 let bytes = read_checkpoint_file(&file)?;
                 algo.load_rank_state(&bytes)?;
             }
@@ -796,8 +796,8 @@ fn restore(
     Ok(standing)
 }
 
-/// The checkpoint file of rank `rank`'s own algorithm state ([`Algorithm::rank_state`]; ranks
-/// `r > 0` only: rank 0's is in `algo/`).
+/// The checkpoint file of rank `rank`'s own algorithm state ([`Algorithm::rank_state`]), beside
+/// rank 0's whole state in `algo/`.
 fn algo_rank_state_file(rank: usize) -> String {
     format!("algo-rank{rank}.bin")
 }
@@ -892,7 +892,7 @@ fn write_checkpoint(
                 write_atomic(&dir.join(env_state_file(r)), bytes)?;
             }
         }
-        for (r, bytes) in algo_states.iter().enumerate().skip(1) {
+        for (r, bytes) in algo_states.iter().enumerate() {
             if let Some(bytes) = bytes {
                 write_atomic(&dir.join(algo_rank_state_file(r)), bytes)?;
             }
