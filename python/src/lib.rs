@@ -169,9 +169,36 @@ pub struct Env {
     core: Mutex<EnvCore>,
 }
 
+/// The value behind `m`, poisoned or not (a panic in an env leaves its buffers usable).
+fn unpoisoned<T>(m: &mut Mutex<T>) -> &mut T {
+    m.get_mut().unwrap_or_else(|p| p.into_inner())
+}
+
+impl EnvCore {
+    /// The env and its buffers as the [`EnvOut`] it writes.
+    fn split(&mut self) -> (&mut dyn MultiAgentEnv, EnvOut<'_>) {
+        let EnvCore {
+            env,
+            obs,
+            state,
+            rewards,
+            info,
+        } = self;
+        (
+            env.as_mut(),
+            EnvOut {
+                obs,
+                state,
+                rewards,
+                info,
+            },
+        )
+    }
+}
+
 impl Env {
     fn core(&mut self) -> &mut EnvCore {
-        self.core.get_mut().unwrap_or_else(|p| p.into_inner())
+        unpoisoned(&mut self.core)
     }
 
     /// Copies the observation, state and info buffers into the caller's arrays.
@@ -227,24 +254,8 @@ impl Env {
         state: &Bound<'_, PyAny>,
         info: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
-        let EnvCore {
-            env,
-            obs: o,
-            state: s,
-            rewards: r,
-            info: i,
-        } = self.core();
-        py.detach(|| {
-            env.reset(
-                seed,
-                EnvOut {
-                    obs: o,
-                    state: s,
-                    rewards: r,
-                    info: i,
-                },
-            );
-        });
+        let (env, out) = self.core().split();
+        py.detach(|| env.reset(seed, out));
         self.write_out(py, obs, state, info)
     }
 
@@ -261,24 +272,8 @@ impl Env {
     ) -> PyResult<(bool, bool)> {
         let acts: Vec<f32> =
             buffer::<f32>(actions, "actions", self.spec.total_act_dim())?.to_vec(py)?;
-        let EnvCore {
-            env,
-            obs: o,
-            state: s,
-            rewards: r,
-            info: i,
-        } = self.core();
-        let done: Done = py.detach(|| {
-            env.step(
-                &acts,
-                EnvOut {
-                    obs: o,
-                    state: s,
-                    rewards: r,
-                    info: i,
-                },
-            )
-        });
+        let (env, out) = self.core().split();
+        let done: Done = py.detach(|| env.step(&acts, out));
         let c = self.core();
         write(py, rewards, "reward buffer", &c.rewards)?;
         self.write_out(py, obs, state, info)?;
@@ -310,7 +305,7 @@ pub struct VecEnv {
 
 impl VecEnv {
     fn venv(&mut self) -> &mut zoo_core::VecEnv {
-        self.venv.get_mut().unwrap_or_else(|p| p.into_inner())
+        unpoisoned(&mut self.venv)
     }
 
     /// Copies agent 0's observations (`[env][dim]`) and the info scalars (`[env][info]`) out.

@@ -47,7 +47,25 @@ def rgb_frame(raw: Any) -> np.ndarray:
     return np.frombuffer(data, dtype=np.uint8).reshape(h, w, 3).copy()
 
 
-class ZooEnv(gymnasium.Env):
+class RawRender:
+    """What zoo's Gymnasium and PettingZoo envs share over the Rust env ``self._raw``: ``render()``
+    returns its picture in mode ``"rgb_array"`` (else ``None``); ``close()`` drops it, then closes
+    the base env."""
+
+    _raw: Any
+    render_mode: str | None
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return rgb_frame(self._raw)
+        return None
+
+    def close(self):
+        self._raw = None
+        super().close()
+
+
+class ZooEnv(RawRender, gymnasium.Env):
     """A one-agent zoo env (``zoo.make``) as a Gymnasium env.
 
     - Spaces are zoo's: float32 ``Box`` observations, ``Box`` or ``Discrete`` actions.
@@ -105,15 +123,6 @@ class ZooEnv(gymnasium.Env):
         self._needs_reset = terminated or truncated
         info = {name: float(v) for name, v in zip(self._info_names, self._info)}
         return to_value(self.observation_space, obs), float(self._reward[0]), terminated, truncated, info
-
-    def render(self):
-        if self.render_mode == "rgb_array":
-            return rgb_frame(self._raw)
-        return None
-
-    def close(self):
-        self._raw = None
-        super().close()
 
 
 # zoo envs that follow a Gymnasium env and keep its id and version.

@@ -8,11 +8,11 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ._gym import RENDER_FPS, check_render_mode, check_seed, render_modes, rgb_frame
+from ._gym import RENDER_FPS, RawRender, check_render_mode, check_seed, render_modes
 from ._spaces import flat_dim, to_flat, to_space, to_value
 
 
-class ZooParallelEnv(ParallelEnv):
+class ZooParallelEnv(RawRender, ParallelEnv):
     """A multi-agent zoo env (``zoo.make``) as a PettingZoo parallel env.
 
     zoo's roster is fixed and its agents act every step and finish together: ``agents`` is
@@ -99,11 +99,3 @@ class ZooParallelEnv(ParallelEnv):
 
     def state(self) -> np.ndarray:
         return self._state.copy()
-
-    def render(self):
-        if self.render_mode == "rgb_array":
-            return rgb_frame(self._raw)
-        return None
-
-    def close(self):
-        self._raw = None
