@@ -333,17 +333,28 @@ fn cgroup_room() -> Option<u64> {
     let cgroup = std::fs::read_to_string("/proc/self/cgroup").ok()?;
     let rel = cgroup.lines().find_map(|l| l.strip_prefix("0::"))?.trim();
     let dir = std::path::Path::new("/sys/fs/cgroup").join(rel.trim_start_matches('/'));
-    let max: u64 = std::fs::read_to_string(dir.join("memory.max"))
-        .ok()?
-        .trim()
-        .parse()
-        .ok()?; // "max" (no limit) does not parse
-    let current: u64 = std::fs::read_to_string(dir.join("memory.current"))
-        .ok()?
-        .trim()
-        .parse()
-        .ok()?;
+    let read = |name: &str| -> Option<u64> {
+        std::fs::read_to_string(dir.join(name))
+            .ok()?
+            .trim()
+            .parse()
+            .ok()
+    };
+    let max = read("memory.max")?; // "max" (no limit) does not parse
+    let current = read("memory.current")?;
     Some(max.saturating_sub(current))
+}
+
+/// Checks the [`Estimate`] that `estimate` makes against the available memory (`key` names the
+/// number of envs in the error); where that is unknown, nothing is estimated or checked.
+fn check_with(
+    key: &str,
+    estimate: impl FnOnce() -> Result<Estimate, ZooError>,
+) -> Result<(), ZooError> {
+    let Some((available, source)) = available() else {
+        return Ok(());
+    };
+    estimate()?.check(key, available, &source)
 }
 
 /// Refuses a run of `config` with `num_envs` envs that cannot fit in memory (`key` names the
@@ -355,10 +366,7 @@ pub fn check(
     num_envs: usize,
     key: &str,
 ) -> Result<(), ZooError> {
-    let Some((available, source)) = available() else {
-        return Ok(());
-    };
-    estimate(registry, device, config, num_envs)?.check(key, available, &source)
+    check_with(key, || estimate(registry, device, config, num_envs))
 }
 
 /// [`check`] for evaluating `config`'s algorithm on `num_envs` envs (no rollout storage).
@@ -369,12 +377,11 @@ pub fn check_eval(
     num_envs: usize,
     key: &str,
 ) -> Result<(), ZooError> {
-    let Some((available, source)) = available() else {
-        return Ok(());
-    };
-    let mut e = estimate(registry, device, config, num_envs)?;
-    e.horizon = 0;
-    e.check(key, available, &source)
+    check_with(key, || {
+        let mut e = estimate(registry, device, config, num_envs)?;
+        e.horizon = 0;
+        Ok(e)
+    })
 }
 
 /// [`check`] for `num_envs` envs of plugin `env` with its default config and no algorithm
@@ -385,23 +392,21 @@ pub fn check_envs(
     num_envs: usize,
     key: &str,
 ) -> Result<(), ZooError> {
-    let Some((available, source)) = available() else {
-        return Ok(());
-    };
-    let plugin = registry.env(env)?;
-    let table = (plugin.default_config)(registry);
-    let build = || Ok(VecEnv::new(vec![(plugin.build)(&table, registry)?], false));
-    let (_, env_bytes, measured) = env_bytes(&build, 1)?;
-    Estimate {
-        num_envs,
-        env_bytes,
-        measured,
-        horizon: 0,
-        horizon_key: None,
-        step_bytes: 0,
-        network_bytes: 0,
-    }
-    .check(key, available, &source)
+    check_with(key, || {
+        let plugin = registry.env(env)?;
+        let table = (plugin.default_config)(registry);
+        let build = || Ok(VecEnv::new(vec![(plugin.build)(&table, registry)?], false));
+        let (_, env_bytes, measured) = env_bytes(&build, 1)?;
+        Ok(Estimate {
+            num_envs,
+            env_bytes,
+            measured,
+            horizon: 0,
+            horizon_key: None,
+            step_bytes: 0,
+            network_bytes: 0,
+        })
+    })
 }
 
 #[cfg(test)]
