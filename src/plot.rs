@@ -6,6 +6,7 @@
 //! `ZOO_FONT` environment variable.
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::{Path, PathBuf};
@@ -276,6 +277,58 @@ fn padded(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// A chart drawn with `f64` coordinates on both axes.
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The chart of every figure on `root`: captioned `title`, over `x` by `y`, with `x_area` pixels
+/// below the plot for the x axis' labels.
+fn chart_on<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    x_area: u32,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+) -> Result<Chart<'a, DB>, String> {
+    ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 24))
+        .margin(16)
+        .x_label_area_size(x_area)
+        .y_label_area_size(72)
+        .build_cartesian_2d(x, y)
+        .map_err(err)
+}
+
+/// The mesh of a chart whose x axis holds categories (labelled by the caller): horizontal lines
+/// and the y axis described as `y_label` only.
+fn category_mesh<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    y_label: &str,
+) -> DrawResult {
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(0)
+        .y_desc(y_label)
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(err)
+}
+
+/// The legend of the chart's labelled series, in a white box at `position`.
+fn draw_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    position: SeriesLabelPosition,
+) -> DrawResult {
+    chart
+        .configure_series_labels()
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(position)
+        .draw()
+        .map_err(err)
+}
+
 fn draw_lines<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     c: &LineChart,
@@ -292,13 +345,7 @@ fn draw_lines<DB: DrawingBackend>(
     });
     let (x0, x1) = padded(xs);
     let (y0, y1) = padded(ys);
-    let mut chart = ChartBuilder::on(root)
-        .caption(&c.title, ("sans-serif", 24))
-        .margin(16)
-        .x_label_area_size(48)
-        .y_label_area_size(72)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(err)?;
+    let mut chart = chart_on(root, &c.title, 48, x0..x1, y0..y1)?;
     chart
         .configure_mesh()
         .x_desc(&c.x_label)
@@ -350,14 +397,7 @@ fn draw_lines<DB: DrawingBackend>(
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(3)));
     }
     if !c.series.is_empty() {
-        chart
-            .configure_series_labels()
-            .label_font(("sans-serif", 15))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(legend_corner(c, (x0, x1), (y0, y1)).position())
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, legend_corner(c, (x0, x1), (y0, y1)).position())?;
     }
     Ok(())
 }
@@ -438,21 +478,9 @@ fn draw_boxes<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &BoxChart) -
             .iter()
             .flat_map(|(_, _, b)| [b.low, b.high, b.q1, b.q3, b.mean]),
     );
-    let mut chart = ChartBuilder::on(root)
-        .caption(&c.title, ("sans-serif", 24))
-        .margin(16)
-        .x_label_area_size(if c.groups.len() > 1 { 70 } else { 48 } + if notes { 18 } else { 0 })
-        .y_label_area_size(72)
-        .build_cartesian_2d(0.0..width, y0..y1)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(0)
-        .y_desc(&c.y_label)
-        .label_style(("sans-serif", 15))
-        .draw()
-        .map_err(err)?;
+    let x_area = if c.groups.len() > 1 { 70 } else { 48 } + if notes { 18 } else { 0 };
+    let mut chart = chart_on(root, &c.title, x_area, 0.0..width, y0..y1)?;
+    category_mesh(&mut chart, &c.y_label)?;
     for (xc, i, b) in &slots {
         let col = color(*i);
         let (l, r) = (xc - 0.35, xc + 0.35);
@@ -522,21 +550,8 @@ fn draw_bars<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &BarChart) ->
             .flat_map(|(_, v)| v.iter().copied())
             .chain(std::iter::once(0.0)),
     );
-    let mut chart = ChartBuilder::on(root)
-        .caption(&c.title, ("sans-serif", 24))
-        .margin(16)
-        .x_label_area_size(90)
-        .y_label_area_size(72)
-        .build_cartesian_2d(0.0..n_cat as f64, lo..hi)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(0)
-        .y_desc(&c.y_label)
-        .label_style(("sans-serif", 15))
-        .draw()
-        .map_err(err)?;
+    let mut chart = chart_on(root, &c.title, 90, 0.0..n_cat as f64, lo..hi)?;
+    category_mesh(&mut chart, &c.y_label)?;
     let w = 0.8 / n_ser as f64;
     for (s, (name, values)) in c.series.iter().enumerate() {
         let col = color(s);
@@ -565,14 +580,7 @@ fn draw_bars<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &BarChart) ->
             .map_err(err)?;
     }
     if !c.series.is_empty() {
-        chart
-            .configure_series_labels()
-            .label_font(("sans-serif", 15))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     }
     Ok(())
 }
