@@ -44,7 +44,7 @@ pub use env::{
     SlotBlock,
 };
 pub use error::ZooError;
-pub use registry::{AlgoPlugin, EnvPlugin, Registry, RewardTermPlugin};
+pub use registry::{AlgoPlugin, EnvConfig, EnvPlugin, Registry, RewardTermPlugin};
 pub use reward::{RewardSet, RewardTerm};
 pub use space::Space;
 pub use vec_env::{Autoreset, VecEnv};

@@ -209,6 +209,35 @@ impl Registry {
     }
 }
 
+/// A serde `[env]` config type that builds its env: implementing it gives an env plugin its
+/// [`EnvPlugin::default_config`] and [`EnvPlugin::build`] as [`default_env_config::<C>`] and
+/// [`build_env::<C>`].
+pub trait EnvConfig: Default + serde::Serialize + serde::de::DeserializeOwned {
+    /// The env's registered name, under which plugin reward terms are looked up.
+    const NAME: &'static str;
+    /// The reward-term weights (`[env.rewards]`).
+    fn reward_weights_mut(&mut self) -> &mut std::collections::BTreeMap<String, f64>;
+    /// Builds one env instance from this config.
+    fn build(&self, registry: &Registry) -> Result<Box<dyn MultiAgentEnv>>;
+}
+
+/// The default `[env]` section of `C`: `C::default()` with a weight of 0 added for every plugin
+/// reward term registered for `C::NAME` (see [`Registry::add_plugin_term_weights`]).
+pub fn default_env_config<C: EnvConfig>(registry: &Registry) -> Table {
+    let mut cfg = C::default();
+    registry.add_plugin_term_weights(C::NAME, cfg.reward_weights_mut());
+    crate::config::table_of(&cfg)
+}
+
+/// Reads a resolved `[env]` section as `C` and builds its env ([`EnvConfig::build`]).
+pub fn build_env<C: EnvConfig>(
+    table: &Table,
+    registry: &Registry,
+) -> Result<Box<dyn MultiAgentEnv>> {
+    let cfg: C = crate::config::from_table(table, "env")?;
+    cfg.build(registry)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

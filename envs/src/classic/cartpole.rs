@@ -9,14 +9,13 @@ use super::{config_err, load, save, seeded};
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use toml::Table;
-use zoo_core::config::{from_table, table_of};
 use zoo_core::env::Done;
+use zoo_core::registry::{build_env, default_env_config};
 use zoo_core::reward::FnTerm;
 use zoo_core::rng::Rng;
 use zoo_core::{
-    EnvOut, EnvPlugin, EnvSpec, InfoSpec, MultiAgentEnv, Reduce, Registry, RewardSet, RewardTerm,
-    Space, ZooError,
+    EnvConfig, EnvOut, EnvPlugin, EnvSpec, InfoSpec, MultiAgentEnv, Reduce, Registry, RewardSet,
+    RewardTerm, Space, ZooError,
 };
 
 const GRAVITY: f64 = 9.8;
@@ -204,19 +203,18 @@ impl MultiAgentEnv for CartPole {
     }
 }
 
-fn default_config(registry: &Registry) -> Table {
-    let mut cfg = CartPoleConfig::default();
-    registry.add_plugin_term_weights(NAME, &mut cfg.rewards);
-    table_of(&cfg)
-}
-
-fn build(table: &Table, registry: &Registry) -> Result<Box<dyn MultiAgentEnv>, ZooError> {
-    let cfg: CartPoleConfig = from_table(table, "env").map_err(config_err)?;
-    Ok(Box::new(CartPole::new(&cfg, registry)?))
+impl EnvConfig for CartPoleConfig {
+    const NAME: &'static str = NAME;
+    fn reward_weights_mut(&mut self) -> &mut BTreeMap<String, f64> {
+        &mut self.rewards
+    }
+    fn build(&self, registry: &Registry) -> Result<Box<dyn MultiAgentEnv>, ZooError> {
+        Ok(Box::new(CartPole::new(self, registry)?))
+    }
 }
 
 inventory::submit! {
-    EnvPlugin { name: NAME, about: "CartPole-v1 (Gymnasium): balance a pole on a cart; Discrete(2), 500-step episodes", default_config, build, reward_context: Some(std::any::type_name::<CartPoleCtx>) }
+    EnvPlugin { name: NAME, about: "CartPole-v1 (Gymnasium): balance a pole on a cart; Discrete(2), 500-step episodes", default_config: default_env_config::<CartPoleConfig>, build: build_env::<CartPoleConfig>, reward_context: Some(std::any::type_name::<CartPoleCtx>) }
 }
 
 #[cfg(test)]

@@ -11,14 +11,13 @@ use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
-use toml::Table;
-use zoo_core::config::{from_table, table_of};
 use zoo_core::env::Done;
+use zoo_core::registry::{build_env, default_env_config};
 use zoo_core::reward::FnTerm;
 use zoo_core::rng::Rng;
 use zoo_core::{
-    AgentSpec, EnvOut, EnvPlugin, EnvSpec, InfoSpec, MultiAgentEnv, Reduce, Registry, RewardSet,
-    RewardTerm, Space, ZooError,
+    AgentSpec, EnvConfig, EnvOut, EnvPlugin, EnvSpec, InfoSpec, MultiAgentEnv, Reduce, Registry,
+    RewardSet, RewardTerm, Space, ZooError,
 };
 
 const MAX_SPEED: f64 = 8.0;
@@ -206,19 +205,18 @@ impl MultiAgentEnv for Pendulum {
     }
 }
 
-fn default_config(registry: &Registry) -> Table {
-    let mut cfg = PendulumConfig::default();
-    registry.add_plugin_term_weights(NAME, &mut cfg.rewards);
-    table_of(&cfg)
-}
-
-fn build(table: &Table, registry: &Registry) -> Result<Box<dyn MultiAgentEnv>, ZooError> {
-    let cfg: PendulumConfig = from_table(table, "env").map_err(config_err)?;
-    Ok(Box::new(Pendulum::new(&cfg, registry)?))
+impl EnvConfig for PendulumConfig {
+    const NAME: &'static str = NAME;
+    fn reward_weights_mut(&mut self) -> &mut BTreeMap<String, f64> {
+        &mut self.rewards
+    }
+    fn build(&self, registry: &Registry) -> Result<Box<dyn MultiAgentEnv>, ZooError> {
+        Ok(Box::new(Pendulum::new(self, registry)?))
+    }
 }
 
 inventory::submit! {
-    EnvPlugin { name: NAME, about: "Pendulum-v1 (Gymnasium): swing up and hold a pendulum; Box(1) torque, 200-step episodes", default_config, build, reward_context: Some(std::any::type_name::<PendulumCtx>) }
+    EnvPlugin { name: NAME, about: "Pendulum-v1 (Gymnasium): swing up and hold a pendulum; Box(1) torque, 200-step episodes", default_config: default_env_config::<PendulumConfig>, build: build_env::<PendulumConfig>, reward_context: Some(std::any::type_name::<PendulumCtx>) }
 }
 
 #[cfg(test)]

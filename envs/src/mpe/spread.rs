@@ -81,14 +81,14 @@ use crate::classic::{config_err, load, save, seeded};
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use toml::Table;
-use zoo_core::config::{ConfigError, from_table, table_of};
+use zoo_core::config::ConfigError;
 use zoo_core::env::Done;
+use zoo_core::registry::{build_env, default_env_config};
 use zoo_core::reward::FnTerm;
 use zoo_core::rng::Rng;
 use zoo_core::{
-    AgentSpec, EnvOut, EnvPlugin, EnvSpec, InfoSpec, MultiAgentEnv, Reduce, Registry, RewardSet,
-    RewardTerm, Space, ZooError,
+    AgentSpec, EnvConfig, EnvOut, EnvPlugin, EnvSpec, InfoSpec, MultiAgentEnv, Reduce, Registry,
+    RewardSet, RewardTerm, Space, ZooError,
 };
 
 /// Simulation time step (`World.dt`).
@@ -575,19 +575,18 @@ impl MultiAgentEnv for MpeSpread {
     }
 }
 
-fn default_config(registry: &Registry) -> Table {
-    let mut cfg = SpreadConfig::default();
-    registry.add_plugin_term_weights(NAME, &mut cfg.rewards);
-    table_of(&cfg)
-}
-
-fn build(table: &Table, registry: &Registry) -> Result<Box<dyn MultiAgentEnv>, ZooError> {
-    let cfg: SpreadConfig = from_table(table, "env").map_err(config_err)?;
-    Ok(Box::new(MpeSpread::new(&cfg, registry)?))
+impl EnvConfig for SpreadConfig {
+    const NAME: &'static str = NAME;
+    fn reward_weights_mut(&mut self) -> &mut BTreeMap<String, f64> {
+        &mut self.rewards
+    }
+    fn build(&self, registry: &Registry) -> Result<Box<dyn MultiAgentEnv>, ZooError> {
+        Ok(Box::new(MpeSpread::new(self, registry)?))
+    }
 }
 
 inventory::submit! {
-    EnvPlugin { name: NAME, about: "MPE simple_spread_v3 (PettingZoo/MPE2): N agents cover N landmarks without colliding; Discrete(5) or Box(5), 25-step episodes", default_config, build, reward_context: Some(std::any::type_name::<SpreadCtx>) }
+    EnvPlugin { name: NAME, about: "MPE simple_spread_v3 (PettingZoo/MPE2): N agents cover N landmarks without colliding; Discrete(5) or Box(5), 25-step episodes", default_config: default_env_config::<SpreadConfig>, build: build_env::<SpreadConfig>, reward_context: Some(std::any::type_name::<SpreadCtx>) }
 }
 
 #[cfg(test)]
@@ -993,8 +992,8 @@ mod tests {
     #[test]
     fn mpe_config_defaults_and_errors() {
         let reg = registry();
-        let table = default_config(&reg);
-        let e = build(&table, &reg).unwrap();
+        let table = default_env_config::<SpreadConfig>(&reg);
+        let e = build_env::<SpreadConfig>(&table, &reg).unwrap();
         let s = e.spec();
         assert_eq!(s.name, "mpe-spread");
         let names: Vec<&str> = s.agents.iter().map(|a| a.name.as_str()).collect();
@@ -1010,11 +1009,11 @@ mod tests {
                 "landmark_dist"
             ]
         );
-        let cfg: SpreadConfig = from_table(&table, "env").unwrap();
+        let cfg: SpreadConfig = zoo_core::config::from_table(&table, "env").unwrap();
         assert_eq!(cfg, SpreadConfig::default());
         let mut bad = table.clone();
         bad.insert("reward_scale".into(), toml::Value::Float(2.0));
-        assert!(build(&bad, &reg).is_err());
+        assert!(build_env::<SpreadConfig>(&bad, &reg).is_err());
         let err = MpeSpread::new(
             &SpreadConfig {
                 local_ratio: 1.5,

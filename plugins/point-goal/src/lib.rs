@@ -8,13 +8,13 @@
 use rand::{Rng as _, SeedableRng};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use zoo_core::config::{from_table, table_of};
 use zoo_core::env::Done;
+use zoo_core::registry::{build_env, default_env_config};
 use zoo_core::reward::FnTerm;
 use zoo_core::rng::Rng;
 use zoo_core::{
-    AgentSpec, EnvOut, EnvPlugin, EnvSpec, InfoSpec, MultiAgentEnv, Reduce, Registry, RewardSet,
-    RewardTerm, Space, ZooError,
+    AgentSpec, EnvConfig, EnvOut, EnvPlugin, EnvSpec, InfoSpec, MultiAgentEnv, Reduce, Registry,
+    RewardSet, RewardTerm, Space, ZooError,
 };
 
 const NAME: &str = "point-goal";
@@ -114,8 +114,17 @@ impl MultiAgentEnv for PointGoal {
     }
 }
 
-fn build(table: &toml::Table, registry: &Registry) -> Result<Box<dyn MultiAgentEnv>, ZooError> {
-    let cfg: PointGoalConfig = from_table(table, "env")?;
+impl EnvConfig for PointGoalConfig {
+    const NAME: &'static str = NAME;
+    fn reward_weights_mut(&mut self) -> &mut BTreeMap<String, f64> {
+        &mut self.rewards
+    }
+    fn build(&self, registry: &Registry) -> Result<Box<dyn MultiAgentEnv>, ZooError> {
+        build(self, registry)
+    }
+}
+
+fn build(cfg: &PointGoalConfig, registry: &Registry) -> Result<Box<dyn MultiAgentEnv>, ZooError> {
     let mut terms: Vec<Box<dyn RewardTerm<PointGoalCtx>>> = vec![
         Box::new(FnTerm::new("distance", |c: &PointGoalCtx| -c.distance)),
         Box::new(FnTerm::new("effort", |c: &PointGoalCtx| {
@@ -149,12 +158,6 @@ fn build(table: &toml::Table, registry: &Registry) -> Result<Box<dyn MultiAgentE
     }))
 }
 
-fn default_config(registry: &Registry) -> toml::Table {
-    let mut cfg = PointGoalConfig::default();
-    registry.add_plugin_term_weights(NAME, &mut cfg.rewards);
-    table_of(&cfg)
-}
-
 inventory::submit! {
-    EnvPlugin { name: NAME, about: "point mass reaching a goal (env plugin example); Box(2) force, 100-step episodes", default_config, build, reward_context: Some(std::any::type_name::<PointGoalCtx>) }
+    EnvPlugin { name: NAME, about: "point mass reaching a goal (env plugin example); Box(2) force, 100-step episodes", default_config: default_env_config::<PointGoalConfig>, build: build_env::<PointGoalConfig>, reward_context: Some(std::any::type_name::<PointGoalCtx>) }
 }
