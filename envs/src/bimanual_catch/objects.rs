@@ -2,6 +2,7 @@
 //!
 //! Plain data only (no physics types): the physics module turns parts into colliders.
 
+use crate::render::Shape;
 use serde::Deserialize;
 use std::path::Path;
 use zoo_core::ZooError;
@@ -9,60 +10,11 @@ use zoo_core::ZooError;
 /// Number of object slots in the observation.
 pub const NUM_OBJECTS: usize = 15;
 
-/// The kind and size of one primitive part of an object.
-#[derive(Clone, Debug, PartialEq)]
-pub enum PartShape {
-    /// Sphere of this radius, m.
-    Sphere {
-        /// Radius, m.
-        radius: f32,
-    },
-    /// Box with these half sizes along the part's x, y, z, m.
-    Box {
-        /// Half sizes, m.
-        half_extents: [f32; 3],
-    },
-    /// Cylinder along the part's local y.
-    Cylinder {
-        /// Radius, m.
-        radius: f32,
-        /// Half its length, m.
-        half_height: f32,
-    },
-    /// Capsule along the part's local y.
-    Capsule {
-        /// Radius, m.
-        radius: f32,
-        /// Half the segment between the cap centres, m.
-        half_height: f32,
-    },
-}
-
-impl PartShape {
-    /// Volume, m³ (used to spread an object's mass over its parts).
-    #[must_use]
-    pub fn volume(&self) -> f32 {
-        use std::f32::consts::PI;
-        match *self {
-            PartShape::Sphere { radius } => 4.0 / 3.0 * PI * radius.powi(3),
-            PartShape::Box { half_extents: h } => 8.0 * h[0] * h[1] * h[2],
-            PartShape::Cylinder {
-                radius,
-                half_height,
-            } => PI * radius * radius * 2.0 * half_height,
-            PartShape::Capsule {
-                radius,
-                half_height,
-            } => PI * radius * radius * 2.0 * half_height + 4.0 / 3.0 * PI * radius.powi(3),
-        }
-    }
-}
-
 /// One primitive part of an object, placed in the object frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Part {
-    /// Shape and size.
-    pub shape: PartShape,
+    /// Shape and size, in the part's frame (a box is a [`Shape::Cuboid`]).
+    pub shape: Shape,
     /// Centre in the object frame, m.
     pub pos: [f32; 3],
     /// Orientation as a quaternion (x, y, z, w) in the object frame.
@@ -184,7 +136,7 @@ pub fn parse_objects(text: &str, path: &Path) -> Result<Vec<ObjectDesc>, ZooErro
                 Ok(v as f32)
             };
             let shape = match p.kind.as_str() {
-                "sphere" => PartShape::Sphere {
+                "sphere" => Shape::Sphere {
                     radius: need(p.radius, "radius")?,
                 },
                 "box" => {
@@ -195,13 +147,13 @@ pub fn parse_objects(text: &str, path: &Path) -> Result<Vec<ObjectDesc>, ZooErro
                     for (d, v) in he.iter_mut().zip(h) {
                         *d = need(Some(v), "half_extents")?;
                     }
-                    PartShape::Box { half_extents: he }
+                    Shape::Cuboid { half_extents: he }
                 }
-                "cylinder" => PartShape::Cylinder {
+                "cylinder" => Shape::Cylinder {
                     radius: need(p.radius, "radius")?,
                     half_height: need(p.half_height, "half_height")?,
                 },
-                "capsule" => PartShape::Capsule {
+                "capsule" => Shape::Capsule {
                     radius: need(p.radius, "radius")?,
                     half_height: need(p.half_height, "half_height")?,
                 },

@@ -26,7 +26,7 @@
 //! Reset. The scene as built is kept as a template; every episode starts from a copy of it, so an
 //! episode depends only on its reset state (and the generator), never on earlier episodes.
 
-use super::objects::{NUM_OBJECTS, ObjectDesc, PartShape};
+use super::objects::{NUM_OBJECTS, ObjectDesc};
 use crate::physics::{Robot, RobotOptions, urdf};
 use crate::render::{Primitive, Shape};
 use rapier3d::geometry::{BroadPhaseBvh, BvhOptimizationStrategy};
@@ -268,6 +268,20 @@ fn groups(member: Group) -> InteractionGroups {
 
 /// Sets the robots' multibodies to the dense reference dynamics or the tree-sparse ones, and the
 /// Coriolis integration of the tree-sparse ones.
+/// Inserts collider `c` on `body` with the scene's `friction` and the collision group `member`.
+fn attach(
+    world: &mut PhysicsWorld,
+    body: RigidBodyHandle,
+    c: ColliderBuilder,
+    friction: f32,
+    member: Group,
+) -> ColliderHandle {
+    let c = c.friction(friction).collision_groups(groups(member));
+    world
+        .colliders
+        .insert_with_parent(c, body, &mut world.bodies)
+}
+
 fn set_dynamics(world: &mut PhysicsWorld, sides: &[Side], p: &PhysicsConfig) {
     for side in sides {
         if let Some(mb) = world
@@ -352,14 +366,8 @@ impl CatchSim {
             ([0.065, 0.065, 0.006], [-0.3375, -0.1, 1.031]),
         ] {
             let c = ColliderBuilder::cuboid(half[0], half[1], half[2])
-                .translation(Vector::new(centre[0], centre[1], centre[2]))
-                .friction(friction)
-                .collision_groups(groups(G_TABLE));
-            table.push(
-                world
-                    .colliders
-                    .insert_with_parent(c, table_body, &mut world.bodies),
-            );
+                .translation(Vector::new(centre[0], centre[1], centre[2]));
+            table.push(attach(&mut world, table_body, c, friction, G_TABLE));
         }
 
         let mut sides = Vec::new();
@@ -416,13 +424,13 @@ impl CatchSim {
             let mut colliders = Vec::new();
             for part in &o.parts {
                 let shape = match part.shape {
-                    PartShape::Sphere { radius } => SharedShape::ball(radius),
-                    PartShape::Box { half_extents: h } => SharedShape::cuboid(h[0], h[1], h[2]),
-                    PartShape::Cylinder {
+                    Shape::Sphere { radius } => SharedShape::ball(radius),
+                    Shape::Cuboid { half_extents: h } => SharedShape::cuboid(h[0], h[1], h[2]),
+                    Shape::Cylinder {
                         radius,
                         half_height,
                     } => SharedShape::cylinder(half_height, radius),
-                    PartShape::Capsule {
+                    Shape::Capsule {
                         radius,
                         half_height,
                     } => SharedShape::capsule_y(half_height, radius),
@@ -431,16 +439,8 @@ impl CatchSim {
                     Vector::new(part.pos[0], part.pos[1], part.pos[2]),
                     quat(part.quat),
                 );
-                let c = ColliderBuilder::new(shape)
-                    .position(pose)
-                    .density(density)
-                    .friction(friction)
-                    .collision_groups(groups(G_OBJECT));
-                colliders.push(
-                    world
-                        .colliders
-                        .insert_with_parent(c, body, &mut world.bodies),
-                );
+                let c = ColliderBuilder::new(shape).position(pose).density(density);
+                colliders.push(attach(&mut world, body, c, friction, G_OBJECT));
             }
             objects.push(ObjectBody { body, colliders });
         }

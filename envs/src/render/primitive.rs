@@ -30,6 +30,26 @@ pub enum Shape {
     },
 }
 
+impl Shape {
+    /// Volume, m³ (the catch env spreads an object's mass over its parts by it).
+    #[must_use]
+    pub fn volume(&self) -> f32 {
+        use std::f32::consts::PI;
+        match *self {
+            Shape::Sphere { radius } => 4.0 / 3.0 * PI * radius.powi(3),
+            Shape::Cuboid { half_extents: h } => 8.0 * h[0] * h[1] * h[2],
+            Shape::Cylinder {
+                radius,
+                half_height,
+            } => PI * radius * radius * 2.0 * half_height,
+            Shape::Capsule {
+                radius,
+                half_height,
+            } => PI * radius * radius * 2.0 * half_height + 4.0 / 3.0 * PI * radius.powi(3),
+        }
+    }
+}
+
 /// A shape placed in the world (z up).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Primitive {
