@@ -41,16 +41,18 @@ pub struct ActuatedJoint {
     pub axis_in_child: Vector,
 }
 
-/// The handles of a robot inserted into a [`PhysicsWorld`].
+/// The handles of a robot inserted into a [`PhysicsWorld`], filled in by
+/// [`load_robot`](super::urdf::load_robot).
 #[derive(Clone, Debug)]
 pub struct Robot {
-    name: String,
-    multibody: MultibodyIndex,
-    joints: Vec<ActuatedJoint>,
-    links: Vec<(String, RigidBodyHandle)>,
-    colliders: Vec<(String, ColliderHandle)>,
-    frames: Vec<(String, RigidBodyHandle, Pose)>,
-    disp: Vec<f32>,
+    pub(super) name: String,
+    pub(super) multibody: MultibodyIndex,
+    pub(super) joints: Vec<ActuatedJoint>,
+    pub(super) links: Vec<(String, RigidBodyHandle)>,
+    pub(super) colliders: Vec<(String, ColliderHandle)>,
+    pub(super) frames: Vec<(String, RigidBodyHandle, Pose)>,
+    /// Scratch buffer for the joint displacements (empty until first used).
+    pub(super) disp: Vec<f32>,
 }
 
 /// The revolute coordinate of a multibody joint (rapier-urdf aligns the joint's local x with the
@@ -61,25 +63,6 @@ const ANG_X: usize = 3;
 const MOTOR_DAMPING: f32 = 1.0e6;
 
 impl Robot {
-    pub(crate) fn new(
-        name: String,
-        multibody: MultibodyIndex,
-        joints: Vec<ActuatedJoint>,
-        links: Vec<(String, RigidBodyHandle)>,
-        colliders: Vec<(String, ColliderHandle)>,
-        frames: Vec<(String, RigidBodyHandle, Pose)>,
-    ) -> Self {
-        Self {
-            name,
-            multibody,
-            disp: Vec::new(),
-            joints,
-            links,
-            colliders,
-            frames,
-        }
-    }
-
     /// The frame of URDF link `name`, as (body carrying it, pose in that body): the link's own body
     /// with the identity, or for a link merged into its parent the parent's body and the offset.
     #[must_use]

@@ -331,14 +331,15 @@ pub fn insert_robot(
         };
         frames.push((f.name.clone(), *h, urdf_pose(&f.pose)));
     }
-    let robot = Robot::new(
-        urdf.name.clone(),
+    let robot = Robot {
+        name: urdf.name.clone(),
         multibody,
         joints,
         links,
         colliders,
         frames,
-    );
+        disp: Vec::new(),
+    };
     robot.apply_damping(world);
     Ok(robot)
 }
