@@ -15,7 +15,7 @@
 use serde_json::{Value, json};
 use std::io::Read;
 use std::process::ExitCode;
-use zoo_core::env::EnvOut;
+use zoo_core::env::EnvBuffers;
 use zoo_core::{Config, Registry, ZooError};
 
 // Link every plugin, as the `zoo` binary does.
@@ -61,20 +61,9 @@ fn run(args: &[String]) -> Result<Value, ZooError> {
         .map_err(|e| ZooError::Other(format!("actions on stdin: {e}")))?;
 
     let spec = env.spec().clone();
-    let mut obs = vec![0.0; spec.total_obs_dim()];
-    let mut state = vec![0.0; spec.state.flat_dim()];
-    let mut rewards = vec![0.0; spec.num_agents()];
-    let mut info = vec![0.0; spec.info.len()];
-    env.reset(
-        Some(seed),
-        EnvOut {
-            obs: &mut obs,
-            state: &mut state,
-            rewards: &mut rewards,
-            info: &mut info,
-        },
-    );
-    let mut events = vec![json!({"reset": {"obs": obs, "state": state}})];
+    let mut bufs = EnvBuffers::new(&spec);
+    env.reset(Some(seed), bufs.out());
+    let mut events = vec![json!({"reset": {"obs": bufs.obs, "state": bufs.state}})];
     for (t, act) in actions.iter().enumerate() {
         if act.len() != spec.total_act_dim() {
             return Err(ZooError::Other(format!(
@@ -83,30 +72,14 @@ fn run(args: &[String]) -> Result<Value, ZooError> {
                 spec.total_act_dim()
             )));
         }
-        let done = env.step(
-            act,
-            EnvOut {
-                obs: &mut obs,
-                state: &mut state,
-                rewards: &mut rewards,
-                info: &mut info,
-            },
-        );
+        let done = env.step(act, bufs.out());
         events.push(json!({"step": {
-            "obs": obs, "state": state, "rewards": rewards, "info": info,
+            "obs": bufs.obs, "state": bufs.state, "rewards": bufs.rewards, "info": bufs.info,
             "terminated": done.terminated, "truncated": done.truncated && !done.terminated,
         }}));
         if done.any() {
-            env.reset(
-                None,
-                EnvOut {
-                    obs: &mut obs,
-                    state: &mut state,
-                    rewards: &mut rewards,
-                    info: &mut info,
-                },
-            );
-            events.push(json!({"reset": {"obs": obs, "state": state}}));
+            env.reset(None, bufs.out());
+            events.push(json!({"reset": {"obs": bufs.obs, "state": bufs.state}}));
         }
     }
     Ok(Value::Array(events))

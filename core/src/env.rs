@@ -247,6 +247,43 @@ pub struct EnvOut<'a> {
     pub info: &'a mut [f32],
 }
 
+/// Owned buffers sized for one env's [`EnvSpec`], lent to `reset`/`step` as an [`EnvOut`] by
+/// [`EnvBuffers::out`]; read the values back from the fields.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EnvBuffers {
+    /// [`EnvOut::obs`]: [`EnvSpec::total_obs_dim`] values.
+    pub obs: Vec<f32>,
+    /// [`EnvOut::state`]: the state space's flat size.
+    pub state: Vec<f32>,
+    /// [`EnvOut::rewards`]: one per agent.
+    pub rewards: Vec<f32>,
+    /// [`EnvOut::info`]: one per [`EnvSpec::info`] entry.
+    pub info: Vec<f32>,
+}
+
+impl EnvBuffers {
+    /// Zeroed buffers of the sizes `spec` gives.
+    #[must_use]
+    pub fn new(spec: &EnvSpec) -> Self {
+        Self {
+            obs: vec![0.0; spec.total_obs_dim()],
+            state: vec![0.0; spec.state.flat_dim()],
+            rewards: vec![0.0; spec.num_agents()],
+            info: vec![0.0; spec.info.len()],
+        }
+    }
+
+    /// All four buffers, for one `reset` or `step`.
+    pub fn out(&mut self) -> EnvOut<'_> {
+        EnvOut {
+            obs: &mut self.obs,
+            state: &mut self.state,
+            rewards: &mut self.rewards,
+            info: &mut self.info,
+        }
+    }
+}
+
 /// How a step ended.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Done {

@@ -40,8 +40,8 @@ pub use toml;
 pub use algo::{AlgoContext, Algorithm, IterStats};
 pub use config::{Config, ConfigError};
 pub use env::{
-    AgentSpec, EnvOut, EnvSpec, InfoSpec, MultiAgentEnv, ObsSlots, Reduce, RgbImage, SlotAbsence,
-    SlotBlock,
+    AgentSpec, EnvBuffers, EnvOut, EnvSpec, InfoSpec, MultiAgentEnv, ObsSlots, Reduce, RgbImage,
+    SlotAbsence, SlotBlock,
 };
 pub use error::ZooError;
 pub use registry::{AlgoPlugin, EnvConfig, EnvPlugin, Registry, RewardTermPlugin};

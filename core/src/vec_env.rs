@@ -9,7 +9,7 @@
 //! its next step instead. Env `i` is first seeded with `derive_seed(root, "env", i)`; later resets
 //! continue its own generator, so a run is reproducible from its root seed.
 
-use crate::env::{Done, EnvOut, EnvSpec, MultiAgentEnv, Reduce};
+use crate::env::{Done, EnvBuffers, EnvOut, EnvSpec, MultiAgentEnv, Reduce};
 use crate::rng::derive_seed;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -45,10 +45,7 @@ pub struct EpisodeStats {
 
 #[derive(Clone, Default)]
 struct Slot {
-    obs: Vec<f32>,
-    state: Vec<f32>,
-    rewards: Vec<f32>,
-    info: Vec<f32>,
+    bufs: EnvBuffers,
     final_obs: Vec<f32>,
     final_state: Vec<f32>,
     done: Done,
@@ -57,17 +54,6 @@ struct Slot {
     ep_len: usize,
     ep_info: Vec<f32>,
     finished: Option<EpisodeStats>,
-}
-
-impl Slot {
-    fn out(&mut self) -> EnvOut<'_> {
-        EnvOut {
-            obs: &mut self.obs,
-            state: &mut self.state,
-            rewards: &mut self.rewards,
-            info: &mut self.info,
-        }
-    }
 }
 
 /// `N` envs of one kind, stepped in parallel, with their buffers.
@@ -107,10 +93,7 @@ impl VecEnv {
         let n = envs.len();
         let na = spec.num_agents();
         let slot = Slot {
-            obs: vec![0.0; spec.total_obs_dim()],
-            state: vec![0.0; spec.state.flat_dim()],
-            rewards: vec![0.0; na],
-            info: vec![0.0; spec.info.len()],
+            bufs: EnvBuffers::new(&spec),
             final_obs: vec![0.0; spec.total_obs_dim()],
             final_state: vec![0.0; spec.state.flat_dim()],
             done: Done::default(),
@@ -188,7 +171,10 @@ impl VecEnv {
     /// Resets every env, seeding env `i` from `derive_seed(root_seed, "env", i)`.
     pub fn reset(&mut self, root_seed: u64) {
         for (i, (env, slot)) in self.envs.iter_mut().zip(self.slots.iter_mut()).enumerate() {
-            env.reset(Some(derive_seed(root_seed, "env", i as u64)), slot.out());
+            env.reset(
+                Some(derive_seed(root_seed, "env", i as u64)),
+                slot.bufs.out(),
+            );
             slot.ep_return.iter_mut().for_each(|v| *v = 0.0);
             slot.ep_info.iter_mut().for_each(|v| *v = 0.0);
             slot.ep_len = 0;
@@ -224,26 +210,32 @@ impl VecEnv {
         let work = |((env, slot), act): ((&mut Box<dyn MultiAgentEnv>, &mut Slot), &[f32])| {
             if next_step && slot.done.any() {
                 // The episode ended in the previous step: this step is the reset.
-                env.reset(None, slot.out());
-                slot.rewards.iter_mut().for_each(|r| *r = 0.0);
+                env.reset(None, slot.bufs.out());
+                slot.bufs.rewards.iter_mut().for_each(|r| *r = 0.0);
                 slot.done = Done::default();
                 return;
             }
-            let done = env.step(act, slot.out());
+            let done = env.step(act, slot.bufs.out());
             slot.done = done;
             slot.ep_len += 1;
-            for (r, acc) in slot.rewards.iter().zip(slot.ep_return.iter_mut()) {
+            for (r, acc) in slot.bufs.rewards.iter().zip(slot.ep_return.iter_mut()) {
                 *acc += *r;
             }
-            for ((v, acc), spec) in slot.info.iter().zip(slot.ep_info.iter_mut()).zip(info_spec) {
+            for ((v, acc), spec) in slot
+                .bufs
+                .info
+                .iter()
+                .zip(slot.ep_info.iter_mut())
+                .zip(info_spec)
+            {
                 match spec.reduce {
                     Reduce::Sum | Reduce::Mean => *acc += *v,
                     Reduce::Last => *acc = *v,
                 }
             }
             if done.any() {
-                slot.final_obs.copy_from_slice(&slot.obs);
-                slot.final_state.copy_from_slice(&slot.state);
+                slot.final_obs.copy_from_slice(&slot.bufs.obs);
+                slot.final_state.copy_from_slice(&slot.bufs.state);
                 let len = slot.ep_len;
                 let info = slot
                     .ep_info
@@ -271,21 +263,21 @@ impl VecEnv {
                     return;
                 }
                 // Keep the step's rewards: the reset must not overwrite them.
-                let rewards = std::mem::take(&mut slot.rewards);
-                let info = std::mem::take(&mut slot.info);
+                let rewards = std::mem::take(&mut slot.bufs.rewards);
+                let info = std::mem::take(&mut slot.bufs.info);
                 let mut scratch_r = vec![0.0; rewards.len()];
                 let mut scratch_i = vec![0.0; info.len()];
                 env.reset(
                     None,
                     EnvOut {
-                        obs: &mut slot.obs,
-                        state: &mut slot.state,
+                        obs: &mut slot.bufs.obs,
+                        state: &mut slot.bufs.state,
                         rewards: &mut scratch_r,
                         info: &mut scratch_i,
                     },
                 );
-                slot.rewards = rewards;
-                slot.info = info;
+                slot.bufs.rewards = rewards;
+                slot.bufs.info = info;
             }
         };
         if self.parallel && n > 1 {
@@ -311,13 +303,13 @@ impl VecEnv {
             for a in 0..self.spec.num_agents() {
                 let (lo, hi) = (self.obs_off[a], self.obs_off[a + 1]);
                 let d = hi - lo;
-                self.obs[a][e * d..(e + 1) * d].copy_from_slice(&slot.obs[lo..hi]);
-                self.rewards[a][e] = slot.rewards[a];
+                self.obs[a][e * d..(e + 1) * d].copy_from_slice(&slot.bufs.obs[lo..hi]);
+                self.rewards[a][e] = slot.bufs.rewards[a];
                 if slot.done.any() {
                     self.final_obs[a][e * d..(e + 1) * d].copy_from_slice(&slot.final_obs[lo..hi]);
                 }
             }
-            self.state[e * sd..(e + 1) * sd].copy_from_slice(&slot.state);
+            self.state[e * sd..(e + 1) * sd].copy_from_slice(&slot.bufs.state);
             if slot.done.any() {
                 self.final_state[e * sd..(e + 1) * sd].copy_from_slice(&slot.final_state);
             }
@@ -376,7 +368,7 @@ impl VecEnv {
     /// The last step's info scalars of env `env`.
     #[must_use]
     pub fn info(&self, env: usize) -> &[f32] {
-        &self.slots[env].info
+        &self.slots[env].bufs.info
     }
 
     /// Takes the stats of the episodes finished since the last call.
@@ -400,9 +392,10 @@ impl VecEnv {
             out.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
             out.extend_from_slice(&bytes);
             for v in slot
+                .bufs
                 .obs
                 .iter()
-                .chain(&slot.state)
+                .chain(&slot.bufs.state)
                 .chain(&slot.ep_return)
                 .chain(&slot.ep_info)
             {
@@ -447,9 +440,10 @@ impl VecEnv {
             let len = u64::from_le_bytes(take(8)?.try_into().expect("8 bytes")) as usize;
             env.load_state(take(len)?)?;
             for v in slot
+                .bufs
                 .obs
                 .iter_mut()
-                .chain(slot.state.iter_mut())
+                .chain(slot.bufs.state.iter_mut())
                 .chain(slot.ep_return.iter_mut())
                 .chain(slot.ep_info[..saved_info].iter_mut())
             {
@@ -469,7 +463,7 @@ impl VecEnv {
         let mut pos = 0usize;
         for slot in &self.slots {
             let len = u64::from_le_bytes(bytes.get(pos..pos + 8)?.try_into().ok()?) as usize;
-            let floats = slot.obs.len() + slot.state.len() + slot.ep_return.len() + info;
+            let floats = slot.bufs.obs.len() + slot.bufs.state.len() + slot.ep_return.len() + info;
             pos = pos.checked_add(len)?.checked_add(16 + 4 * floats)?;
             if pos > bytes.len() {
                 return None;
@@ -586,7 +580,7 @@ mod tests {
             .expect("an appended info scalar still loads");
         assert_eq!(new.slots[0].ep_info, vec![1.0, 0.0]);
         assert_eq!(new.slots[1].ep_len, 1);
-        assert_eq!(new.slots[1].obs, old.slots[1].obs);
+        assert_eq!(new.slots[1].bufs.obs, old.slots[1].bufs.obs);
         // Fewer envs, or a cut buffer, are still errors.
         let mut fewer = venv_with_info(1, false, &["t"]);
         let e = fewer.load_state(&bytes).unwrap_err();

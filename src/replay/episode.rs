@@ -5,7 +5,7 @@
 //! the state after reset; frame `k` the state after step `k`.
 
 use rand::{Rng as _, SeedableRng};
-use zoo_core::env::EnvOut;
+use zoo_core::env::EnvBuffers;
 use zoo_core::rng::Rng;
 use zoo_core::{Algorithm, MultiAgentEnv};
 use zoo_envs::bimanual_catch::{BimanualCatch, PartKind};
@@ -162,21 +162,10 @@ pub fn record(
 ) -> Episode {
     let spec = env.spec().clone();
     let (obs_off, act_off) = (spec.obs_offsets(), spec.act_offsets());
-    let mut obs = vec![0.0; spec.total_obs_dim()];
-    let mut state = vec![0.0; spec.state.flat_dim()];
-    let mut rewards = vec![0.0; spec.num_agents()];
-    let mut info = vec![0.0; spec.info.len()];
+    let mut bufs = EnvBuffers::new(&spec);
     let mut actions = vec![0.0; spec.total_act_dim()];
     let mut rng = Rng::seed_from_u64(seed);
-    env.reset(
-        Some(seed),
-        EnvOut {
-            obs: &mut obs,
-            state: &mut state,
-            rewards: &mut rewards,
-            info: &mut info,
-        },
-    );
+    env.reset(Some(seed), bufs.out());
     let scene = env.sim().scene_parts();
     let object = env.objects()[env.object_id()].name.clone();
     let parts: Vec<Part> = scene
@@ -219,28 +208,20 @@ pub fn record(
         for a in 0..spec.num_agents() {
             let acts = &mut actions[act_off[a]..act_off[a + 1]];
             match actor {
-                Actor::Policy(p) => p.act(a, &obs[obs_off[a]..obs_off[a + 1]], 1, true, acts),
+                Actor::Policy(p) => p.act(a, &bufs.obs[obs_off[a]..obs_off[a + 1]], 1, true, acts),
                 Actor::Random => acts
                     .iter_mut()
                     .for_each(|v| *v = rng.random_range(-1.0..1.0)),
             }
         }
-        let done = env.step(
-            &actions,
-            EnvOut {
-                obs: &mut obs,
-                state: &mut state,
-                rewards: &mut rewards,
-                info: &mut info,
-            },
-        );
+        let done = env.step(&actions, bufs.out());
         episode.poses.push(poses_of(env));
         episode.contacts.push(contact_of(env));
         for (term, &i) in episode.terms.iter_mut().zip(&term_slots) {
-            term.values.push(info[i]);
+            term.values.push(bufs.info[i]);
         }
         if done.any() {
-            episode.success = success_slot.is_some_and(|i| info[i] > 0.5);
+            episode.success = success_slot.is_some_and(|i| bufs.info[i] > 0.5);
             episode.end = if done.terminated {
                 End::Terminated
             } else {

@@ -220,6 +220,7 @@ inventory::submit! {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use zoo_core::EnvBuffers;
 
     fn env() -> CartPole {
         CartPole::new(
@@ -233,16 +234,8 @@ mod tests {
     fn one_step_matches_hand_computed_dynamics() {
         let mut e = env();
         e.state = [0.01, 0.02, 0.03, 0.04];
-        let (mut o, mut s, mut r, mut i) = ([0.0; 4], [0.0; 4], [0.0; 1], [0.0; 1]);
-        let d = e.step(
-            &[1.0],
-            EnvOut {
-                obs: &mut o,
-                state: &mut s,
-                rewards: &mut r,
-                info: &mut i,
-            },
-        );
+        let mut b = EnvBuffers::new(e.spec());
+        let d = e.step(&[1.0], b.out());
         // Hand-computed from Gymnasium's equations for this state and force +10.
         let (sin, cos) = 0.03f64.sin_cos();
         let temp = (10.0 + 0.05 * 0.04 * 0.04 * sin) / 1.1;
@@ -254,49 +247,26 @@ mod tests {
             0.03 + 0.02 * 0.04,
             0.04 + 0.02 * tacc,
         ];
-        for k in 0..4 {
-            assert!((f64::from(o[k]) - want[k]).abs() < 1e-6);
+        assert_eq!(b.obs.len(), want.len());
+        for (got, want) in b.obs.iter().zip(want) {
+            assert!((f64::from(*got) - want).abs() < 1e-6);
         }
-        assert_eq!(r[0], 1.0);
+        assert_eq!(b.rewards[0], 1.0);
         assert!(!d.terminated && !d.truncated);
     }
 
     #[test]
     fn terminates_past_the_angle_and_truncates_at_500() {
         let mut e = env();
-        let (mut o, mut s, mut r, mut i) = ([0.0; 4], [0.0; 4], [0.0; 1], [0.0; 1]);
-        e.reset(
-            Some(3),
-            EnvOut {
-                obs: &mut o,
-                state: &mut s,
-                rewards: &mut r,
-                info: &mut i,
-            },
-        );
-        assert!(o.iter().all(|v| v.abs() <= 0.05));
+        let mut b = EnvBuffers::new(e.spec());
+        e.reset(Some(3), b.out());
+        assert!(b.obs.iter().all(|v| v.abs() <= 0.05));
         e.state = [0.0, 0.0, 0.25, 0.0];
-        let d = e.step(
-            &[0.0],
-            EnvOut {
-                obs: &mut o,
-                state: &mut s,
-                rewards: &mut r,
-                info: &mut i,
-            },
-        );
-        assert!(d.terminated && r[0] == 1.0);
+        let d = e.step(&[0.0], b.out());
+        assert!(d.terminated && b.rewards[0] == 1.0);
         e.state = [0.0; 4];
         e.steps = 499;
-        let d = e.step(
-            &[0.0],
-            EnvOut {
-                obs: &mut o,
-                state: &mut s,
-                rewards: &mut r,
-                info: &mut i,
-            },
-        );
+        let d = e.step(&[0.0], b.out());
         assert!(d.truncated && !d.terminated);
     }
 }

@@ -593,6 +593,7 @@ inventory::submit! {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+    use zoo_core::EnvBuffers;
 
     fn registry() -> Registry {
         Registry::from_parts(vec![], vec![], vec![]).unwrap()
@@ -613,35 +614,7 @@ mod tests {
         })
     }
 
-    /// Caller-owned buffers for one env.
-    struct Bufs {
-        obs: Vec<f32>,
-        state: Vec<f32>,
-        rewards: Vec<f32>,
-        info: Vec<f32>,
-    }
-
-    impl Bufs {
-        fn new(e: &MpeSpread) -> Self {
-            let s = e.spec();
-            Self {
-                obs: vec![0.0; s.total_obs_dim()],
-                state: vec![0.0; s.state.flat_dim()],
-                rewards: vec![0.0; s.num_agents()],
-                info: vec![0.0; s.info.len()],
-            }
-        }
-        fn out(&mut self) -> EnvOut<'_> {
-            EnvOut {
-                obs: &mut self.obs,
-                state: &mut self.state,
-                rewards: &mut self.rewards,
-                info: &mut self.info,
-            }
-        }
-    }
-
-    fn info(e: &MpeSpread, b: &Bufs, name: &str) -> f32 {
+    fn info(e: &MpeSpread, b: &EnvBuffers, name: &str) -> f32 {
         let i = e.spec().info.iter().position(|s| s.name == name).unwrap();
         b.info[i]
     }
@@ -686,7 +659,7 @@ mod tests {
         want_obs: &[[f32; 54]],
         want_rew: &[[f64; 3]],
     ) {
-        let mut b = Bufs::new(e);
+        let mut b = EnvBuffers::new(e.spec());
         e.set_state(&POS, &VEL, &LM);
         for (t, a) in actions.iter().enumerate() {
             let d = e.step(a, b.out());
@@ -731,7 +704,7 @@ mod tests {
     #[test]
     fn mpe_one_step_matches_hand_computed_dynamics() {
         let mut e = env();
-        let mut b = Bufs::new(&e);
+        let mut b = EnvBuffers::new(e.spec());
         // Agents 0 and 1 overlap by 0.1 (distance 0.2 < 0.3); agent 2 is far away.
         e.set_state(
             &[[0.0, 0.0], [0.2, 0.0], [5.0, 5.0]],
@@ -772,7 +745,7 @@ mod tests {
     #[test]
     fn mpe_observation_layout() {
         let mut e = env();
-        let mut b = Bufs::new(&e);
+        let mut b = EnvBuffers::new(e.spec());
         assert_eq!(e.spec().agents[0].observation.flat_dim(), 18);
         assert_eq!(e.spec().state.flat_dim(), 54);
         e.set_state(
@@ -834,7 +807,7 @@ mod tests {
                 local_ratio: lr,
                 ..SpreadConfig::default()
             });
-            let mut b = Bufs::new(&e);
+            let mut b = EnvBuffers::new(e.spec());
             // Agents 0 and 1 overlap; zero velocities so no-ops leave the positions unchanged.
             e.set_state(
                 &[[0.0, 0.0], [0.2, 0.0], [1.0, 1.0]],
@@ -868,7 +841,7 @@ mod tests {
     #[test]
     fn mpe_truncates_at_25_steps_and_never_terminates() {
         let mut e = env();
-        let mut b = Bufs::new(&e);
+        let mut b = EnvBuffers::new(e.spec());
         e.reset(Some(1), b.out());
         assert!(b.obs[..4].iter().all(|v| v.abs() <= 1.0) && b.obs[0] == 0.0 && b.obs[1] == 0.0);
         assert!(b.rewards.iter().chain(&b.info).all(|v| *v == 0.0));
@@ -881,7 +854,7 @@ mod tests {
     }
 
     fn rollout(e: &mut MpeSpread, seed: Option<u64>, steps: usize, act_seed: u64) -> Vec<f32> {
-        let mut b = Bufs::new(e);
+        let mut b = EnvBuffers::new(e.spec());
         let mut r = Rng::seed_from_u64(act_seed);
         let dim = e.spec().total_act_dim();
         e.reset(seed, b.out());
@@ -932,7 +905,7 @@ mod tests {
             assert_eq!(cont_a, rollout(&mut b, None, 25, 6));
             // Mid-episode: same steps after loading.
             let mut c = make();
-            let mut bufs = Bufs::new(&c);
+            let mut bufs = EnvBuffers::new(c.spec());
             c.reset(Some(4), bufs.out());
             c.step(&vec![0.5; c.spec().total_act_dim()], bufs.out());
             let mid = c.save_state().unwrap();
@@ -968,7 +941,7 @@ mod tests {
         assert_eq!(continuous_u(&[0.0, 0.25, 0.0, 0.0, 0.75]), [-0.25, 0.75]);
         // A one-hot continuous action drives exactly like the discrete one.
         let (mut d, mut c) = (env(), continuous());
-        let (mut bd, mut bc) = (Bufs::new(&d), Bufs::new(&c));
+        let (mut bd, mut bc) = (EnvBuffers::new(d.spec()), EnvBuffers::new(c.spec()));
         d.reset(Some(11), bd.out());
         c.reset(Some(11), bc.out());
         assert_eq!(bd.obs, bc.obs);
