@@ -687,14 +687,7 @@ impl Algorithm for MultiAgentPpo {
 
         // ---- Critic: once per iteration, after the actors. ----
         let [value_loss, grad_norm] = self.update_critic(&r.state, &adv, iteration)?;
-        self.env_steps += if self.preemption.active(self.ranks.as_ref()) {
-            // Every rank's real steps (preempted ranks took fewer).
-            let mut all = [batch as f64];
-            self.ranks.sum_f64(&mut all);
-            all[0] as u64
-        } else {
-            (batch * self.ranks.size()) as u64
-        };
+        self.env_steps += self.preemption.steps_over_ranks(self.ranks.as_ref(), batch);
         if self.preemption.active(self.ranks.as_ref()) {
             scalars.push(Scalar::new(
                 "dist/rollout_fraction",

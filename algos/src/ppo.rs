@@ -703,13 +703,7 @@ impl Algorithm for Ppo {
         let stats = self.update_epochs(&rollout, &adv, iteration)?;
         // Every rank's steps (the schedule's budget is the whole run's; preempted ranks took
         // fewer).
-        self.env_steps += if self.preemption.active(self.ranks.as_ref()) {
-            let mut all = [batch as f64];
-            self.ranks.sum_f64(&mut all);
-            all[0] as u64
-        } else {
-            (batch * self.ranks.size()) as u64
-        };
+        self.env_steps += self.preemption.steps_over_ranks(self.ranks.as_ref(), batch);
         if self.cfg.lr_schedule == LrSchedule::Linear {
             self.lr = self.cfg.lr * linear_frac(self.env_steps, self.total_steps);
         }

@@ -81,6 +81,20 @@ impl Preemption {
     }
 }
 
+impl Preemption {
+    /// The env steps one iteration took over every rank of `ranks`, this rank's being `batch`:
+    /// `batch` times the ranks, or under preemption (when ranks' batches differ) their sum.
+    #[must_use]
+    pub fn steps_over_ranks(&self, ranks: &dyn Collective, batch: usize) -> u64 {
+        if !self.active(ranks) {
+            return (batch * ranks.size()) as u64;
+        }
+        let mut all = [batch as f64];
+        ranks.sum_f64(&mut all);
+        all[0] as u64
+    }
+}
+
 /// `0..len` cut into `k` consecutive ranges of nearly equal length (the first `len % k` one
 /// longer), for a minibatch count that agrees across ranks whose batches differ in size.
 #[must_use]
