@@ -70,6 +70,17 @@ pub struct TrainSettings {
 }
 
 impl TrainSettings {
+    /// The snapshot budgets ([`TrainSettings::snapshots`]) an iteration from `before` to `after`
+    /// env steps reached.
+    #[must_use]
+    pub fn snapshots_between(&self, before: u64, after: u64) -> Vec<u64> {
+        self.snapshots
+            .iter()
+            .copied()
+            .filter(|&b| before < b && b <= after)
+            .collect()
+    }
+
     /// Defaults for training `algo` on `env`.
     #[must_use]
     pub fn defaults(algo: &str, env: &str) -> Self {
@@ -501,43 +512,18 @@ pub fn train_across(
         ranks,
     )?;
     let mut metrics = if rank == 0 {
-        std::fs::create_dir_all(run_dir).map_err(|e| ZooError::io(run_dir, e))?;
-        write_atomic(
-            &run_dir.join("config.toml"),
-            config.to_toml_string().as_bytes(),
-        )?;
-        let m = MetricsWriter::open(run_dir, resume_from.as_ref().map(|(_, s)| s.iteration))?;
-        if let Some(note) = m.repaired() {
-            eprintln!("warning: {note}");
-        }
-        Some(m)
+        Some(open_run_dir(run_dir, config, resume_from.as_ref())?)
     } else {
         None
     };
-    if let Some(h) = hook.as_deref_mut() {
-        let spec = envs.spec().clone();
-        h.start(
-            algo.as_mut(),
-            &spec,
-            resume_from.as_ref().map(|(d, _)| d.as_path()),
-        )?;
-    }
-    if world > 1 {
-        // A hook's start (a PBT start mutation) changed rank 0's algorithm; the others take it.
-        let mut hooked = [f64::from(u8::from(hook.is_some()))];
-        ranks.sum_f64(&mut hooked);
-        if hooked[0] > 0.0 {
-            let sync = run_dir.join("checkpoints").join(".rank0-start");
-            if rank == 0 {
-                let _ = std::fs::remove_dir_all(&sync);
-                algo.save(&sync)?;
-            }
-            adopt_rank0_state(algo.as_mut(), ranks.as_ref(), &sync)?;
-            if rank == 0 {
-                let _ = std::fs::remove_dir_all(&sync);
-            }
-        }
-    }
+    start_hook(
+        hook.as_deref_mut(),
+        algo.as_mut(),
+        &envs,
+        resume_from.as_ref(),
+        run_dir,
+        ranks.as_ref(),
+    )?;
     let start = Instant::now();
     let mut last = Instant::now();
     let info_names: Vec<String> = envs.spec().info.iter().map(|i| i.name.clone()).collect();
@@ -590,38 +576,15 @@ pub fn train_across(
             }
             None => false,
         };
-        // A stop request ends the run here, checkpointed, unless its budget is already reached;
-        // a request to any rank stops them all, and a hook's change on rank 0 reaches them all.
-        let mut asked = [
-            f64::from(u8::from(stop_requested())),
-            f64::from(u8::from(forced)),
-        ];
-        ranks.sum_f64(&mut asked);
-        let (stop, forced) = (
-            asked[0] > 0.0 && at.env_steps < settings.steps,
-            asked[1] > 0.0,
-        );
-        // The snapshot budgets this iteration reached.
-        let snapshots: Vec<u64> = settings
-            .snapshots
-            .iter()
-            .copied()
-            .filter(|&b| steps_before < b && b <= at.env_steps)
-            .collect();
+        let (stop, forced) = stop_or_forced(ranks.as_ref(), forced, at.env_steps < settings.steps);
+        let snapshots = settings.snapshots_between(steps_before, at.env_steps);
         if stop
             || forced
             || !snapshots.is_empty()
             || at.iteration % settings.checkpoint_every == 0
             || at.env_steps >= settings.steps
         {
-            let state = TrainerState {
-                format: 1,
-                iteration: at.iteration,
-                env_steps: at.env_steps,
-                wall_s: wall,
-                recent_returns: at.recent.iter().copied().collect(),
-                world_size: world,
-            };
+            let state = at.trainer_state(wall, world);
             let dir = write_checkpoint(
                 &ckpts,
                 &settings,
@@ -662,6 +625,72 @@ pub fn train_across(
     )
 }
 
+/// After an iteration: whether the run stops here (a stop request to any rank, unless its budget
+/// is reached: `budget_left`) and whether a hook's change (`forced`, on rank 0) makes every rank
+/// checkpoint and take rank 0's state. One collective over the ranks.
+fn stop_or_forced(ranks: &dyn Collective, forced: bool, budget_left: bool) -> (bool, bool) {
+    let mut asked = [
+        f64::from(u8::from(stop_requested())),
+        f64::from(u8::from(forced)),
+    ];
+    ranks.sum_f64(&mut asked);
+    (asked[0] > 0.0 && budget_left, asked[1] > 0.0)
+}
+
+/// Rank 0's start in the run directory: `config.toml` written, `metrics.csv` opened (continued
+/// from a resume's iteration, repaired where it disagrees with the checkpoint).
+fn open_run_dir(
+    run_dir: &Path,
+    config: &Config,
+    resume_from: Option<&(std::path::PathBuf, TrainerState)>,
+) -> Result<MetricsWriter> {
+    std::fs::create_dir_all(run_dir).map_err(|e| ZooError::io(run_dir, e))?;
+    write_atomic(
+        &run_dir.join("config.toml"),
+        config.to_toml_string().as_bytes(),
+    )?;
+    let m = MetricsWriter::open(run_dir, resume_from.map(|(_, s)| s.iteration))?;
+    if let Some(note) = m.repaired() {
+        eprintln!("warning: {note}");
+    }
+    Ok(m)
+}
+
+/// Starts the hook (rank 0's, if any) on the built (and restored) algorithm; in a run over
+/// several processes, when a hook ran, the other ranks then take rank 0's algorithm (a PBT start
+/// mutation changed it) through a folder rank 0 writes and removes.
+fn start_hook<'h>(
+    hook: Option<&mut (dyn TrainHook + 'h)>,
+    algo: &mut dyn Algorithm,
+    envs: &VecEnv,
+    resume_from: Option<&(std::path::PathBuf, TrainerState)>,
+    run_dir: &Path,
+    ranks: &dyn Collective,
+) -> Result<()> {
+    let hooked = hook.is_some();
+    if let Some(h) = hook {
+        let spec = envs.spec().clone();
+        h.start(algo, &spec, resume_from.map(|(d, _)| d.as_path()))?;
+    }
+    if ranks.size() == 1 {
+        return Ok(());
+    }
+    let mut any = [f64::from(u8::from(hooked))];
+    ranks.sum_f64(&mut any);
+    if any[0] > 0.0 {
+        let sync = run_dir.join("checkpoints").join(".rank0-start");
+        if ranks.rank() == 0 {
+            let _ = std::fs::remove_dir_all(&sync);
+            algo.save(&sync)?;
+        }
+        adopt_rank0_state(algo, ranks, &sync)?;
+        if ranks.rank() == 0 {
+            let _ = std::fs::remove_dir_all(&sync);
+        }
+    }
+    Ok(())
+}
+
 /// Where a run stands: counters restored from a checkpoint (or zero) and advanced by the loop.
 struct Standing {
     iteration: u64,
@@ -673,6 +702,19 @@ struct Standing {
 }
 
 impl Standing {
+    /// The trainer's part of a checkpoint, at wall time `wall_s`, of a run over `world_size`
+    /// processes.
+    fn trainer_state(&self, wall_s: f64, world_size: usize) -> TrainerState {
+        TrainerState {
+            format: 1,
+            iteration: self.iteration,
+            env_steps: self.env_steps,
+            wall_s,
+            recent_returns: self.recent.iter().copied().collect(),
+            world_size,
+        }
+    }
+
     /// Mean return of the last 100 finished episodes (NaN before the first).
     fn return_mean(&self) -> f64 {
         if self.recent.is_empty() {
