@@ -463,13 +463,7 @@ fn bench_policy(
     run: &Path,
     env_sets: &[String],
 ) -> Result<(), ZooError> {
-    let BenchArgs {
-        env,
-        num_envs,
-        steps,
-        ..
-    } = args;
-    let (num_envs, steps) = (*num_envs, *steps);
+    let (env, num_envs, steps) = (&args.env, args.num_envs, args.steps);
     if let Some(algo) = &args.train {
         crate::bench::check_resumable(run, algo, num_envs)?;
     }
@@ -516,13 +510,7 @@ fn bench_random(
     args: &BenchArgs,
     env_sets: &[String],
 ) -> Result<(), ZooError> {
-    let BenchArgs {
-        env,
-        num_envs,
-        steps,
-        ..
-    } = args;
-    let (num_envs, steps) = (*num_envs, *steps);
+    let (env, num_envs, steps) = (&args.env, args.num_envs, args.steps);
     let table = bench_env_table(registry, env, env_sets)?;
     let r = zoo_envs::bench::bench_env(registry, env, table.as_ref(), num_envs, steps, 1)?;
     let per_cpu = r

@@ -32,7 +32,9 @@ use crate::pieces::{
     KlEstimator, LrSchedule, PolicyLoss, PolicySamples, adaptive_lr, approx_kl, clip_fraction,
     log_probs, policy_kl, policy_loss_grads, value_loss_grads,
 };
-use crate::scaffold::{Advantages, Trajectory, broadcast_net, invalid, linear_frac};
+use crate::scaffold::{
+    Advantages, Trajectory, broadcast_net, invalid, linear_frac, minibatch_count, minibatch_ranges,
+};
 use rand::seq::SliceRandom;
 use std::path::Path;
 use std::time::Instant;
@@ -42,7 +44,7 @@ use zoo_core::algo::{
 };
 use zoo_core::buffer::all_finite;
 use zoo_core::config::from_table;
-use zoo_core::dist::{GradSync, Preemption, Ranks, mean_f64, split_even};
+use zoo_core::dist::{GradSync, Preemption, Ranks, mean_f64};
 use zoo_core::nn::{Adam, FlatParams, RunningMeanStd, sample_actions};
 use zoo_core::rng::{Rng, rng_for};
 use zoo_core::{EnvSpec, VecEnv, ZooError};
@@ -316,8 +318,7 @@ impl MultiAgentPpo {
             .collect();
         let mut lp = vec![0.0f32; n];
         // DD-PPO's preemption: at least enough steps for one sample per minibatch.
-        let minibatches = batch.div_ceil(self.cfg.minibatch_size.min(batch).max(1));
-        let min_steps = minibatches.div_ceil(n);
+        let min_steps = minibatch_count(batch, self.cfg.minibatch_size).div_ceil(n);
         self.rollout_steps = t_len;
         for t in 0..t_len {
             if self
@@ -390,12 +391,12 @@ impl MultiAgentPpo {
     /// `minibatch_size`, or under DD-PPO's preemption into as many nearly equal parts as a full
     /// rollout's samples make, so that every rank takes the same gradient steps.
     fn minibatch_ranges(&self, len: usize) -> Vec<std::ops::Range<usize>> {
-        if self.preemption.active(self.ranks.as_ref()) {
-            let full = len / self.rollout_steps.max(1) * self.cfg.horizon;
-            return split_even(len, full.div_ceil(self.cfg.minibatch_size.min(full).max(1)));
-        }
-        let mb = self.cfg.minibatch_size.min(len).max(1);
-        (0..len).step_by(mb).map(|s| s..(s + mb).min(len)).collect()
+        minibatch_ranges(
+            len,
+            (self.rollout_steps, self.cfg.horizon),
+            self.cfg.minibatch_size,
+            self.preemption.active(self.ranks.as_ref()),
+        )
     }
 
     /// Empty rollout buffers of agent `a` for `batch` samples, with its actor's log-std now.

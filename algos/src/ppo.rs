@@ -25,8 +25,8 @@ use crate::pieces::{
     policy_kl, policy_loss_grads, value_loss_grads,
 };
 use crate::scaffold::{
-    Advantages, InputNorm, Trajectory, broadcast_net, host1, host2, linear_frac, slot_encoder,
-    tensor2,
+    Advantages, InputNorm, Trajectory, broadcast_net, host1, host2, linear_frac, minibatch_count,
+    minibatch_ranges, slot_encoder, tensor2,
 };
 use burn::module::Module;
 use burn::tensor::Device;
@@ -41,7 +41,7 @@ use zoo_core::algo::{
 };
 use zoo_core::buffer::all_finite;
 use zoo_core::config::{from_table, table_of};
-use zoo_core::dist::{Alone, GradSync, Preemption, Ranks, mean_f64, split_even};
+use zoo_core::dist::{Alone, GradSync, Preemption, Ranks, mean_f64};
 use zoo_core::nn::fused::Workspace;
 use zoo_core::nn::{
     Adam, AdamState, FlatParams, RunningMeanStd, load_params, params_of, sample_actions,
@@ -418,7 +418,7 @@ impl Ppo {
             steps: t_len,
         };
         // DD-PPO's preemption: at least enough steps for one sample per minibatch.
-        let min_steps = self.minibatches(batch).div_ceil(n);
+        let min_steps = minibatch_count(batch, self.cfg.minibatch_size).div_ceil(n);
         for t in 0..t_len {
             if self
                 .preemption
@@ -471,12 +471,6 @@ impl Ppo {
         Ok(r)
     }
 
-    /// How many minibatches an update cuts a full batch of `full` samples into (the last one
-    /// shorter where `minibatch_size` does not divide it).
-    fn minibatches(&self, full: usize) -> usize {
-        full.div_ceil(self.cfg.minibatch_size.min(full).max(1))
-    }
-
     /// The update: epochs of shuffled minibatches, each epoch ending with the adaptive schedule's
     /// step. Returns the means over the steps of (policy loss, value loss, entropy, bounds loss,
     /// the schedule's KL, k3 KL, clip fraction, grad norm) and the last epoch's KL.
@@ -489,19 +483,12 @@ impl Ppo {
         let cfg = self.cfg.clone();
         let (od, ad, p) = (self.obs_dim, self.act_dim, self.fused.param_dim);
         let batch = r.log_probs.len();
-        let mb = cfg.minibatch_size.min(batch);
-        // The minibatches' index ranges; under DD-PPO's preemption every rank cuts its batch
-        // (shorter when preempted) into as many as a full batch has, so that every rank takes
-        // the same number of gradient steps.
-        let parts: Vec<std::ops::Range<usize>> = if self.preemption.active(self.ranks.as_ref()) {
-            let full = batch / r.steps.max(1) * cfg.horizon;
-            split_even(batch, self.minibatches(full))
-        } else {
-            (0..batch)
-                .step_by(mb)
-                .map(|s| s..(s + mb).min(batch))
-                .collect()
-        };
+        let parts = minibatch_ranges(
+            batch,
+            (r.steps, cfg.horizon),
+            cfg.minibatch_size,
+            self.preemption.active(self.ranks.as_ref()),
+        );
         let mut idx: Vec<usize> = (0..batch).collect();
         let mut means = Means::<8>::default();
         let mut kl_epoch = 0.0;

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use zoo_core::algo::scaffold::{indexed, named, take_indexed};
 use zoo_core::buffer::{gae, normalize_in_place};
 use zoo_core::burn::tensor::{Device, Tensor, TensorData};
-use zoo_core::dist::Collective;
+use zoo_core::dist::{Collective, split_even};
 use zoo_core::nn::{Activation, AdamState, FlatParams, RunningMeanStd, SlotEncoder, SlotPool};
 use zoo_core::vec_env::EpisodeStats;
 use zoo_core::{ConfigError, ObsSlots, VecEnv, ZooError};
@@ -232,6 +232,30 @@ impl Trajectory {
             explained_variance: explained_var,
         }
     }
+}
+
+/// How many minibatches of `minibatch_size` samples `full` samples make (the last one shorter where
+/// it does not divide them).
+pub(crate) fn minibatch_count(full: usize, minibatch_size: usize) -> usize {
+    full.div_ceil(minibatch_size.min(full).max(1))
+}
+
+/// An update's minibatches, as index ranges over the `len` samples of a rollout that took `steps`
+/// of its `horizon` steps per env: cut every `minibatch_size` samples, or, under DD-PPO's
+/// preemption (`preempted`: the ranks' batches may differ), into as many nearly equal parts as a
+/// full rollout's samples make, so that every rank takes the same gradient steps.
+pub(crate) fn minibatch_ranges(
+    len: usize,
+    (steps, horizon): (usize, usize),
+    minibatch_size: usize,
+    preempted: bool,
+) -> Vec<std::ops::Range<usize>> {
+    if preempted {
+        let full = len / steps.max(1) * horizon;
+        return split_even(len, minibatch_count(full, minibatch_size));
+    }
+    let mb = minibatch_size.min(len).max(1);
+    (0..len).step_by(mb).map(|s| s..(s + mb).min(len)).collect()
 }
 
 /// The remaining fraction of the budget, what the `linear` schedule scales the base rate by.
