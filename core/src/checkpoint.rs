@@ -52,12 +52,18 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     write_atomic(path, &text)
 }
 
-/// Reads JSON from `path`; a missing or malformed file is a checkpoint error naming it.
-pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
-    let text = std::fs::read(path).map_err(|e| ZooError::Checkpoint {
+/// Reads the bytes of checkpoint file `path`; a missing or unreadable file is a checkpoint error
+/// naming it.
+pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(|e| ZooError::Checkpoint {
         path: path.into(),
         reason: e.to_string(),
-    })?;
+    })
+}
+
+/// Reads JSON from `path`; a missing or malformed file is a checkpoint error naming it.
+pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
+    let text = read_bytes(path)?;
     serde_json::from_slice(&text).map_err(|e| ZooError::Checkpoint {
         path: path.into(),
         reason: format!("malformed: {e}"),
@@ -134,11 +140,7 @@ pub fn write_arrays(path: &Path, arrays: &[(String, &[f32])]) -> Result<()> {
 
 /// Reads arrays from `path`.
 pub fn read_arrays(path: &Path) -> Result<Vec<(String, Vec<f32>)>> {
-    let bytes = std::fs::read(path).map_err(|e| ZooError::Checkpoint {
-        path: path.into(),
-        reason: e.to_string(),
-    })?;
-    decode_arrays(path, &bytes)
+    decode_arrays(path, &read_bytes(path)?)
 }
 
 /// The `checkpoints/` folder of a run.

@@ -5,7 +5,7 @@
 //! `summary.json` (the final deterministic evaluation).
 
 use crate::algo::{AlgoContext, Algorithm, Scalar};
-use crate::checkpoint::{CheckpointDir, read_json, write_atomic, write_json};
+use crate::checkpoint::{CheckpointDir, read_bytes, read_json, write_atomic, write_json};
 use crate::config::{Config, table_of};
 use crate::dist::{Alone, Collective, Ranks};
 use crate::error::{Result, ZooError};
@@ -762,14 +762,6 @@ fn resume_point(
     Ok(None)
 }
 
-/// Reads a checkpoint file, naming it in the error.
-fn read_checkpoint_file(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|e| ZooError::Checkpoint {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    })
-}
-
 /// Restores the algorithm and this rank's envs from `resume_from` (or resets the envs for a fresh
 /// run), then makes the algorithm one of `ranks` and restores its per-rank state; returns where
 /// the run stands.
@@ -797,7 +789,7 @@ fn restore(
             apply_changed_hyperparams(algo, &settings.algo, config, run_dir)?;
             let env_file = dir.join(env_state_file(rank));
             if env_file.exists() {
-                let bytes = read_checkpoint_file(&env_file)?;
+                let bytes = read_bytes(&env_file)?;
                 envs.load_state(&bytes)
                     .map_err(|reason| ZooError::Checkpoint {
                         path: env_file.clone(),
@@ -830,7 +822,7 @@ fn restore(
         if let Some((dir, _)) = resume_from {
             let file = dir.join(algo_rank_state_file(rank));
             if file.exists() {
-                let bytes = read_checkpoint_file(&file)?;
+                let bytes = read_bytes(&file)?;
                 algo.load_rank_state(&bytes)?;
             }
         }
