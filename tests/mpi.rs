@@ -383,11 +383,9 @@ fn a_pbt_member_over_two_ranks_keeps_its_ranks_identical() {
 /// 2 ranks x 8 envs (minibatch 128 each) learn CartPole like 1 process x 16 envs (minibatch
 /// 256): the same samples per update, the gradients averaged over the ranks. PPO's CartPole
 /// preset (rl-baselines3-zoo's settings, 100k env steps), seeds 1-5 each; every run's final
-/// deterministic evaluation (20 episodes) must reach at least 475. Ten CartPole runs take
-/// minutes on two cores, so it is left out of the default suite:
-/// `cargo test --release --features mpi --test mpi -- --ignored`.
+/// deterministic evaluation (20 episodes) must reach at least 475. Ten CartPole runs take about
+/// 2.5 minutes on two cores; CI runs them with the rest of this file.
 #[test]
-#[ignore = "ten CartPole runs of 100k env steps: minutes"]
 fn two_ranks_learn_cartpole_like_one_process_with_twice_the_envs() {
     let dir = tempfile::tempdir().unwrap();
     let mut failures = Vec::new();
