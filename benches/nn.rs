@@ -228,7 +228,7 @@ fn mlp_fused(g: &mut BenchmarkGroup<'_, WallTime>, m: &MlpCase<'_>, rng: &mut Rn
             for ((d, o), t) in d_out.iter_mut().zip(&ws.out).zip(y) {
                 *d = scale * (o - t);
             }
-            fused.backward(&params, x, b, &mut ws, &d_out, &mut grads);
+            fused.backward(&params, x, b, &mut ws, &d_out, &mut grads, None);
             adam.step(&mut state, &mut params, &grads, 1e-3);
         });
     });

@@ -319,7 +319,7 @@ pub fn policy_rollout(
     let mut episodes = 0;
     for _ in 0..steps {
         for (a, buf) in actions.iter_mut().enumerate() {
-            algo.act(a, envs.obs(a), n, true, buf);
+            algo.act(a, envs.obs(a), true, buf);
         }
         let refs: Vec<&[f32]> = actions.iter().map(Vec::as_slice).collect();
         envs.step(&refs);

@@ -746,7 +746,8 @@ fn eval_noise_scales(
     for &ns in noise_scales {
         eval::uniform_throws(&config, ns)?;
     }
-    crate::memory::check_eval(registry, device, &config, num_envs, "--num-envs")?;
+    let eval = crate::memory::Purpose::Evaluation;
+    crate::memory::check(registry, device, &config, num_envs, "--num-envs", eval)?;
     // A reference policy needs no checkpoint.
     let mut algo = match reference {
         Some(_) => None,
@@ -1048,7 +1049,8 @@ fn pbt_cmd(registry: &Registry, backend: Backend, args: PbtArgs) -> Result<(), Z
         if let Command::Train(t) = cli.command {
             let r = crate::run::resolve_train(registry, &device, &t.request())?;
             let key = format!("member {k}: train.num_envs");
-            crate::memory::check(registry, &device, &r.config, r.settings.num_envs, &key)?;
+            let (envs, purpose) = (r.settings.num_envs, crate::memory::Purpose::Training);
+            crate::memory::check(registry, &device, &r.config, envs, &key, purpose)?;
         }
     }
     // Members stop after a checkpoint on SIGTERM / SIGINT to the supervisor (passed on to them).

@@ -357,29 +357,31 @@ fn check_with(
     estimate()?.check(key, available, &source)
 }
 
-/// Refuses a run of `config` with `num_envs` envs that cannot fit in memory (`key` names the
-/// number of envs in the error). Nothing is checked where the available memory is unknown.
+/// What [`check`] checks a config's memory for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Purpose {
+    /// Training: the envs, the networks and optimiser state, and a rollout's storage.
+    Training,
+    /// Evaluating the config's algorithm: no rollout storage.
+    Evaluation,
+}
+
+/// Refuses to train or evaluate (`purpose`) `config` with `num_envs` envs where that cannot fit in
+/// memory (`key` names the number of envs in the error). Nothing is checked where the available
+/// memory is unknown.
 pub fn check(
     registry: &Registry,
     device: &Device,
     config: &Config,
     num_envs: usize,
     key: &str,
-) -> Result<(), ZooError> {
-    check_with(key, || estimate(registry, device, config, num_envs))
-}
-
-/// [`check`] for evaluating `config`'s algorithm on `num_envs` envs (no rollout storage).
-pub fn check_eval(
-    registry: &Registry,
-    device: &Device,
-    config: &Config,
-    num_envs: usize,
-    key: &str,
+    purpose: Purpose,
 ) -> Result<(), ZooError> {
     check_with(key, || {
         let mut e = estimate(registry, device, config, num_envs)?;
-        e.horizon = 0;
+        if purpose == Purpose::Evaluation {
+            e.horizon = 0;
+        }
         Ok(e)
     })
 }

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use zoo_core::burn::tensor::Device;
 use zoo_core::checkpoint::CheckpointDir;
 use zoo_core::lock::DirLock;
-use zoo_core::run::{Progress, Summary, TrainSettings, default_config, holds_run, train_across};
+use zoo_core::run::{Progress, Summary, TrainSettings, default_config, holds_run};
 use zoo_core::{Algorithm, Config, ConfigError, Registry, ZooError};
 
 /// Reads a run directory's resolved `config.toml`.
@@ -267,6 +267,7 @@ pub fn train(
         &config,
         settings.num_envs,
         "train.num_envs",
+        crate::memory::Purpose::Training,
     )?;
     set_threads(if settings.deterministic {
         1
@@ -300,7 +301,7 @@ pub fn train(
         _ => None,
     };
     let mut bar = ProgressReporter::new(settings.steps, req.quiet || ranks.rank() > 0);
-    let summary = train_across(
+    let summary = zoo_core::run::train(
         registry,
         device,
         &config,

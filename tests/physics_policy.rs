@@ -67,7 +67,6 @@ fn a_trained_policy_makes_no_bad_step() {
                 policy.act(
                     a,
                     &obs[obs_off[a]..obs_off[a + 1]],
-                    1,
                     true,
                     &mut actions[act_off[a]..act_off[a + 1]],
                 );

@@ -716,14 +716,8 @@ impl Algorithm for MultiAgentPpo {
         })
     }
 
-    fn act(
-        &mut self,
-        agent: usize,
-        obs: &[f32],
-        n: usize,
-        deterministic: bool,
-        actions: &mut [f32],
-    ) {
+    fn act(&mut self, agent: usize, obs: &[f32], deterministic: bool, actions: &mut [f32]) {
+        let n = zoo_core::algo::batch_size(obs, self.spec.agents[agent].observation.flat_dim());
         let net = self.actor_of[agent];
         let x = self.normalize(&self.actors[net], obs);
         let actor = &mut self.actors[net];

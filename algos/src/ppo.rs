@@ -711,15 +711,9 @@ impl Algorithm for Ppo {
         })
     }
 
-    fn act(
-        &mut self,
-        agent: usize,
-        obs: &[f32],
-        n: usize,
-        deterministic: bool,
-        actions: &mut [f32],
-    ) {
+    fn act(&mut self, agent: usize, obs: &[f32], deterministic: bool, actions: &mut [f32]) {
         debug_assert_eq!(agent, 0);
+        let n = zoo_core::algo::batch_size(obs, self.obs_dim);
         let x = self.norm_obs(obs);
         let mut lp = vec![0.0; n];
         let mut out = vec![0.0; n * self.fused.param_dim];

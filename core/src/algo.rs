@@ -60,6 +60,18 @@ pub struct IterStats {
     pub episodes: Vec<crate::vec_env::EpisodeStats>,
 }
 
+/// The number of observations in `obs`, a batch of `obs_dim`-sized rows (as
+/// [`Algorithm::act`] receives them). Panics, naming both sizes, when `obs` is not a whole number
+/// of rows: a caller mixed up agents or envs.
+pub fn batch_size(obs: &[f32], obs_dim: usize) -> usize {
+    assert!(
+        obs_dim > 0 && obs.len().is_multiple_of(obs_dim),
+        "{} observation values are not a batch of {obs_dim}-dimensional observations",
+        obs.len()
+    );
+    obs.len() / obs_dim
+}
+
 /// A training algorithm: collects experience from a [`VecEnv`] and updates its policies.
 pub trait Algorithm: Send {
     /// Runs one iteration (a rollout and an update); `iteration` is its 1-based number, as in
@@ -67,16 +79,10 @@ pub trait Algorithm: Send {
     /// applying an update with a NaN or infinity in it.
     fn iterate(&mut self, envs: &mut VecEnv, iteration: u64) -> Result<IterStats>;
 
-    /// Acts for agent `agent` on `n` observations (`[n][obs_dim]`, raw as the env wrote them),
-    /// writing `[n][act_dim]` actions. Used for evaluation and replay.
-    fn act(
-        &mut self,
-        agent: usize,
-        obs: &[f32],
-        n: usize,
-        deterministic: bool,
-        actions: &mut [f32],
-    );
+    /// Acts for agent `agent` on a batch of observations (`[n][obs_dim]`, raw as the env wrote
+    /// them; `n` is `obs.len() / obs_dim`, see [`batch_size`]), writing `[n][act_dim]` actions.
+    /// Used for evaluation and replay.
+    fn act(&mut self, agent: usize, obs: &[f32], deterministic: bool, actions: &mut [f32]);
 
     /// Writes the whole training state (weights, optimiser, normalisers, RNG, counters) into `dir`.
     fn save(&self, dir: &Path) -> Result<()>;

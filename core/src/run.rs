@@ -7,7 +7,7 @@
 use crate::algo::{AlgoContext, Algorithm, Scalar};
 use crate::checkpoint::{CheckpointDir, read_bytes, read_json, write_atomic, write_json};
 use crate::config::{Config, table_of};
-use crate::dist::{Alone, Collective, Ranks};
+use crate::dist::{Collective, Ranks};
 use crate::error::{Result, ZooError};
 use crate::metrics::MetricsWriter;
 use crate::registry::{AlgoPlugin, Registry};
@@ -298,7 +298,7 @@ pub struct HookContext<'a> {
     pub algo: &'a mut dyn Algorithm,
 }
 
-/// Code run inside the training loop of [`train_with`] (population-based training is one).
+/// Code run inside the training loop of [`train`] (population-based training is one).
 ///
 /// Its state travels with the run's checkpoints: [`TrainHook::save`] writes it into every
 /// checkpoint folder, and [`TrainHook::start`] gets the folder a run resumes from.
@@ -318,18 +318,6 @@ pub trait TrainHook {
 
     /// Writes the hook's state into checkpoint folder `dir` (being committed).
     fn save(&self, dir: &Path) -> Result<()>;
-}
-
-/// Trains the configured run into `run_dir`, resuming from its latest checkpoint if `resume`.
-pub fn train(
-    registry: &Registry,
-    device: &Device,
-    config: &Config,
-    run_dir: &Path,
-    resume: bool,
-    progress: &mut dyn FnMut(&Progress),
-) -> Result<Summary> {
-    train_with(registry, device, config, run_dir, resume, progress, None)
 }
 
 /// On resume an algorithm restores its mutable hyperparameters ([`Algorithm::hyperparams`]) from
@@ -370,22 +358,6 @@ fn apply_changed_hyperparams(
         }
     }
     Ok(())
-}
-
-/// [`train`] with a [`TrainHook`] called at every iteration boundary.
-pub fn train_with(
-    registry: &Registry,
-    device: &Device,
-    config: &Config,
-    run_dir: &Path,
-    resume: bool,
-    progress: &mut dyn FnMut(&Progress),
-    hook: Option<&mut dyn TrainHook>,
-) -> Result<Summary> {
-    let ranks: Ranks = std::sync::Arc::new(Alone);
-    train_across(
-        registry, device, config, run_dir, resume, progress, hook, &ranks,
-    )
 }
 
 /// The checkpoint file of rank `rank`'s env state (rank 0: `envs.bin`, as in one process).
@@ -465,7 +437,11 @@ fn check_same_parameters(algo: &dyn Algorithm, ranks: &dyn Collective) -> Result
     Ok(())
 }
 
-/// [`train_with`] over the processes `ranks` (DD-PPO, see [`crate::dist`]): every rank steps its
+/// Trains the configured run into `run_dir`, resuming from its latest checkpoint if `resume`,
+/// with a [`TrainHook`] called at every iteration boundary if `hook` is given (a PBT member),
+/// over the processes `ranks`: one process is `Arc::new(`[`Alone`](crate::dist::Alone)`)`.
+///
+/// Over several processes (DD-PPO, see [`crate::dist`]) every rank steps its
 /// own envs (rank `r > 0` seeded from `derive_seed(seed, "rank", r)`), the algorithm averages its
 /// gradients and merges its normaliser statistics over the ranks, the env steps are counted over
 /// every rank (`train.steps` is the run's whole budget), the logged scalars are the ranks' means,
@@ -479,9 +455,9 @@ fn check_same_parameters(algo: &dyn Algorithm, ranks: &dyn Collective) -> Result
 /// keeping their own [`Algorithm::rank_state`].
 #[allow(
     clippy::too_many_arguments,
-    reason = "train_with's arguments and the ranks"
+    reason = "train's arguments, the hook and the ranks"
 )]
-pub fn train_across(
+pub fn train(
     registry: &Registry,
     device: &Device,
     config: &Config,
@@ -1103,7 +1079,7 @@ pub fn evaluate(
     while done.iter().zip(&quota).any(|(d, q)| d < q) {
         for (a, buf) in actions.iter_mut().enumerate() {
             let obs = envs.obs(a).to_vec();
-            algo.act(a, &obs, n, true, buf);
+            algo.act(a, &obs, true, buf);
         }
         let refs: Vec<&[f32]> = actions.iter().map(Vec::as_slice).collect();
         envs.step(&refs);

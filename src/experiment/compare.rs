@@ -30,6 +30,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use zoo_core::checkpoint::{CheckpointDir, read_json, write_atomic};
 use zoo_core::config::table_of;
+use zoo_core::dist::{Alone, Ranks};
 use zoo_core::lock::DirLock;
 use zoo_core::run::{TrainSettings, holds_run, train};
 use zoo_core::{Config, Registry, ZooError};
@@ -701,9 +702,18 @@ pub fn train_one(
     }
     let settings: TrainSettings = run.config.typed("train")?;
     let mut bar = ProgressReporter::new(settings.steps, quiet);
-    let s = train(registry, device, &run.config, &run.dir, resume, &mut |p| {
-        bar.update(p)
-    })?;
+    let one_process: Ranks = std::sync::Arc::new(Alone);
+    let mut progress = |p: &zoo_core::run::Progress| bar.update(p);
+    let s = train(
+        registry,
+        device,
+        &run.config,
+        &run.dir,
+        resume,
+        &mut progress,
+        None,
+        &one_process,
+    )?;
     bar.finish();
     drop(run_lock);
     say(format!(

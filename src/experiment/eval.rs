@@ -18,15 +18,15 @@ use zoo_core::{Algorithm, Config, ConfigError, Registry, Space, ZooError};
 /// Something that acts in an env: a trained algorithm (deterministic), or a reference policy.
 pub trait Policy {
     /// Writes `[n][act_dim]` actions for agent `agent` given `[n][obs_dim]` observations.
-    fn act(&mut self, agent: usize, obs: &[f32], n: usize, actions: &mut [f32]);
+    fn act(&mut self, agent: usize, obs: &[f32], actions: &mut [f32]);
 }
 
 /// A trained algorithm acting deterministically (the mean action).
 pub struct Deterministic<'a>(pub &'a mut dyn Algorithm);
 
 impl Policy for Deterministic<'_> {
-    fn act(&mut self, agent: usize, obs: &[f32], n: usize, actions: &mut [f32]) {
-        self.0.act(agent, obs, n, true, actions);
+    fn act(&mut self, agent: usize, obs: &[f32], actions: &mut [f32]) {
+        self.0.act(agent, obs, true, actions);
     }
 }
 
@@ -36,8 +36,8 @@ impl Policy for Deterministic<'_> {
 pub struct Sampled<'a>(pub &'a mut dyn Algorithm);
 
 impl Policy for Sampled<'_> {
-    fn act(&mut self, agent: usize, obs: &[f32], n: usize, actions: &mut [f32]) {
-        self.0.act(agent, obs, n, false, actions);
+    fn act(&mut self, agent: usize, obs: &[f32], actions: &mut [f32]) {
+        self.0.act(agent, obs, false, actions);
     }
 }
 
@@ -45,7 +45,7 @@ impl Policy for Sampled<'_> {
 pub struct Still;
 
 impl Policy for Still {
-    fn act(&mut self, _agent: usize, _obs: &[f32], _n: usize, actions: &mut [f32]) {
+    fn act(&mut self, _agent: usize, _obs: &[f32], actions: &mut [f32]) {
         actions.fill(0.0);
     }
 }
@@ -81,7 +81,7 @@ impl Uniform {
 }
 
 impl Policy for Uniform {
-    fn act(&mut self, agent: usize, _obs: &[f32], _n: usize, actions: &mut [f32]) {
+    fn act(&mut self, agent: usize, _obs: &[f32], actions: &mut [f32]) {
         match &self.spaces[agent] {
             Space::Box { low, high } => {
                 for (i, a) in actions.iter_mut().enumerate() {
@@ -219,7 +219,7 @@ pub fn run_episodes(
     let mut done = 0;
     while per_env.iter().zip(&quota).any(|(d, q)| d.len() < *q) {
         for (a, buf) in actions.iter_mut().enumerate() {
-            policy.act(a, envs.obs(a), n, buf);
+            policy.act(a, envs.obs(a), buf);
         }
         let refs: Vec<&[f32]> = actions.iter().map(Vec::as_slice).collect();
         envs.step(&refs);

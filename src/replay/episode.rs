@@ -208,7 +208,7 @@ pub fn record(
         for a in 0..spec.num_agents() {
             let acts = &mut actions[act_off[a]..act_off[a + 1]];
             match actor {
-                Actor::Policy(p) => p.act(a, &bufs.obs[obs_off[a]..obs_off[a + 1]], 1, true, acts),
+                Actor::Policy(p) => p.act(a, &bufs.obs[obs_off[a]..obs_off[a + 1]], true, acts),
                 Actor::Random => acts
                     .iter_mut()
                     .for_each(|v| *v = rng.random_range(-1.0..1.0)),

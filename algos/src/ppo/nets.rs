@@ -234,7 +234,7 @@ impl FusedNets {
                     row[..p].copy_from_slice(d_pol);
                     row[p] = *d_v;
                 }
-                self.actor.backward_input(
+                self.actor.backward(
                     &params[..n_actor],
                     x_net,
                     b,
@@ -245,7 +245,7 @@ impl FusedNets {
                 );
             }
             Some(critic) => {
-                self.actor.backward_input(
+                self.actor.backward(
                     &params[..n_actor],
                     x_net,
                     b,
@@ -255,7 +255,7 @@ impl FusedNets {
                     d_x_actor,
                 );
                 let has_critic_dx = d_x_critic.is_some();
-                critic.backward_input(
+                critic.backward(
                     &params[c0..n_model],
                     x_net,
                     b,

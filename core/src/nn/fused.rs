@@ -194,35 +194,34 @@ impl FusedNet {
         for (g, p) in grads.iter_mut().zip(&self.params) {
             g.resize(p.len(), 0.0);
         }
-        match &self.encoder {
-            None => self.mlp.backward(
-                &self.params[..k],
-                x,
-                n,
-                &mut self.ws,
-                d_out,
-                &mut grads[..k],
-            ),
+        // The MLP's input is `x`, or the slot encoder's output, whose gradient the encoder's
+        // backward pass then takes.
+        let (input, d_input) = match &self.encoder {
+            None => (x, None),
             Some(enc) => {
                 let d = enc.d_output();
                 self.d_enc.resize(n * d, 0.0);
-                self.mlp.backward_input(
-                    &self.params[..k],
-                    &self.ws_enc.y[..n * d],
-                    n,
-                    &mut self.ws,
-                    d_out,
-                    &mut grads[..k],
-                    Some(&mut self.d_enc),
-                );
-                enc.backward(
-                    &self.params[e..],
-                    n,
-                    &mut self.ws_enc,
-                    &self.d_enc,
-                    &mut grads[e..],
-                );
+                (&self.ws_enc.y[..n * d], Some(&mut self.d_enc[..]))
             }
+        };
+        let ws = &mut self.ws;
+        self.mlp.backward(
+            &self.params[..k],
+            input,
+            n,
+            ws,
+            d_out,
+            &mut grads[..k],
+            d_input,
+        );
+        if let Some(enc) = &self.encoder {
+            enc.backward(
+                &self.params[e..],
+                n,
+                &mut self.ws_enc,
+                &self.d_enc,
+                &mut grads[e..],
+            );
         }
         for g in &mut grads[k..e] {
             g.fill(0.0);

@@ -304,30 +304,17 @@ impl FusedMlp {
 
     /// Backward pass after [`FusedMlp::forward`] on the same `x`: `d_out` is the loss gradient
     /// with respect to the output `[batch, d_output]`; writes every parameter's gradient into
-    /// `grads` (same layout as `params`), overwriting it.
+    /// `grads` (same layout as `params`), overwriting it. When `d_x` is given (`[batch,
+    /// d_input]`), the loss gradient with respect to the input is written (not added) there: for a
+    /// network whose input is another module's output (the slot encoder's, for one).
     ///
     /// Each chunk of the forward pass computes its rows' share of every gradient on one rayon
     /// task; the shares are then added in chunk order (a fixed order, so deterministic).
-    pub fn backward(
-        &self,
-        params: &[Vec<f32>],
-        x: &[f32],
-        batch: usize,
-        ws: &mut Workspace,
-        d_out: &[f32],
-        grads: &mut [Vec<f32>],
-    ) {
-        self.backward_input(params, x, batch, ws, d_out, grads, None);
-    }
-
-    /// [`FusedMlp::backward`], and, when `d_x` is given (`[batch, d_input]`), the loss gradient
-    /// with respect to the input written (not added) there: for a network whose input is another
-    /// module's output (the slot encoder's, for one).
     #[allow(
         clippy::too_many_arguments,
-        reason = "backward's operands and the input gradient"
+        reason = "the pass's operands and the optional input gradient"
     )]
-    pub fn backward_input(
+    pub fn backward(
         &self,
         params: &[Vec<f32>],
         x: &[f32],
@@ -724,7 +711,7 @@ mod tests {
             assert!((a - b).abs() < 1e-5, "{activation:?} forward {a} vs {b}");
         }
         let mut g = vec![Vec::new(); params.len()];
-        fused.backward(&params, &x, batch, &mut ws, &w, &mut g);
+        fused.backward(&params, &x, batch, &mut ws, &w, &mut g, None);
         for (k, (a, b)) in g.iter().zip(&burn_grads).enumerate() {
             assert_eq!(a.len(), b.len());
             for (x, y) in a.iter().zip(b) {
@@ -737,7 +724,7 @@ mod tests {
         // With the input's gradient asked for: the same parameter gradients, and burn's dL/dx.
         let mut g2 = vec![Vec::new(); params.len()];
         let mut dx = vec![f32::NAN; batch * 5];
-        fused.backward_input(&params, &x, batch, &mut ws, &w, &mut g2, Some(&mut dx));
+        fused.backward(&params, &x, batch, &mut ws, &w, &mut g2, Some(&mut dx));
         assert_eq!(
             g, g2,
             "{activation:?} d2rl={d2rl}: the input gradient changes nothing else"

@@ -19,7 +19,7 @@
 //! The passes run on the fused kernels ([`FusedMlp`]), with the `n · count` entity rows as one
 //! batch. The encoder's output `[n, d_output]` is `[the channels outside every slot, in order;
 //! the mean of the entity MLP's outputs]`, and it is meant to feed a network whose backward pass
-//! returns its input gradient ([`FusedMlp::backward_input`]).
+//! returns its input gradient (the `d_x` of [`FusedMlp::backward`]).
 
 use super::fused_mlp::{FusedMlp, Workspace};
 use super::init::{Init, linear_weights};
@@ -321,6 +321,7 @@ impl SlotEncoder {
             &mut ws.mlp,
             &ws.d_rows,
             grads,
+            None,
         );
     }
 }

@@ -285,10 +285,11 @@ fn the_fastest_throw_is_the_task_s() {
     assert!((18.0..18.5).contains(&w), "{w} rad/s");
 }
 
-/// Full CCD (the reference) lets no object through a link; with no anti-tunnelling at all the
-/// same throws do pass through, so the test sees tunnelling where it happens.
+/// Full CCD (the reference) and the default physics (soft CCD, no full CCD) let no object
+/// through a link; with no anti-tunnelling at all the same throws do pass through, so the test
+/// sees tunnelling where it happens.
 #[test]
-fn full_ccd_stops_every_fast_throw_and_no_ccd_does_not() {
+fn full_ccd_and_the_default_soft_ccd_stop_every_fast_throw_and_no_ccd_does_not() {
     let full = super::sim::PhysicsConfig {
         ccd: true,
         soft_ccd: 0.0,
@@ -299,10 +300,17 @@ fn full_ccd_stops_every_fast_throw_and_no_ccd_does_not() {
         soft_ccd: 0.0,
         ..super::sim::PhysicsConfig::default()
     };
+    let default = super::sim::PhysicsConfig::default();
+    assert!(
+        !default.ccd && default.soft_ccd > 0.0,
+        "the default is soft CCD without full CCD: {default:?}"
+    );
     let f = throw_at_links(full, 1, 7);
+    let d = throw_at_links(default, 1, 7);
     let n = throw_at_links(none, 1, 7);
-    eprintln!("full CCD {f:?}\nno CCD   {n:?}");
+    eprintln!("full CCD {f:?}\ndefault  {d:?}\nno CCD   {n:?}");
     assert_eq!(f.pass_throughs, 0, "full CCD: {f:?}");
+    assert_eq!(d.pass_throughs, 0, "the default soft CCD: {d:?}");
     assert!(
         n.pass_throughs > 0,
         "no CCD let nothing through, so the test cannot see tunnelling: {n:?}"

@@ -337,14 +337,8 @@ impl Algorithm for Ippo {
         })
     }
 
-    fn act(
-        &mut self,
-        agent: usize,
-        obs: &[f32],
-        n: usize,
-        deterministic: bool,
-        actions: &mut [f32],
-    ) {
+    fn act(&mut self, agent: usize, obs: &[f32], deterministic: bool, actions: &mut [f32]) {
+        let n = zoo_core::algo::batch_size(obs, self.learners[agent].actor.mlp.d_input);
         let x = self.norm(agent, obs);
         let l = &mut self.learners[agent];
         let out = l.actor.forward(&x, n).to_vec();
