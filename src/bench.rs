@@ -62,7 +62,7 @@ pub fn train_throughput(
         quiet: true,
         ..TrainRequest::default()
     };
-    measure_in(registry, device, &req, &out)
+    measure_in(registry, device, &req, &out, 0)
 }
 
 /// The overrides of a measured scratch run: no checkpoint inside the measured iterations, a token
@@ -77,16 +77,17 @@ fn measurement_sets(first: &str, sets: &[String]) -> Vec<String> {
     all
 }
 
-/// Runs `req`, whose run directory is the scratch directory `out`, reads its rate back and removes
-/// `out` whatever happened.
+/// Runs `req`, whose run directory is the scratch directory `out`, reads back the rate of the
+/// iterations after `after` (a resumed run's checkpoint) and removes `out` whatever happened.
 fn measure_in(
     registry: &Registry,
     device: &Device,
     req: &TrainRequest,
     out: &Path,
+    after: u64,
 ) -> Result<TrainThroughput, ZooError> {
-    let result =
-        train(registry, device, req, &crate::backend::ranks()?).and_then(|_| read_throughput(out));
+    let result = train(registry, device, req, &crate::backend::ranks()?)
+        .and_then(|_| read_throughput(out, after));
     let _ = std::fs::remove_dir_all(out);
     result
 }
@@ -126,9 +127,9 @@ pub fn check_resumable(
     Ok(settings)
 }
 
-/// Resumes a scratch copy of the run in `run` (its `config.toml` and latest checkpoint, nothing
-/// else) for `steps` more steps per env, then `sets`, and returns the rate of the resumed
-/// iterations but the first, read back from the copy's `metrics.csv` (which holds only them); the
+/// Resumes a scratch copy of the run in `run` (its `config.toml`, metrics and latest checkpoint)
+/// for `steps` more steps per env, then `sets`, and returns the rate of the resumed iterations but
+/// the first, read back from the rows the copy's `metrics.csv` gained after the checkpoint; the
 /// copy is removed afterwards. The run keeps its own envs and its algorithm, so `num_envs` must be
 /// its `train.num_envs` and `algo` its algorithm (checked before anything runs).
 ///
@@ -150,13 +151,16 @@ pub fn resumed_train_throughput(
     let settings = check_resumable(run, algo, num_envs)?;
     let latest = zoo_core::checkpoint::CheckpointDir::of_run(run).latest()?;
     let trainer = latest.join("trainer.json");
-    let done: u64 = std::fs::read_to_string(&trainer)
+    let (done, iteration) = std::fs::read_to_string(&trainer)
         .map_err(|e| e.to_string())
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).map_err(|e| e.to_string()))
         .and_then(|v| {
-            v.get("env_steps")
-                .and_then(serde_json::Value::as_u64)
-                .ok_or_else(|| "no `env_steps`".to_string())
+            let count = |key: &str| {
+                v.get(key)
+                    .and_then(serde_json::Value::as_u64)
+                    .ok_or_else(|| format!("no `{key}`"))
+            };
+            Ok((count("env_steps")?, count("iteration")?))
         })
         .map_err(|reason| ZooError::Checkpoint {
             path: trainer.clone(),
@@ -167,6 +171,13 @@ pub fn resumed_train_throughput(
         let ckpt = out.join("checkpoints");
         std::fs::create_dir_all(&ckpt)?;
         std::fs::copy(run.join("config.toml"), out.join("config.toml"))?;
+        // The run's metrics too, so that the resume continues them as any resume does (the rate
+        // is read from the rows after the checkpoint).
+        for file in ["metrics.csv", "metrics_units.csv"] {
+            if run.join(file).is_file() {
+                std::fs::copy(run.join(file), out.join(file))?;
+            }
+        }
         std::fs::copy(run.join("checkpoints/latest"), ckpt.join("latest"))?;
         let name = latest.file_name().unwrap_or_default();
         zoo_core::checkpoint::copy_dir(&latest, &ckpt.join(name))
@@ -183,7 +194,7 @@ pub fn resumed_train_throughput(
         quiet: true,
         ..TrainRequest::default()
     };
-    measure_in(registry, device, &req, &out)
+    measure_in(registry, device, &req, &out, iteration)
 }
 
 fn scratch_dir() -> PathBuf {
@@ -193,9 +204,9 @@ fn scratch_dir() -> PathBuf {
     std::env::temp_dir().join(format!("zoo-bench-{}-{stamp}", std::process::id()))
 }
 
-/// Env steps, wall seconds and env seconds of a run's `metrics.csv` summed over every iteration but
-/// the first (from its `charts/SPS`, `time/env_s` and `time/other_s` columns).
-fn read_throughput(run: &Path) -> Result<TrainThroughput, ZooError> {
+/// Env steps, wall seconds and env seconds of a run's `metrics.csv` summed over its iterations after
+/// `after` but the first of them (from its `charts/SPS`, `time/env_s` and `time/other_s` columns).
+fn read_throughput(run: &Path, after: u64) -> Result<TrainThroughput, ZooError> {
     let path = run.join("metrics.csv");
     let bad = |reason: String| ZooError::Checkpoint {
         path: path.clone(),
@@ -217,7 +228,14 @@ fn read_throughput(run: &Path) -> Result<TrainThroughput, ZooError> {
         seconds: 0.0,
         env_seconds: 0.0,
     };
-    for line in lines.skip(1) {
+    let iteration = col("iteration")?;
+    let measured = lines.filter(|l| {
+        l.split(',')
+            .nth(iteration)
+            .and_then(|v| v.parse::<u64>().ok())
+            .is_some_and(|i| i > after)
+    });
+    for line in measured.skip(1) {
         let f: Vec<f64> = line
             .split(',')
             .map(|v| v.parse().unwrap_or(f64::NAN))

@@ -1123,6 +1123,14 @@ fn bench_policy_steps_the_envs_with_a_trained_policy() {
     assert_eq!(code, 0, "{err}");
     let resumed = format!("ppo resumed from {}: {num_envs} envs, ", run.display());
     assert!(out.contains(&resumed), "{out}");
+    // 96 steps per env are 3 iterations of 32 steps after the checkpoint: the rate is read from
+    // the rows after it (not from the run's earlier rows, which the copy keeps), and the copy's
+    // resume finds its metrics as a resume of the run itself would (no warning).
+    assert!(
+        out.contains(&format!("{resumed}2 iterations after the first")),
+        "{out}"
+    );
+    assert!(!err.contains("metrics.csv"), "{err}");
     let ratio: f64 = out
         .lines()
         .find_map(|l| l.strip_prefix("training / env-only = "))
