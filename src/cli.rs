@@ -4,6 +4,7 @@
 //! print. Errors are printed as one chain; bad input exits with code 2, other failures with 1.
 
 use crate::backend::{Backend, set_threads};
+use crate::replay::ReplayArgs;
 use crate::run::TrainRequest;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -62,32 +63,6 @@ pub enum Command {
     /// Runs that exist are resumed or reused, evaluations that exist are reused; the report
     /// (report.md, summary.csv, figures/*.png|svg) goes to `OUT/report/`.
     Compare(CompareArgs),
-}
-
-/// Arguments of `zoo replay`.
-#[derive(clap::Args, Debug)]
-pub struct ReplayArgs {
-    /// `bimanual-catch` or `bimanual-catch-sa` (without --run).
-    #[arg(long, default_value = "bimanual-catch")]
-    pub env: String,
-    /// Run directory whose latest checkpoint acts (deterministic actions).
-    #[arg(long)]
-    pub run: Option<PathBuf>,
-    /// Output file: `.gif`, `.png` (with --frame), `.html` or `.glb`.
-    #[arg(long)]
-    pub out: PathBuf,
-    /// Write only frame K (0 = the reset state) as a PNG.
-    #[arg(long)]
-    pub frame: Option<usize>,
-    /// Seed of the first episode (episode i uses seed + i).
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Episodes to record (one after another in a GIF; selectable in the page and the glb).
-    #[arg(long, default_value_t = 1)]
-    pub episodes: usize,
-    /// Throw noise scale (`env.noise_scale`) instead of the env's or the run's own.
-    #[arg(long)]
-    pub noise_scale: Option<f64>,
 }
 
 /// Arguments of `zoo bench`.
@@ -386,24 +361,6 @@ pub fn run_cli(cli: Cli) -> Result<(), ZooError> {
 
 /// `zoo replay`.
 fn replay_cmd(registry: &Registry, backend: Backend, args: ReplayArgs) -> Result<(), ZooError> {
-    let ReplayArgs {
-        env,
-        run,
-        out,
-        frame,
-        seed,
-        episodes,
-        noise_scale,
-    } = args;
-    let args = crate::replay::ReplayArgs {
-        env,
-        run,
-        out,
-        frame,
-        seed,
-        episodes,
-        noise_scale,
-    };
     crate::replay::check_args(&args)?;
     set_threads(0);
     crate::replay::replay(registry, &backend.device(), &args)

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use zoo_core::lock::{DirLock, LOCK_FILE};
 
 mod common;
-use common::{s, zoo};
+use common::{metric_iterations, s, zoo};
 
 /// A child process killed (SIGKILL) when the test ends, whatever happens.
 struct Killed(Child);
@@ -103,12 +103,7 @@ fn a_second_train_is_refused_naming_the_holder_and_kill_9_frees_the_lock() {
     assert_eq!(code, 0, "after kill -9 the run resumes: {err}");
     assert!(out.contains("run directory"), "{out}");
     // metrics.csv: each iteration once, in order (no second writer ever appended to it).
-    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
-    let iters: Vec<u64> = metrics
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap().parse().unwrap())
-        .collect();
+    let iters = metric_iterations(&run);
     assert_eq!(iters, (1..=iters.len() as u64).collect::<Vec<_>>());
 }
 

@@ -8,7 +8,7 @@ use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::s;
+use common::{metric_iterations, s};
 
 /// `mpirun --oversubscribe -np N zoo ARGS` (allowed as root, as CI runs).
 fn mpirun(n: usize, args: &[&str]) -> Command {
@@ -60,16 +60,6 @@ fn assert_identical(out: &str, n: usize) {
     assert!(f.iter().all(|x| x.1 == f[0].1), "{f:?}\n{out}");
 }
 
-/// The iteration column of `metrics.csv`.
-fn iterations(run: &Path) -> Vec<u64> {
-    std::fs::read_to_string(run.join("metrics.csv"))
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap().parse().unwrap())
-        .collect()
-}
-
 const SMALL: [&str; 9] = [
     "train",
     "--algo",
@@ -100,7 +90,7 @@ fn two_ranks_train_one_run_with_identical_parameters() {
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["env_steps"], 4096, "{summary}");
-    assert_eq!(iterations(&run), (1..=8).collect::<Vec<u64>>());
+    assert_eq!(metric_iterations(&run), (1..=8).collect::<Vec<u64>>());
     let ckpt = run.join("checkpoints/iter-00000008");
     for f in [
         "envs.bin",
@@ -143,7 +133,7 @@ fn two_ranks_train_one_run_with_identical_parameters() {
     let o = mpirun(2, &resume).output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
     assert_identical(&text(&o), 2);
-    assert_eq!(iterations(&run), (1..=12).collect::<Vec<u64>>());
+    assert_eq!(metric_iterations(&run), (1..=12).collect::<Vec<u64>>());
 }
 
 /// HAPPO and MAPPO over two ranks: the same parameters on both (actors, critic, optimiser
@@ -293,7 +283,7 @@ fn a_resumed_run_over_two_ranks_equals_a_straight_one() {
         whole,
         "the resumed run's parameters differ from the straight run's"
     );
-    assert_eq!(iterations(&resumed), (1..=12).collect::<Vec<u64>>());
+    assert_eq!(metric_iterations(&resumed), (1..=12).collect::<Vec<u64>>());
 }
 
 /// A PBT member can be an MPI job: member 0 of a population of three trains over two ranks

@@ -9,7 +9,7 @@ use zoo_core::checkpoint::read_arrays;
 use zoo_core::pbt::{Record, all_records, member_run_dir, read_history};
 
 mod common;
-use common::{s, zoo};
+use common::{metric_iterations, s, zoo};
 
 /// Small CartPole members: the preset's network and 8 envs x 32 steps, one thread.
 const SMALL: &[&str] = &[
@@ -255,12 +255,7 @@ fn killed_member_resumes_from_its_checkpoint() {
         serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["env_steps"], 40960);
     // metrics.csv continues from the checkpoint: each iteration once, in order.
-    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
-    let iters: Vec<u64> = metrics
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap().parse().unwrap())
-        .collect();
+    let iters = metric_iterations(&run);
     assert_eq!(iters, (1..=iters.len() as u64).collect::<Vec<_>>());
     assert_eq!(iters.len(), 40960 / 256);
     let after = records(&ws, 0);
@@ -349,12 +344,7 @@ fn supervisor_restarts_a_member_killed_mid_run() {
         let summary: serde_json::Value =
             serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
         assert_eq!(summary["env_steps"], 40960, "member {k}");
-        let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
-        let iters: Vec<u64> = metrics
-            .lines()
-            .skip(1)
-            .map(|l| l.split(',').next().unwrap().parse().unwrap())
-            .collect();
+        let iters = metric_iterations(&run);
         assert_eq!(iters, (1..=40960 / 256).collect::<Vec<u64>>(), "member {k}");
     }
     check_all_files_parse(&ws);

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use zoo_core::pbt::{all_records, member_run_dir};
 
 mod common;
-use common::s;
+use common::{metric_iterations, s};
 
 fn send(child: &Child, signal: &str) {
     let ok = Command::new("kill")
@@ -36,16 +36,6 @@ fn long_iteration_args(run: &Path) -> Vec<String> {
     let mut args = train_args(run, 10 * 32768, 512);
     args.extend(["--set".to_string(), "ppo.horizon=64".to_string()]);
     args
-}
-
-/// The iteration numbers of `run`'s metrics.csv rows, in file order.
-fn metric_iterations(run: &Path) -> Vec<u64> {
-    std::fs::read_to_string(run.join("metrics.csv"))
-        .unwrap_or_default()
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap().parse().unwrap())
-        .collect()
 }
 
 /// Waits until `run`'s metrics.csv has at least `rows` rows (the child still running).

@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 use zoo_core::pbt::{Record, all_records, member_run_dir, read_history};
 
 mod common;
-use common::s;
+use common::{metric_iterations, s};
 
 /// The test's time bound, package installation and cluster start included.
 const DEADLINE: Duration = Duration::from_secs(290);
@@ -423,16 +423,6 @@ fn tasks(c: &Cluster, array: &str) -> BTreeMap<usize, Task> {
 
 fn member_log(c: &Cluster, array: &str, k: usize) -> String {
     std::fs::read_to_string(c.path(&format!("logs/zoo-pbt-{array}_{k}.out"))).unwrap_or_default()
-}
-
-/// The iteration numbers of a run's metrics.csv rows, in file order.
-fn metric_iterations(run: &Path) -> Vec<u64> {
-    std::fs::read_to_string(run.join("metrics.csv"))
-        .unwrap_or_default()
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap().parse().unwrap())
-        .collect()
 }
 
 fn records(ws: &Path, k: usize) -> Vec<Record> {

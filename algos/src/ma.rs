@@ -356,9 +356,11 @@ impl MultiAgentPpo {
             if !all_finite(&s) {
                 return Err(non_finite("global state", iteration));
             }
-            let v = self.values(&s, n);
-            r.traj.values[t * n..(t + 1) * n].copy_from_slice(&v);
-            r.state.extend_from_slice(&self.normalize(&self.critic, &s));
+            // The state normalised once: the critic values it and the update reads it back.
+            let x = self.normalize(&self.critic, &s);
+            let v = self.critic.forward(&x, n);
+            r.traj.values[t * n..(t + 1) * n].copy_from_slice(v);
+            r.state.extend_from_slice(&x);
             r.raw_state.extend_from_slice(&s);
             let refs: Vec<&[f32]> = acts.iter().map(Vec::as_slice).collect();
             envs.step(&refs);

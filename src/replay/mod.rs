@@ -17,21 +17,29 @@ use zoo_core::{ConfigError, Registry, ZooError};
 use zoo_envs::bimanual_catch::{BimanualCatch, CatchConfig, NAME, NAME_SA, STEP_DT};
 use zoo_envs::render::{Camera, Image, render, write_gif, write_png};
 
-/// What to replay and where to write it.
+/// What to replay and where to write it (the arguments of `zoo replay`).
+#[derive(clap::Args, Debug)]
 pub struct ReplayArgs {
-    /// `bimanual-catch` or `bimanual-catch-sa` (ignored with `run`, whose config names the env).
+    /// `bimanual-catch` or `bimanual-catch-sa` (without --run, whose config names the env).
+    #[arg(long, default_value = "bimanual-catch")]
     pub env: String,
-    /// A run directory whose latest checkpoint acts (deterministically); random actions if `None`.
+    /// Run directory whose latest checkpoint acts (deterministic actions); random actions without.
+    #[arg(long)]
     pub run: Option<PathBuf>,
-    /// Output file; its extension picks the [`Format`].
+    /// Output file: `.gif`, `.png` (with --frame), `.html` or `.glb` (the extension picks the format).
+    #[arg(long)]
     pub out: PathBuf,
-    /// Write only this frame (0 = after reset) as a PNG.
+    /// Write only frame K (0 = the reset state) as a PNG.
+    #[arg(long)]
     pub frame: Option<usize>,
-    /// Seed of the first episode; episode `i` is reset with `seed + i`.
+    /// Seed of the first episode (episode i uses seed + i).
+    #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Episodes to record (GIF: one after the other; page and glb: selectable).
+    /// Episodes to record (one after another in a GIF; selectable in the page and the glb).
+    #[arg(long, default_value_t = 1)]
     pub episodes: usize,
-    /// The throw noise scale (`env.noise_scale`) instead of the env's or run's own.
+    /// Throw noise scale (`env.noise_scale`) instead of the env's or the run's own.
+    #[arg(long)]
     pub noise_scale: Option<f64>,
 }
 

@@ -36,3 +36,14 @@ pub fn train_cartpole(run: &Path, sets: &[&str]) {
     let (code, _, err) = zoo(&args);
     assert_eq!(code, 0, "{err}");
 }
+
+/// The iteration numbers of `run`'s metrics.csv rows, in file order (none while the file is
+/// missing).
+pub fn metric_iterations(run: &Path) -> Vec<u64> {
+    std::fs::read_to_string(run.join("metrics.csv"))
+        .unwrap_or_default()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect()
+}

@@ -204,12 +204,11 @@ impl FusedNet {
                 (&self.ws_enc.y[..n * d], Some(&mut self.d_enc[..]))
             }
         };
-        let ws = &mut self.ws;
         self.mlp.backward(
             &self.params[..k],
             input,
             n,
-            ws,
+            &mut self.ws,
             d_out,
             &mut grads[..k],
             d_input,
