@@ -12,12 +12,14 @@
 //! With [`SlotPool::Present`] the average is over the entities the observation shows present
 //! ([`ObsSlots::absent`]): the catch task parks its 14 unthrown objects at fixed poses, and an
 //! average over all 15 slots would carry the thrown object's features at 1/15 of their size
-//! beside 14 rows of parked objects (which move only with the hands). The observation's normaliser then zeroes an absent entity's channels
-//! ([`SlotEncoder::zero_absent`]), the encoder skips every slot whose channels are all zero, and the
-//! slots' statistics are those of the present entities ([`SlotEncoder::present_rows`]).
+//! beside 14 rows of parked objects (which move only with the hands). The observation's
+//! normaliser then zeroes an absent entity's channels ([`SlotEncoder::zero_absent`]), the encoder
+//! runs its MLP on the present entities' rows only (a row whose channels are all zero is left
+//! out: on the catch task one row in 15), and the slots' statistics are those of the present
+//! entities ([`SlotEncoder::present_rows`]).
 //!
-//! The passes run on the fused kernels ([`FusedMlp`]), with the `n · count` entity rows as one
-//! batch. The encoder's output `[n, d_output]` is `[the channels outside every slot, in order;
+//! The passes run on the fused kernels ([`FusedMlp`]), with the entity rows of every sample as
+//! one batch. The encoder's output `[n, d_output]` is `[the channels outside every slot, in order;
 //! the mean of the entity MLP's outputs]`, and it is meant to feed a network whose backward pass
 //! returns its input gradient (the `d_x` of [`FusedMlp::backward`]).
 
@@ -76,12 +78,16 @@ pub struct SlotEncoder {
 pub struct SlotWorkspace {
     /// The encoder's output of the last forward pass, `[n, d_output]`.
     pub y: Vec<f32>,
-    /// The entity rows of the last forward pass, `[n · count, width + count]`.
+    /// The entity rows of the last forward pass, `[rows, width + count]`: every entity of each
+    /// sample in turn (under [`SlotPool::Present`], only the entities present).
     rows: Vec<f32>,
-    /// The entity MLP's output gradient, `[n · count, d_embed]`.
+    /// The entity MLP's output gradient, `[rows, d_embed]`.
     d_rows: Vec<f32>,
-    /// Each entity row's weight in its sample's average, `[n · count]`.
+    /// Each entity row's weight in its sample's average, `[rows]` (1 under [`SlotPool::Mean`],
+    /// whose `1 / count` is applied after the sum).
     weights: Vec<f32>,
+    /// Sample `i`'s entity rows are `starts[i]..starts[i + 1]`, `[n + 1]`.
+    starts: Vec<usize>,
     mlp: Workspace,
 }
 
@@ -215,43 +221,45 @@ impl SlotEncoder {
 
     /// Forward pass of `n` observation rows `x` (`[n, d_obs]`); the output is
     /// `ws.y[..n * d_output]`.
+    ///
+    /// Under [`SlotPool::Mean`] the entity MLP runs on all `n · count` entity rows; under
+    /// [`SlotPool::Present`] only on the rows of the entities present (a channel not zero), the
+    /// others having weight zero in the average: on the catch task one row in 15.
     pub fn forward(&self, params: &[Vec<f32>], x: &[f32], n: usize, ws: &mut SlotWorkspace) {
         assert_eq!(x.len(), n * self.d_obs, "slot encoder input size");
         let (count, w) = (self.slots.count, self.slots.width());
         let d_in = w + count;
-        let rows = n * count;
-        ws.rows.resize(rows * d_in, 0.0);
-        for (i, obs) in x.chunks_exact(self.d_obs).enumerate() {
+        let present = self.pool == SlotPool::Present;
+        ws.rows.clear();
+        ws.weights.clear();
+        ws.starts.clear();
+        for obs in x.chunks_exact(self.d_obs) {
+            ws.starts.push(ws.weights.len());
             for k in 0..count {
-                let r = &mut ws.rows[(i * count + k) * d_in..(i * count + k + 1) * d_in];
-                for (v, &c) in r[..w].iter_mut().zip(&self.gather[k * w..(k + 1) * w]) {
-                    *v = obs[c];
+                let channels = &self.gather[k * w..(k + 1) * w];
+                if present && channels.iter().all(|&c| obs[c] == 0.0) {
+                    continue;
                 }
-                r[w..].fill(0.0);
-                r[w + k] = 1.0;
+                let at = ws.rows.len();
+                ws.rows.extend(channels.iter().map(|&c| obs[c]));
+                ws.rows.resize(at + d_in, 0.0);
+                ws.rows[at + w + k] = 1.0;
+                ws.weights.push(1.0);
             }
         }
-        self.mlp.forward(params, &ws.rows, rows, &mut ws.mlp);
-        ws.weights.resize(rows, 0.0);
-        for (i, wt) in ws.weights.chunks_exact_mut(count).enumerate() {
-            match self.pool {
-                SlotPool::Mean => wt.fill(1.0 / count as f32),
-                SlotPool::Present => {
-                    let r = &ws.rows[i * count * d_in..(i + 1) * count * d_in];
-                    for (k, v) in wt.iter_mut().enumerate() {
-                        let ch = &r[k * d_in..k * d_in + w];
-                        *v = if ch.iter().any(|&c| c != 0.0) {
-                            1.0
-                        } else {
-                            0.0
-                        };
-                    }
-                    let present: f32 = wt.iter().sum();
-                    if present > 0.0 {
-                        wt.iter_mut().for_each(|v| *v /= present);
-                    }
-                }
+        ws.starts.push(ws.weights.len());
+        // Each row's weight in its sample's average: the mean's 1/count is applied after the
+        // sum (below); a present entity's is 1/(entities present in its sample).
+        if present {
+            for i in 0..n {
+                let (a, b) = (ws.starts[i], ws.starts[i + 1]);
+                let share = 1.0 / (b - a).max(1) as f32;
+                ws.weights[a..b].fill(share);
             }
+        }
+        let rows = ws.weights.len();
+        if rows > 0 {
+            self.mlp.forward(params, &ws.rows, rows, &mut ws.mlp);
         }
         let (e, d_out, n_rest) = (self.mlp.d_output, self.d_output(), self.rest.len());
         ws.y.resize(n * d_out, 0.0);
@@ -265,23 +273,21 @@ impl SlotEncoder {
             }
             let pooled = &mut y[n_rest..];
             pooled.fill(0.0);
-            let embs = ws.mlp.out[i * count * e..(i + 1) * count * e].chunks_exact(e);
-            match self.pool {
-                SlotPool::Mean => {
-                    for emb in embs {
-                        for (p, v) in pooled.iter_mut().zip(emb) {
-                            *p += v;
-                        }
-                    }
-                    pooled.iter_mut().for_each(|p| *p *= 1.0 / count as f32);
-                }
-                SlotPool::Present => {
-                    for (emb, &wk) in embs.zip(&ws.weights[i * count..(i + 1) * count]) {
-                        for (p, v) in pooled.iter_mut().zip(emb) {
-                            *p += wk * v;
-                        }
+            let (a, b) = (ws.starts[i], ws.starts[i + 1]);
+            let embs = ws.mlp.out[a * e..b * e].chunks_exact(e);
+            if present {
+                for (emb, &wk) in embs.zip(&ws.weights[a..b]) {
+                    for (p, v) in pooled.iter_mut().zip(emb) {
+                        *p += wk * v;
                     }
                 }
+            } else {
+                for emb in embs {
+                    for (p, v) in pooled.iter_mut().zip(emb) {
+                        *p += v;
+                    }
+                }
+                pooled.iter_mut().for_each(|p| *p *= 1.0 / count as f32);
             }
         }
     }
@@ -300,14 +306,32 @@ impl SlotEncoder {
     ) {
         let (count, e, d_out) = (self.slots.count, self.mlp.d_output, self.d_output());
         assert_eq!(d_y.len(), n * d_out, "slot encoder output gradient size");
+        assert_eq!(
+            ws.starts.len(),
+            n + 1,
+            "backward after a forward pass of the same rows"
+        );
         let n_rest = self.rest.len();
-        ws.d_rows.resize(n * count * e, 0.0);
-        for ((dy, d_rows), wt) in d_y
-            .chunks_exact(d_out)
-            .zip(ws.d_rows.chunks_exact_mut(count * e))
-            .zip(ws.weights.chunks_exact(count))
-        {
-            for (d, &wk) in d_rows.chunks_exact_mut(e).zip(wt) {
+        let rows = ws.weights.len();
+        if rows == 0 {
+            // No entity in any sample: the parameters do not reach the output.
+            for (g, p) in grads.iter_mut().zip(params) {
+                g.clear();
+                g.resize(p.len(), 0.0);
+            }
+            return;
+        }
+        let mean = 1.0 / count as f32;
+        ws.d_rows.resize(rows * e, 0.0);
+        for (i, dy) in d_y.chunks_exact(d_out).enumerate() {
+            let (a, b) = (ws.starts[i], ws.starts[i + 1]);
+            let d_rows = ws.d_rows[a * e..b * e].chunks_exact_mut(e);
+            for (d, &wk) in d_rows.zip(&ws.weights[a..b]) {
+                let wk = if self.pool == SlotPool::Present {
+                    wk
+                } else {
+                    mean
+                };
                 for (a, g) in d.iter_mut().zip(&dy[n_rest..]) {
                     *a = g * wk;
                 }
@@ -316,10 +340,10 @@ impl SlotEncoder {
         let d_in = self.mlp.d_input;
         self.mlp.backward(
             params,
-            &ws.rows[..n * count * d_in],
-            n * count,
+            &ws.rows[..rows * d_in],
+            rows,
             &mut ws.mlp,
-            &ws.d_rows,
+            &ws.d_rows[..rows * e],
             grads,
             None,
         );
@@ -463,6 +487,46 @@ mod tests {
         )
         .unwrap();
         check_against_reference(&enc, &[(0, 1), (2, 0), (2, 2), (4, 0), (4, 1), (4, 2)]);
+    }
+
+    /// Under [`SlotPool::Present`] the entity MLP runs on the present entities' rows only, and a
+    /// batch with no entity present pools to zeros with zero parameter gradients.
+    #[test]
+    fn present_pooling_runs_the_present_rows_only() {
+        let enc = SlotEncoder::new(
+            layout_with_absence(),
+            12,
+            vec![5],
+            4,
+            Activation::Tanh,
+            SlotPool::Present,
+        )
+        .unwrap();
+        let mut rng = Rng::seed_from_u64(9);
+        let params = enc.init_params(Init::TorchDefault, &mut rng);
+        let mut x: Vec<f32> = (0..4 * 12).map(|_| rng.random_range(0.5..1.5)).collect();
+        // Row 1 without entity 0, row 3 without any entity.
+        for (i, k) in [(1, 0), (3, 0), (3, 1), (3, 2)] {
+            for c in enc.slots.channels(k) {
+                x[i * 12 + c] = 0.0;
+            }
+        }
+        let mut ws = SlotWorkspace::default();
+        enc.forward(&params, &x, 4, &mut ws);
+        assert_eq!(ws.weights.len(), 3 + 2 + 3, "entity rows");
+        assert_eq!(ws.starts, vec![0, 3, 5, 8, 8]);
+        assert!(ws.y[3 * 7 + 3..4 * 7].iter().all(|&v| v == 0.0));
+
+        let none = vec![0.0f32; 2 * 12];
+        enc.forward(&params, &none, 2, &mut ws);
+        assert!(ws.weights.is_empty());
+        assert!(ws.y[..2 * 7].iter().all(|&v| v == 0.0));
+        let mut grads = vec![vec![1.0f32; 3]; params.len()];
+        enc.backward(&params, 2, &mut ws, &[1.0; 2 * 7], &mut grads);
+        for (g, p) in grads.iter().zip(&params) {
+            assert_eq!(g.len(), p.len());
+            assert!(g.iter().all(|&v| v == 0.0));
+        }
     }
 
     /// Checks `enc`'s forward pass and parameter gradients on 7 random rows against
