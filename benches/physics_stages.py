@@ -3,7 +3,7 @@
 
     python3 benches/physics_stages.py                 # random torques, 20,000 env steps each
     python3 benches/physics_stages.py --policy RUN    # zoo also in a trained run's states
-    python3 benches/physics_stages.py --set env.physics.ccd=true --set env.physics.soft_ccd=0
+    python3 benches/physics_stages.py --set env.physics.ccd=false --set env.physics.soft_ccd=0.1
 
 Both in CPU time (a loaded machine stretches wall time, not CPU time). MuJoCo: its own stage
 timers (mjData.timer, benches/mujoco_stages.c, read from the thread's CPU clock) on

@@ -12,9 +12,10 @@
 #
 # With COMPONENTS=1 each round of the one-env loop also times zoo with the robots' Coriolis forces
 # integrated explicitly (`env.physics.semi_implicit_coriolis = false`, an option: it gains energy,
-# see physics_tests.rs), with rapier's full CCD on the thrown object instead of the default soft CCD
-# (`env.physics.ccd = true, soft_ccd = 0`, the default of runs made before issue 33), and with no
-# anti-tunnelling at all, each against the same round's MuJoCo rate. Those are other physics (the
+# see physics_tests.rs), with soft CCD on the thrown object instead of the default full CCD
+# (`env.physics.ccd = false, soft_ccd = 0.1`, an option: it learns slower, see
+# docs/src/catch-env.md), and with no anti-tunnelling at all, each against the same round's
+# MuJoCo rate. Those are other physics (the
 # episodes differ: see the episode counts), not zoo's defaults.
 # benches/physics_stages.py splits both engines' step into stages.
 set -euo pipefail
@@ -55,8 +56,8 @@ for r in $(seq 1 "$ROUNDS"); do
   echo "  round $r: zoo $z ($(echo "$z_out" | zoo_episodes) episodes)  MuJoCo $m  zoo/MuJoCo $(ratio "$z" "$m")x"
   if [ "${COMPONENTS:-0}" = 1 ]; then
     for variant in "explicit Coriolis|--set env.physics.semi_implicit_coriolis=false" \
-      "full CCD (before issue 33)|--set env.physics.ccd=true --set env.physics.soft_ccd=0" \
-      "no anti-tunnelling|--set env.physics.soft_ccd=0"; do
+      "soft CCD|--set env.physics.ccd=false --set env.physics.soft_ccd=0.1" \
+      "no anti-tunnelling|--set env.physics.ccd=false --set env.physics.soft_ccd=0"; do
       name=${variant%%|*}
       # shellcheck disable=SC2086 # the overrides are separate words
       out=$(taskset -c 0 "$ZOO" bench --env bimanual-catch --steps "$STEPS" ${variant#*|} 2>&1)

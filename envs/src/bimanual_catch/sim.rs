@@ -142,12 +142,14 @@ impl Default for PhysicsConfig {
             collision_per_substep: true,
             pgs_iterations: 1,
             prediction_distance: 0.002,
-            // Soft CCD instead of rapier's full CCD (issue 33): on the task's fastest throws
-            // (1.5x included) 0 of 1,080 pass through a link against full CCD's 3
-            // (`tunnelling_tests`), at ~1.2x the env steps per second. 0.1 m covers 12 m/s per
-            // 1/120 s world step; the fastest throw reaches 7.6 m/s.
-            ccd: false,
-            soft_ccd: 0.1,
+            // Full CCD, the physics of the 4M comparison. Soft CCD (`ccd = false, soft_ccd =
+            // 0.1`: 0.1 m covers 12 m/s per 1/120 s world step, the fastest throw reaches
+            // 7.6 m/s) stops every fast throw too (`tunnelling_tests`) and steps 1.2-1.7x
+            // faster, but it was the default for one sitting only: trained under it, seed 1 of
+            // the CPU recipe learned the catch about half as fast as under full CCD, in both SA
+            // and HA (docs/results/cpu-4m-wall/), so it stays an option.
+            ccd: true,
+            soft_ccd: 0.0,
             friction: 1.0,
             merge_fixed_links: true,
             dense_multibody_dynamics: false,

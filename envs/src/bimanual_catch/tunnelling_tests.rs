@@ -285,14 +285,19 @@ fn the_fastest_throw_is_the_task_s() {
     assert!((18.0..18.5).contains(&w), "{w} rad/s");
 }
 
-/// Full CCD (the reference) and the default physics (soft CCD, no full CCD) let no object
-/// through a link; with no anti-tunnelling at all the same throws do pass through, so the test
-/// sees tunnelling where it happens.
+/// Full CCD (the reference and the default) and soft CCD (`ccd = false, soft_ccd = 0.1`, the
+/// cheaper option) let no object through a link; with no anti-tunnelling at all the same throws
+/// do pass through, so the test sees tunnelling where it happens.
 #[test]
-fn full_ccd_and_the_default_soft_ccd_stop_every_fast_throw_and_no_ccd_does_not() {
-    let full = super::sim::PhysicsConfig {
-        ccd: true,
-        soft_ccd: 0.0,
+fn full_ccd_and_soft_ccd_stop_every_fast_throw_and_no_ccd_does_not() {
+    let full = super::sim::PhysicsConfig::default();
+    assert!(
+        full.ccd && full.soft_ccd == 0.0,
+        "the default is full CCD without soft CCD: {full:?}"
+    );
+    let soft = super::sim::PhysicsConfig {
+        ccd: false,
+        soft_ccd: 0.1,
         ..super::sim::PhysicsConfig::default()
     };
     let none = super::sim::PhysicsConfig {
@@ -300,17 +305,12 @@ fn full_ccd_and_the_default_soft_ccd_stop_every_fast_throw_and_no_ccd_does_not()
         soft_ccd: 0.0,
         ..super::sim::PhysicsConfig::default()
     };
-    let default = super::sim::PhysicsConfig::default();
-    assert!(
-        !default.ccd && default.soft_ccd > 0.0,
-        "the default is soft CCD without full CCD: {default:?}"
-    );
     let f = throw_at_links(full, 1, 7);
-    let d = throw_at_links(default, 1, 7);
+    let d = throw_at_links(soft, 1, 7);
     let n = throw_at_links(none, 1, 7);
-    eprintln!("full CCD {f:?}\ndefault  {d:?}\nno CCD   {n:?}");
+    eprintln!("full CCD {f:?}\nsoft CCD {d:?}\nno CCD   {n:?}");
     assert_eq!(f.pass_throughs, 0, "full CCD: {f:?}");
-    assert_eq!(d.pass_throughs, 0, "the default soft CCD: {d:?}");
+    assert_eq!(d.pass_throughs, 0, "soft CCD: {d:?}");
     assert!(
         n.pass_throughs > 0,
         "no CCD let nothing through, so the test cannot see tunnelling: {n:?}"
@@ -442,19 +442,22 @@ fn robot_tunnelling_probe() {
 }
 
 /// A run made before `soft_ccd` existed (its `config.toml`'s `[env.physics]` as zoo wrote it then)
-/// resumes with the physics it was trained with: full CCD, no soft CCD; a new run gets soft CCD.
+/// resumes with the physics it was trained with, full CCD and no soft CCD (today's default too),
+/// and one trained under soft CCD keeps it: every key is in its `config.toml`.
 #[test]
 fn a_config_without_soft_ccd_keeps_the_physics_it_was_trained_with() {
-    let before: super::sim::PhysicsConfig = toml::from_str(
-        "bvh_optimization = false\nccd = true\ncollision_per_substep = true\n\
+    let keys = "bvh_optimization = false\ncollision_per_substep = true\n\
          dense_multibody_dynamics = false\nfriction = 1.0\nmerge_fixed_links = true\n\
          pgs_iterations = 1\nprediction_distance = 0.002\nsemi_implicit_coriolis = true\n\
-         substeps = 2\n",
-    )
-    .unwrap();
+         substeps = 2\n";
+    let before: super::sim::PhysicsConfig = toml::from_str(&format!("ccd = true\n{keys}")).unwrap();
     assert!(before.ccd);
     assert_eq!(before.soft_ccd, 0.0);
+    let soft: super::sim::PhysicsConfig =
+        toml::from_str(&format!("ccd = false\nsoft_ccd = 0.1\n{keys}")).unwrap();
+    assert!(!soft.ccd);
+    assert_eq!(soft.soft_ccd, 0.1);
     let now = super::sim::PhysicsConfig::default();
-    assert!(!now.ccd);
-    assert_eq!(now.soft_ccd, 0.1);
+    assert!(now.ccd);
+    assert_eq!(now.soft_ccd, 0.0);
 }
