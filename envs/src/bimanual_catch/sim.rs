@@ -144,7 +144,7 @@ impl Default for PhysicsConfig {
             prediction_distance: 0.002,
             // Full CCD, the physics of the 4M comparison. Soft CCD (`ccd = false, soft_ccd =
             // 0.1`: 0.1 m covers 12 m/s per 1/120 s world step, the fastest throw reaches
-            // 7.6 m/s) stops every fast throw too (`tunnelling_tests`) and steps 1.2-1.7x
+            // 7.6 m/s) stops every fast throw too (`tunnelling_tests`) and steps 1.1-1.7x
             // faster, but it was the default for one sitting only: trained under it, seed 1 of
             // the CPU recipe learned the catch about half as fast as under full CCD, in both SA
             // and HA (docs/results/cpu-4m-wall/), so it stays an option.
