@@ -472,12 +472,9 @@ mod tests {
         check_against_reference(&enc.unwrap(), &[]);
     }
 
-    /// With [`SlotPool::Present`] the average is over the entities with a non-zero channel, in
-    /// the forward pass and the gradients: rows with one, two and no entity zeroed (a row with
-    /// every entity zeroed pools to zeros).
-    #[test]
-    fn present_pooling_matches_a_plain_encoder() {
-        let enc = SlotEncoder::new(
+    /// A [`SlotPool::Present`] encoder of [`layout_with_absence`]: one hidden layer of 5, 4 outputs.
+    fn present_encoder() -> SlotEncoder {
+        SlotEncoder::new(
             layout_with_absence(),
             12,
             vec![5],
@@ -485,7 +482,15 @@ mod tests {
             Activation::Tanh,
             SlotPool::Present,
         )
-        .unwrap();
+        .unwrap()
+    }
+
+    /// With [`SlotPool::Present`] the average is over the entities with a non-zero channel, in
+    /// the forward pass and the gradients: rows with one, two and no entity zeroed (a row with
+    /// every entity zeroed pools to zeros).
+    #[test]
+    fn present_pooling_matches_a_plain_encoder() {
+        let enc = present_encoder();
         check_against_reference(&enc, &[(0, 1), (2, 0), (2, 2), (4, 0), (4, 1), (4, 2)]);
     }
 
@@ -493,15 +498,7 @@ mod tests {
     /// batch with no entity present pools to zeros with zero parameter gradients.
     #[test]
     fn present_pooling_runs_the_present_rows_only() {
-        let enc = SlotEncoder::new(
-            layout_with_absence(),
-            12,
-            vec![5],
-            4,
-            Activation::Tanh,
-            SlotPool::Present,
-        )
-        .unwrap();
+        let enc = present_encoder();
         let mut rng = Rng::seed_from_u64(9);
         let params = enc.init_params(Init::TorchDefault, &mut rng);
         let mut x: Vec<f32> = (0..4 * 12).map(|_| rng.random_range(0.5..1.5)).collect();
